@@ -1,0 +1,130 @@
+//! Differentiation: partial derivatives with respect to a symbol, and the total time derivative
+//! through q -> q' -> q'' that the Euler-Lagrange equations (18) need.
+
+use rustc_hash::FxHashMap;
+
+use crate::graph::{Expr, Func, Node, Symbol, SymbolKind};
+use crate::ops::{int, num, one, pow, product, sum, zero};
+use crate::rational::Rational;
+
+/// Why a time derivative could not be taken.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum DiffError {
+    /// The expression holds a symbol whose time derivative is not part of the model.
+    #[error("the time derivative of `{name}` is not defined ({what})")]
+    NoTimeDerivative {
+        /// The symbol's name.
+        name: String,
+        /// Why it has none.
+        what: &'static str,
+    },
+}
+
+/// The chain rule over the graph, with the derivative of each symbol given by `leaf`.
+struct Differentiator<F> {
+    leaf: F,
+    memo: FxHashMap<Expr, Expr>,
+}
+
+impl<F: FnMut(Symbol) -> Result<Expr, DiffError>> Differentiator<F> {
+    fn d(&mut self, e: Expr) -> Result<Expr, DiffError> {
+        if let Some(&r) = self.memo.get(&e) {
+            return Ok(r);
+        }
+        let r = match e.node() {
+            Node::Num(_) => zero(),
+            Node::Sym(s) => (self.leaf)(s)?,
+            Node::Add(ts) => {
+                let parts = ts.iter().map(|&t| self.d(t)).collect::<Result<Vec<_>, _>>()?;
+                sum(parts)
+            }
+            Node::Mul(fs) => {
+                let mut terms = Vec::with_capacity(fs.len());
+                for i in 0..fs.len() {
+                    let di = self.d(fs[i])?;
+                    if di.is_zero() {
+                        continue;
+                    }
+                    let others = fs.iter().enumerate().filter(|&(j, _)| j != i).map(|(_, &f)| f);
+                    terms.push(product(others.chain([di])));
+                }
+                sum(terms)
+            }
+            Node::Pow(b, x) => {
+                let db = self.d(b)?;
+                let dx = self.d(x)?;
+                let mut terms = Vec::with_capacity(2);
+                if !db.is_zero() {
+                    // d(b^x) = x b^(x-1) db
+                    terms.push(product([x, pow(b, sum([x, num(Rational::MINUS_ONE)])), db]));
+                }
+                if !dx.is_zero() {
+                    // d(b^x) = b^x ln(b) dx
+                    terms.push(product([e, b.ln(), dx]));
+                }
+                sum(terms)
+            }
+            Node::Call(f, x) => {
+                let dx = self.d(x)?;
+                if dx.is_zero() {
+                    zero()
+                } else {
+                    let outer = match f {
+                        Func::Sin => x.cos(),
+                        Func::Cos => -x.sin(),
+                        Func::Tan => sum([one(), x.tan().powi(2)]),
+                        Func::Exp => e,
+                        Func::Ln => x.recip(),
+                    };
+                    product([outer, dx])
+                }
+            }
+            Node::Atan2(y, x) => {
+                let (dy, dx) = (self.d(y)?, self.d(x)?);
+                if dy.is_zero() && dx.is_zero() {
+                    zero()
+                } else {
+                    // d atan2(y, x) = (x dy - y dx) / (x^2 + y^2)
+                    let r2 = sum([x.powi(2), y.powi(2)]);
+                    product([sum([product([x, dy]), product([int(-1), y, dx])]), r2.recip()])
+                }
+            }
+        };
+        self.memo.insert(e, r);
+        Ok(r)
+    }
+}
+
+/// The partial derivative `d e / d s`, every other symbol held fixed.
+pub fn partial(e: Expr, s: Symbol) -> Expr {
+    let mut d = Differentiator { leaf: |x: Symbol| Ok(if x == s { one() } else { zero() }), memo: FxHashMap::default() };
+    match d.d(e) {
+        Ok(r) => r,
+        Err(_) => unreachable!("partial derivatives of symbols never fail"),
+    }
+}
+
+/// The total time derivative: parameters and free variables are constant, `t' = 1`, a coordinate's
+/// derivative is its velocity and a velocity's is its acceleration. Inputs, disturbances and
+/// accelerations have no time derivative in a model, and meeting one is an error.
+pub fn time_derivative(e: Expr) -> Result<Expr, DiffError> {
+    let leaf = |s: Symbol| match s.kind() {
+        SymbolKind::Parameter | SymbolKind::Free => Ok(zero()),
+        SymbolKind::Time => Ok(one()),
+        SymbolKind::Coordinate { .. } => s
+            .derivative()
+            .map(Symbol::expr)
+            .ok_or(DiffError::NoTimeDerivative { name: s.name(), what: "it is already an acceleration" }),
+        SymbolKind::Input => Err(DiffError::NoTimeDerivative { name: s.name(), what: "it is an input" }),
+        SymbolKind::Disturbance => {
+            Err(DiffError::NoTimeDerivative { name: s.name(), what: "it is a disturbance channel" })
+        }
+    };
+    Differentiator { leaf, memo: FxHashMap::default() }.d(e)
+}
+
+/// The gradient of `e` with respect to each of `wrt`, sharing no work between entries (each partial
+/// derivative is memoized on its own; the hash-consed graph shares the results).
+pub fn gradient(e: Expr, wrt: &[Symbol]) -> Vec<Expr> {
+    wrt.iter().map(|&s| partial(e, s)).collect()
+}

@@ -1,0 +1,290 @@
+//! The hash-consed expression graph: every structurally distinct expression is stored once, in a
+//! per-thread arena, and referred to by a small copyable handle.
+//!
+//! Why a thread-local arena rather than an explicit context object: it lets expressions be written
+//! with ordinary operators (`m * g * (h - l)`), which keeps the mechanics code and the model-building
+//! API close to the paper's notation. The price is that handles must not leave their thread, which
+//! the `!Send` marker on [`Expr`] enforces at compile time.
+
+use std::cell::RefCell;
+use std::marker::PhantomData;
+
+use rustc_hash::FxHashMap;
+
+use crate::rational::Rational;
+
+/// A handle to an expression node in the current thread's arena.
+///
+/// Two handles are equal exactly when the expressions are structurally equal after canonical
+/// simplification, because constructors only ever intern canonical nodes.
+#[derive(Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Expr {
+    id: u32,
+    _not_send: PhantomData<*const ()>,
+}
+
+/// A handle to a symbol: a parameter, time, a coordinate or one of its derivatives, an input, a
+/// disturbance channel, or a free variable such as the integration variable of a body.
+#[derive(Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Debug)]
+pub struct Symbol {
+    id: u32,
+    _not_send: PhantomData<*const ()>,
+}
+
+/// What a symbol stands for; decides how it behaves under the total time derivative.
+#[derive(Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Debug)]
+pub enum SymbolKind {
+    /// A constant of the model (mass, length, ...): its time derivative is zero.
+    Parameter,
+    /// Time itself.
+    Time,
+    /// A generalized coordinate (`order` 0), its velocity (1) or its acceleration (2).
+    Coordinate {
+        /// 0 for q, 1 for q', 2 for q''.
+        order: u8,
+    },
+    /// A control input (a generalized force such as `F_x`).
+    Input,
+    /// A disturbance channel (`v_f` of eq. (19)).
+    Disturbance,
+    /// Any other variable, constant in time: the arc parameter `s` of a line body, for example.
+    Free,
+}
+
+/// The function heads the engine knows.
+#[derive(Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Debug)]
+pub enum Func {
+    /// Sine.
+    Sin,
+    /// Cosine.
+    Cos,
+    /// Tangent.
+    Tan,
+    /// Exponential.
+    Exp,
+    /// Natural logarithm.
+    Ln,
+}
+
+impl Func {
+    /// The name used in model files and printed expressions.
+    pub fn name(self) -> &'static str {
+        match self {
+            Func::Sin => "sin",
+            Func::Cos => "cos",
+            Func::Tan => "tan",
+            Func::Exp => "exp",
+            Func::Ln => "ln",
+        }
+    }
+
+    /// Applies the function to an `f64`.
+    pub fn apply(self, x: f64) -> f64 {
+        match self {
+            Func::Sin => x.sin(),
+            Func::Cos => x.cos(),
+            Func::Tan => x.tan(),
+            Func::Exp => x.exp(),
+            Func::Ln => x.ln(),
+        }
+    }
+}
+
+/// One node of the graph. Children are handles to earlier nodes, so the arena is a topologically
+/// sorted DAG.
+///
+/// Invariants kept by the constructors in [`crate::ops`] (and relied on by every pass):
+/// an `Add` has at least two terms, none of them an `Add`, at most one constant (first), and no two
+/// terms that differ only by their numeric coefficient; a `Mul` has at least two factors, none of
+/// them a `Mul`, at most one constant (first, never 0 or 1 unless overflow prevented folding), and no
+/// two factors with the same base; operands are sorted by [`crate::order`].
+#[derive(Clone, PartialEq, Eq, Hash, Debug)]
+pub enum Node {
+    /// An exact rational constant.
+    Num(Rational),
+    /// A symbol.
+    Sym(Symbol),
+    /// A sum.
+    Add(Box<[Expr]>),
+    /// A product.
+    Mul(Box<[Expr]>),
+    /// `base ^ exponent`.
+    Pow(Expr, Expr),
+    /// A function of one argument.
+    Call(Func, Expr),
+    /// `atan2(y, x)`.
+    Atan2(Expr, Expr),
+}
+
+#[derive(Clone, Debug)]
+struct SymbolData {
+    name: String,
+    kind: SymbolKind,
+}
+
+#[derive(Default)]
+struct Arena {
+    nodes: Vec<Node>,
+    index: FxHashMap<Node, u32>,
+    symbols: Vec<SymbolData>,
+    symbol_index: FxHashMap<(String, SymbolKind), u32>,
+}
+
+thread_local! {
+    static ARENA: RefCell<Arena> = RefCell::new(Arena::default());
+}
+
+impl Expr {
+    /// Interns a node that is already canonical. Only the constructors in [`crate::ops`] call this.
+    pub(crate) fn intern(node: Node) -> Expr {
+        ARENA.with(|a| {
+            let mut a = a.borrow_mut();
+            if let Some(&id) = a.index.get(&node) {
+                return Expr::from_id(id);
+            }
+            let id = u32::try_from(a.nodes.len()).expect("expression arena exceeds 2^32 nodes");
+            a.nodes.push(node.clone());
+            a.index.insert(node, id);
+            Expr::from_id(id)
+        })
+    }
+
+    fn from_id(id: u32) -> Expr {
+        Expr { id, _not_send: PhantomData }
+    }
+
+    /// The node behind this handle (a clone: nodes are small, children are handles).
+    pub fn node(self) -> Node {
+        ARENA.with(|a| a.borrow().nodes[self.id as usize].clone())
+    }
+
+    /// Runs `f` on the node without cloning it.
+    pub fn with_node<R>(self, f: impl FnOnce(&Node) -> R) -> R {
+        ARENA.with(|a| f(&a.borrow().nodes[self.id as usize]))
+    }
+
+    /// The position of the node in the arena: unique per expression in this thread, but dependent on
+    /// construction history, so never used for ordering or output.
+    pub fn index(self) -> usize {
+        self.id as usize
+    }
+
+    /// The constant value, if this is a number.
+    pub fn as_num(self) -> Option<Rational> {
+        self.with_node(|n| match n {
+            Node::Num(r) => Some(*r),
+            _ => None,
+        })
+    }
+
+    /// The symbol, if this is one.
+    pub fn as_symbol(self) -> Option<Symbol> {
+        self.with_node(|n| match n {
+            Node::Sym(s) => Some(*s),
+            _ => None,
+        })
+    }
+
+    /// Whether this is the constant zero.
+    pub fn is_zero(self) -> bool {
+        self.as_num().is_some_and(Rational::is_zero)
+    }
+
+    /// Whether this is the constant one.
+    pub fn is_one(self) -> bool {
+        self.as_num().is_some_and(Rational::is_one)
+    }
+}
+
+impl std::fmt::Debug for Expr {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Expr({self})")
+    }
+}
+
+impl Symbol {
+    /// The symbol with this name and kind, created on first use.
+    pub fn new(name: &str, kind: SymbolKind) -> Symbol {
+        ARENA.with(|a| {
+            let mut a = a.borrow_mut();
+            let key = (name.to_string(), kind);
+            if let Some(&id) = a.symbol_index.get(&key) {
+                return Symbol { id, _not_send: PhantomData };
+            }
+            let id = a.symbols.len() as u32;
+            a.symbols.push(SymbolData { name: name.to_string(), kind });
+            a.symbol_index.insert(key, id);
+            Symbol { id, _not_send: PhantomData }
+        })
+    }
+
+    /// A model parameter.
+    pub fn parameter(name: &str) -> Symbol {
+        Symbol::new(name, SymbolKind::Parameter)
+    }
+
+    /// A generalized coordinate (its velocity and acceleration follow from [`Symbol::derivative`]).
+    pub fn coordinate(name: &str) -> Symbol {
+        Symbol::new(name, SymbolKind::Coordinate { order: 0 })
+    }
+
+    /// Time.
+    pub fn time() -> Symbol {
+        Symbol::new("t", SymbolKind::Time)
+    }
+
+    /// A control input.
+    pub fn input(name: &str) -> Symbol {
+        Symbol::new(name, SymbolKind::Input)
+    }
+
+    /// A disturbance channel.
+    pub fn disturbance(name: &str) -> Symbol {
+        Symbol::new(name, SymbolKind::Disturbance)
+    }
+
+    /// A free variable, constant in time.
+    pub fn free(name: &str) -> Symbol {
+        Symbol::new(name, SymbolKind::Free)
+    }
+
+    /// The name as written in the model (for a velocity or acceleration: the coordinate's name).
+    pub fn name(self) -> String {
+        ARENA.with(|a| a.borrow().symbols[self.id as usize].name.clone())
+    }
+
+    /// What the symbol stands for.
+    pub fn kind(self) -> SymbolKind {
+        ARENA.with(|a| a.borrow().symbols[self.id as usize].kind)
+    }
+
+    /// For a coordinate or one of its derivatives: the next time derivative (q -> q' -> q''),
+    /// `None` past the acceleration or for any other kind.
+    pub fn derivative(self) -> Option<Symbol> {
+        match self.kind() {
+            SymbolKind::Coordinate { order } if order < 2 => {
+                Some(Symbol::new(&self.name(), SymbolKind::Coordinate { order: order + 1 }))
+            }
+            _ => None,
+        }
+    }
+
+    /// For a coordinate's velocity or acceleration: the coordinate itself.
+    pub fn base_coordinate(self) -> Option<Symbol> {
+        match self.kind() {
+            SymbolKind::Coordinate { .. } => Some(Symbol::coordinate(&self.name())),
+            _ => None,
+        }
+    }
+
+    /// The symbol as an expression.
+    pub fn expr(self) -> Expr {
+        Expr::intern(Node::Sym(self))
+    }
+}
+
+impl From<Symbol> for Expr {
+    fn from(s: Symbol) -> Expr {
+        s.expr()
+    }
+}

@@ -1,0 +1,36 @@
+//! The symbolic engine of upright: exact, deterministic computer algebra for mechanics.
+//!
+//! Expressions live in a per-thread, hash-consed DAG ([`Expr`] is a 4-byte handle); structurally
+//! equal subexpressions are one node. Every node is built by a canonical constructor ([`ops`]) that
+//! flattens, folds exact rational constants ([`Rational`]), collects like terms and like powers and
+//! sorts operands by a structural order ([`order`]), so the same expression always has the same
+//! handle and prints the same way, however it was built.
+//!
+//! ```
+//! use symbolic::{Symbol, partial, time_derivative};
+//! let (m, l) = (Symbol::parameter("m"), Symbol::parameter("L"));
+//! let x = Symbol::coordinate("X");
+//! let h = (l.expr().powi(2) - x.expr().powi(2)).sqrt();
+//! let v = m * h;
+//! assert_eq!(partial(v, x).to_string(), "-m * X / sqrt(L^2 - X^2)");
+//! assert_eq!(time_derivative(x.expr()).unwrap().to_string(), "der(X)");
+//! ```
+
+mod diff;
+mod eval;
+mod expand;
+mod graph;
+pub mod ops;
+pub mod order;
+mod print;
+mod rational;
+mod subs;
+
+pub use diff::{DiffError, gradient, partial, time_derivative};
+pub use eval::{EvalError, eval, eval_many};
+pub use expand::{PolyError, expand, integrate_polynomial, polynomial_coefficients};
+pub use graph::{Expr, Func, Node, Symbol, SymbolKind};
+pub use ops::{atan2, call, frac, int, neg, num, one, pow, powi, product, recip, sqrt, sum, zero};
+pub use print::symbol_text;
+pub use rational::Rational;
+pub use subs::{children, dag_size, depends_on, free_symbols, post_order, rewrite, substitute};

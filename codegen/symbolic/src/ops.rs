@@ -1,0 +1,402 @@
+//! The canonical constructors. Every expression enters the arena through these functions, which
+//! flatten sums and products, fold constants, collect like terms (`2x + 3x = 5x`) and like powers
+//! (`x * x^2 = x^3`), and sort operands by [`crate::order`], so that equal expressions are equal handles.
+
+use std::ops::{Add, Div, Mul, Neg, Sub};
+
+use rustc_hash::FxHashMap;
+
+use crate::graph::{Expr, Func, Node};
+use crate::order::cmp_exprs;
+use crate::rational::Rational;
+
+/// The constant `r`.
+pub fn num(r: Rational) -> Expr {
+    Expr::intern(Node::Num(r))
+}
+
+/// The integer constant `n`.
+pub fn int(n: i64) -> Expr {
+    num(Rational::int(n as i128))
+}
+
+/// The constant `p / q`; `None` when `q` is zero.
+pub fn frac(p: i64, q: i64) -> Option<Expr> {
+    Rational::new(p as i128, q as i128).map(num)
+}
+
+/// Zero.
+pub fn zero() -> Expr {
+    num(Rational::ZERO)
+}
+
+/// One.
+pub fn one() -> Expr {
+    num(Rational::ONE)
+}
+
+/// Splits a term into its numeric coefficient and the rest: `3 x y -> (3, x y)`.
+pub(crate) fn split_coefficient(t: Expr) -> (Rational, Expr) {
+    // The node is cloned rather than borrowed: building the rest interns a node, which needs the
+    // arena mutably.
+    match t.node() {
+        Node::Mul(fs) => match fs[0].as_num() {
+            Some(c) if fs.len() == 2 => (c, fs[1]),
+            Some(c) => (c, Expr::intern(Node::Mul(fs[1..].into()))),
+            None => (Rational::ONE, t),
+        },
+        Node::Num(r) => (r, one()),
+        _ => (Rational::ONE, t),
+    }
+}
+
+/// `c * rest` for a `rest` that carries no coefficient of its own.
+fn scaled(c: Rational, rest: Expr) -> Expr {
+    if c.is_one() {
+        return rest;
+    }
+    if c.is_zero() {
+        return zero();
+    }
+    if rest.is_one() {
+        return num(c);
+    }
+    let mut fs = vec![num(c)];
+    rest.with_node(|n| match n {
+        Node::Mul(inner) => fs.extend_from_slice(inner),
+        _ => fs.push(rest),
+    });
+    Expr::intern(Node::Mul(fs.into()))
+}
+
+/// The canonical sum of `terms`.
+pub fn sum(terms: impl IntoIterator<Item = Expr>) -> Expr {
+    let mut constant = Rational::ZERO;
+    let mut unfolded: Vec<Expr> = Vec::new();
+    let mut coefficients: FxHashMap<Expr, Rational> = FxHashMap::default();
+    let mut order: Vec<Expr> = Vec::new();
+    let mut stack: Vec<Expr> = terms.into_iter().collect();
+    while let Some(t) = stack.pop() {
+        let node = t.node();
+        match node {
+            Node::Add(inner) => stack.extend_from_slice(&inner),
+            Node::Num(r) => match constant.checked_add(r) {
+                Some(c) => constant = c,
+                None => unfolded.push(t),
+            },
+            _ => {
+                let (c, rest) = split_coefficient(t);
+                match coefficients.get_mut(&rest) {
+                    Some(acc) => match acc.checked_add(c) {
+                        Some(s) => *acc = s,
+                        None => unfolded.push(t),
+                    },
+                    None => {
+                        coefficients.insert(rest, c);
+                        order.push(rest);
+                    }
+                }
+            }
+        }
+    }
+    let mut out: Vec<(Expr, Rational)> = order
+        .into_iter()
+        .map(|rest| (rest, coefficients[&rest]))
+        .filter(|(_, c)| !c.is_zero())
+        .collect();
+    out.sort_by(|a, b| cmp_exprs(a.0, b.0).then(a.1.cmp(&b.1)));
+    let mut list: Vec<Expr> = Vec::with_capacity(out.len() + 1);
+    if !constant.is_zero() {
+        list.push(num(constant));
+    }
+    unfolded.sort_by(|a, b| cmp_exprs(*a, *b));
+    list.extend(unfolded);
+    list.extend(out.into_iter().map(|(rest, c)| scaled(c, rest)));
+    match list.len() {
+        0 => zero(),
+        1 => list[0],
+        _ => Expr::intern(Node::Add(list.into())),
+    }
+}
+
+/// The canonical product of `factors`.
+pub fn product(factors: impl IntoIterator<Item = Expr>) -> Expr {
+    let mut coeff = Rational::ONE;
+    let mut unfolded: Vec<Expr> = Vec::new();
+    let mut exponents: FxHashMap<Expr, Vec<Expr>> = FxHashMap::default();
+    let mut order: Vec<Expr> = Vec::new();
+    let mut stack: Vec<Expr> = factors.into_iter().collect();
+    while let Some(f) = stack.pop() {
+        let node = f.node();
+        let (base, exponent) = match node {
+            Node::Num(r) => {
+                if r.is_zero() {
+                    return zero();
+                }
+                match coeff.checked_mul(r) {
+                    Some(c) => coeff = c,
+                    None => unfolded.push(f),
+                }
+                continue;
+            }
+            Node::Mul(inner) => {
+                stack.extend_from_slice(&inner);
+                continue;
+            }
+            Node::Pow(b, e) => (b, e),
+            _ => (f, one()),
+        };
+        match exponents.get_mut(&base) {
+            Some(list) => list.push(exponent),
+            None => {
+                exponents.insert(base, vec![exponent]);
+                order.push(base);
+            }
+        }
+    }
+    let mut out: Vec<Expr> = Vec::with_capacity(order.len());
+    let mut redistribute = false;
+    for base in order {
+        let list = &exponents[&base];
+        let p = if list.len() == 1 { pow(base, list[0]) } else { pow(base, sum(list.iter().copied())) };
+        match p.node() {
+            Node::Num(r) => {
+                if r.is_zero() {
+                    return zero();
+                }
+                match coeff.checked_mul(r) {
+                    Some(c) => coeff = c,
+                    None => unfolded.push(p),
+                }
+            }
+            Node::Mul(_) => {
+                // An integer power of a product was distributed: its factors may share bases with
+                // others here, so collect once more.
+                redistribute = true;
+                out.push(p);
+            }
+            _ => out.push(p),
+        }
+    }
+    if redistribute {
+        out.push(num(coeff));
+        out.extend(unfolded);
+        return product(out);
+    }
+    out.sort_by(|a, b| cmp_exprs(*a, *b));
+    unfolded.sort_by(|a, b| cmp_exprs(*a, *b));
+    let mut list: Vec<Expr> = Vec::with_capacity(out.len() + 2);
+    if !coeff.is_one() {
+        list.push(num(coeff));
+    }
+    list.extend(unfolded);
+    list.extend(out);
+    match list.len() {
+        0 => one(),
+        1 => list[0],
+        _ => Expr::intern(Node::Mul(list.into())),
+    }
+}
+
+/// `base ^ exponent`, canonical.
+pub fn pow(base: Expr, exponent: Expr) -> Expr {
+    if exponent.is_zero() || base.is_one() {
+        return one();
+    }
+    if exponent.is_one() {
+        return base;
+    }
+    let e = exponent.as_num();
+    let raw = || Expr::intern(Node::Pow(base, exponent));
+    match (base.node(), e) {
+        (Node::Num(b), Some(e)) => pow_numbers(b, e).unwrap_or_else(raw),
+        (Node::Pow(inner, e_in), Some(e)) => {
+            let combine = match e_in.as_num() {
+                // (x^a)^n = x^(a n) for integer n always.
+                _ if e.is_integer() => true,
+                // (x^(p/q))^r needs x >= 0 on both sides: the same domain.
+                Some(a) if !a.is_integer() => true,
+                // (x^k)^r with odd k: both sides are real exactly when x >= 0.
+                Some(a) => a.as_integer().is_some_and(|k| k % 2 != 0),
+                None => false,
+            };
+            if combine { pow(inner, product([e_in, exponent])) } else { raw() }
+        }
+        (Node::Mul(fs), Some(e)) if e.is_integer() => product(fs.iter().map(|&f| pow(f, exponent))),
+        _ => raw(),
+    }
+}
+
+fn pow_numbers(b: Rational, e: Rational) -> Option<Expr> {
+    if let Some(n) = e.as_integer() {
+        return b.checked_powi(n).map(num);
+    }
+    if b.is_zero() {
+        return (!e.is_negative()).then(zero);
+    }
+    if b.is_negative() {
+        return None;
+    }
+    // b^(n + f) = b^n * b^f with 0 < f < 1, so that the irrational part is always a proper root.
+    let n = e.numer().div_euclid(e.denom());
+    let f = e.checked_add(Rational::int(-n))?;
+    let q = u32::try_from(f.denom()).ok()?;
+    let root_part = match b.exact_root(q) {
+        Some(r) => num(r.checked_powi(f.numer())?),
+        None => Expr::intern(Node::Pow(num(b), num(f))),
+    };
+    if n == 0 {
+        Some(root_part)
+    } else {
+        Some(product([num(b.checked_powi(n)?), root_part]))
+    }
+}
+
+/// `base ^ n` for an integer `n`.
+pub fn powi(base: Expr, n: i64) -> Expr {
+    pow(base, int(n))
+}
+
+/// The square root, `x ^ (1/2)`.
+pub fn sqrt(x: Expr) -> Expr {
+    pow(x, num(Rational::HALF))
+}
+
+/// `f(x)`, with the identities that keep the canonical form small: values at 0, odd/even symmetry
+/// (`sin(-x) = -sin(x)`, `cos(-x) = cos(x)`), and `exp(ln x) = x`, `ln(exp x) = x`.
+pub fn call(f: Func, x: Expr) -> Expr {
+    if x.is_zero() {
+        match f {
+            Func::Sin | Func::Tan => return zero(),
+            Func::Cos | Func::Exp => return one(),
+            Func::Ln => {}
+        }
+    }
+    if f == Func::Ln && x.is_one() {
+        return zero();
+    }
+    let (c, _) = split_coefficient(x);
+    if c.is_negative() && matches!(f, Func::Sin | Func::Cos | Func::Tan) {
+        let flipped = call(f, neg(x));
+        return if f == Func::Cos { flipped } else { neg(flipped) };
+    }
+    let inverse = x.with_node(|n| match n {
+        Node::Call(Func::Ln, y) if f == Func::Exp => Some(*y),
+        Node::Call(Func::Exp, y) if f == Func::Ln => Some(*y),
+        _ => None,
+    });
+    inverse.unwrap_or_else(|| Expr::intern(Node::Call(f, x)))
+}
+
+/// `atan2(y, x)`, the angle of the point `(x, y)`.
+pub fn atan2(y: Expr, x: Expr) -> Expr {
+    if y.is_zero() && x.as_num().is_some_and(|r| !r.is_negative() && !r.is_zero()) {
+        return zero();
+    }
+    Expr::intern(Node::Atan2(y, x))
+}
+
+/// `-x`.
+pub fn neg(x: Expr) -> Expr {
+    product([num(Rational::MINUS_ONE), x])
+}
+
+/// `1 / x`.
+pub fn recip(x: Expr) -> Expr {
+    pow(x, num(Rational::MINUS_ONE))
+}
+
+impl Expr {
+    /// `self ^ e`.
+    pub fn pow(self, e: impl Into<Expr>) -> Expr {
+        pow(self, e.into())
+    }
+    /// `self ^ n` for an integer `n`.
+    pub fn powi(self, n: i64) -> Expr {
+        powi(self, n)
+    }
+    /// The square root.
+    pub fn sqrt(self) -> Expr {
+        sqrt(self)
+    }
+    /// The sine.
+    pub fn sin(self) -> Expr {
+        call(Func::Sin, self)
+    }
+    /// The cosine.
+    pub fn cos(self) -> Expr {
+        call(Func::Cos, self)
+    }
+    /// The tangent.
+    pub fn tan(self) -> Expr {
+        call(Func::Tan, self)
+    }
+    /// The exponential.
+    pub fn exp(self) -> Expr {
+        call(Func::Exp, self)
+    }
+    /// The natural logarithm.
+    pub fn ln(self) -> Expr {
+        call(Func::Ln, self)
+    }
+    /// The reciprocal.
+    pub fn recip(self) -> Expr {
+        recip(self)
+    }
+}
+
+impl From<i64> for Expr {
+    fn from(n: i64) -> Expr {
+        int(n)
+    }
+}
+
+impl From<i32> for Expr {
+    fn from(n: i32) -> Expr {
+        int(n as i64)
+    }
+}
+
+impl From<Rational> for Expr {
+    fn from(r: Rational) -> Expr {
+        num(r)
+    }
+}
+
+macro_rules! binary_operators {
+    ($($lhs:ty),*) => {$(
+        impl<R: Into<Expr>> Add<R> for $lhs {
+            type Output = Expr;
+            fn add(self, r: R) -> Expr { sum([Expr::from(self), r.into()]) }
+        }
+        impl<R: Into<Expr>> Sub<R> for $lhs {
+            type Output = Expr;
+            fn sub(self, r: R) -> Expr { sum([Expr::from(self), neg(r.into())]) }
+        }
+        impl<R: Into<Expr>> Mul<R> for $lhs {
+            type Output = Expr;
+            fn mul(self, r: R) -> Expr { product([Expr::from(self), r.into()]) }
+        }
+        impl<R: Into<Expr>> Div<R> for $lhs {
+            type Output = Expr;
+            fn div(self, r: R) -> Expr { product([Expr::from(self), recip(r.into())]) }
+        }
+        impl Neg for $lhs {
+            type Output = Expr;
+            fn neg(self) -> Expr { neg(Expr::from(self)) }
+        }
+    )*};
+}
+
+binary_operators!(Expr, crate::graph::Symbol);
+
+macro_rules! scalar_on_left {
+    ($($t:ty),*) => {$(
+        impl Add<Expr> for $t { type Output = Expr; fn add(self, r: Expr) -> Expr { Expr::from(self) + r } }
+        impl Sub<Expr> for $t { type Output = Expr; fn sub(self, r: Expr) -> Expr { Expr::from(self) - r } }
+        impl Mul<Expr> for $t { type Output = Expr; fn mul(self, r: Expr) -> Expr { Expr::from(self) * r } }
+        impl Div<Expr> for $t { type Output = Expr; fn div(self, r: Expr) -> Expr { Expr::from(self) / r } }
+    )*};
+}
+
+scalar_on_left!(i64, i32, Rational);

@@ -1,0 +1,71 @@
+//! The canonical order of operands: a total order on expressions that depends only on their
+//! structure and symbol names, never on arena positions, so that the same expression built in any
+//! order sorts (and therefore prints and emits) the same way.
+
+use std::cmp::Ordering;
+
+use crate::graph::{Expr, Node, Symbol, SymbolKind};
+
+fn kind_rank(k: SymbolKind) -> (u8, u8) {
+    match k {
+        SymbolKind::Parameter => (0, 0),
+        SymbolKind::Time => (1, 0),
+        SymbolKind::Coordinate { order } => (2, order),
+        SymbolKind::Input => (3, 0),
+        SymbolKind::Disturbance => (4, 0),
+        SymbolKind::Free => (5, 0),
+    }
+}
+
+/// Compares two symbols: by kind (parameters first), then by name, then by derivative order.
+pub fn cmp_symbols(a: Symbol, b: Symbol) -> Ordering {
+    if a == b {
+        return Ordering::Equal;
+    }
+    let (ka, kb) = (kind_rank(a.kind()), kind_rank(b.kind()));
+    ka.0.cmp(&kb.0).then_with(|| a.name().cmp(&b.name())).then(ka.1.cmp(&kb.1))
+}
+
+fn node_rank(n: &Node) -> u8 {
+    match n {
+        Node::Num(_) => 0,
+        Node::Sym(_) => 1,
+        Node::Pow(..) => 2,
+        Node::Mul(_) => 3,
+        Node::Add(_) => 4,
+        Node::Call(..) => 5,
+        Node::Atan2(..) => 6,
+    }
+}
+
+fn cmp_lists(a: &[Expr], b: &[Expr]) -> Ordering {
+    for (x, y) in a.iter().zip(b) {
+        let c = cmp_exprs(*x, *y);
+        if c != Ordering::Equal {
+            return c;
+        }
+    }
+    a.len().cmp(&b.len())
+}
+
+/// The canonical total order on expressions. Equal handles compare equal at once; otherwise the
+/// comparison walks the two structures.
+pub fn cmp_exprs(a: Expr, b: Expr) -> Ordering {
+    if a == b {
+        return Ordering::Equal;
+    }
+    let (na, nb) = (a.node(), b.node());
+    let r = node_rank(&na).cmp(&node_rank(&nb));
+    if r != Ordering::Equal {
+        return r;
+    }
+    match (&na, &nb) {
+        (Node::Num(x), Node::Num(y)) => x.cmp(y),
+        (Node::Sym(x), Node::Sym(y)) => cmp_symbols(*x, *y),
+        (Node::Pow(b1, e1), Node::Pow(b2, e2)) => cmp_exprs(*b1, *b2).then_with(|| cmp_exprs(*e1, *e2)),
+        (Node::Mul(x), Node::Mul(y)) | (Node::Add(x), Node::Add(y)) => cmp_lists(x, y),
+        (Node::Call(f, x), Node::Call(g, y)) => f.cmp(g).then_with(|| cmp_exprs(*x, *y)),
+        (Node::Atan2(y1, x1), Node::Atan2(y2, x2)) => cmp_exprs(*y1, *y2).then_with(|| cmp_exprs(*x1, *x2)),
+        _ => unreachable!("nodes of equal rank have the same variant"),
+    }
+}

@@ -1,0 +1,239 @@
+//! Exact rational constants, so that `4 m / 3` stays `4 m / 3` through every derivation.
+
+use std::cmp::Ordering;
+use std::fmt;
+
+/// A normalized fraction `num / den` with `den > 0` and `gcd(num, den) = 1`.
+///
+/// Arithmetic is checked: every operation returns `None` on overflow instead of wrapping, and the
+/// expression constructors then leave the operands unfolded (still exact, merely less simplified).
+#[derive(Clone, Copy, PartialEq, Eq, Hash, Debug)]
+pub struct Rational {
+    num: i128,
+    den: i128,
+}
+
+fn gcd(mut a: i128, mut b: i128) -> i128 {
+    a = a.abs();
+    b = b.abs();
+    while b != 0 {
+        let r = a % b;
+        a = b;
+        b = r;
+    }
+    a
+}
+
+impl Rational {
+    /// Zero.
+    pub const ZERO: Rational = Rational { num: 0, den: 1 };
+    /// One.
+    pub const ONE: Rational = Rational { num: 1, den: 1 };
+    /// Minus one.
+    pub const MINUS_ONE: Rational = Rational { num: -1, den: 1 };
+    /// One half, the exponent of a square root.
+    pub const HALF: Rational = Rational { num: 1, den: 2 };
+
+    /// The fraction `num / den`, normalized; `None` when `den` is zero.
+    pub fn new(num: i128, den: i128) -> Option<Rational> {
+        if den == 0 {
+            return None;
+        }
+        let g = gcd(num, den);
+        let (mut n, mut d) = (num / g, den / g);
+        if d < 0 {
+            n = n.checked_neg()?;
+            d = d.checked_neg()?;
+        }
+        Some(Rational { num: n, den: d })
+    }
+
+    /// The integer `n`.
+    pub const fn int(n: i128) -> Rational {
+        Rational { num: n, den: 1 }
+    }
+
+    /// The numerator (carries the sign).
+    pub fn numer(self) -> i128 {
+        self.num
+    }
+
+    /// The denominator (always positive).
+    pub fn denom(self) -> i128 {
+        self.den
+    }
+
+    /// Whether this is an integer.
+    pub fn is_integer(self) -> bool {
+        self.den == 1
+    }
+
+    /// The value as an integer, if it is one.
+    pub fn as_integer(self) -> Option<i128> {
+        self.is_integer().then_some(self.num)
+    }
+
+    /// Whether this is zero.
+    pub fn is_zero(self) -> bool {
+        self.num == 0
+    }
+
+    /// Whether this is one.
+    pub fn is_one(self) -> bool {
+        self.num == 1 && self.den == 1
+    }
+
+    /// Whether this is strictly negative.
+    pub fn is_negative(self) -> bool {
+        self.num < 0
+    }
+
+    /// Sum, `None` on overflow.
+    pub fn checked_add(self, o: Rational) -> Option<Rational> {
+        let g = gcd(self.den, o.den);
+        let l = (self.den / g).checked_mul(o.den)?;
+        let a = self.num.checked_mul(l / self.den)?;
+        let b = o.num.checked_mul(l / o.den)?;
+        Rational::new(a.checked_add(b)?, l)
+    }
+
+    /// Product, `None` on overflow.
+    pub fn checked_mul(self, o: Rational) -> Option<Rational> {
+        let g1 = gcd(self.num, o.den).max(1);
+        let g2 = gcd(o.num, self.den).max(1);
+        let n = (self.num / g1).checked_mul(o.num / g2)?;
+        let d = (self.den / g2).checked_mul(o.den / g1)?;
+        Rational::new(n, d)
+    }
+
+    /// Negation, `None` on overflow.
+    pub fn checked_neg(self) -> Option<Rational> {
+        Some(Rational { num: self.num.checked_neg()?, den: self.den })
+    }
+
+    /// Reciprocal; `None` for zero.
+    pub fn recip(self) -> Option<Rational> {
+        Rational::new(self.den, self.num)
+    }
+
+    /// Integer power, `None` on overflow or for `0^negative`.
+    pub fn checked_powi(self, e: i128) -> Option<Rational> {
+        let base = if e < 0 { self.recip()? } else { self };
+        let mut e = e.unsigned_abs();
+        if e > 256 {
+            return None;
+        }
+        let mut acc = Rational::ONE;
+        let mut b = base;
+        while e > 0 {
+            if e & 1 == 1 {
+                acc = acc.checked_mul(b)?;
+            }
+            e >>= 1;
+            if e > 0 {
+                b = b.checked_mul(b)?;
+            }
+        }
+        Some(acc)
+    }
+
+    /// The exact `q`-th root of a non-negative rational, if it has one.
+    pub fn exact_root(self, q: u32) -> Option<Rational> {
+        if self.num < 0 || q == 0 {
+            return None;
+        }
+        Some(Rational { num: int_root(self.num, q)?, den: int_root(self.den, q)? })
+    }
+
+    /// The nearest `f64`.
+    pub fn to_f64(self) -> f64 {
+        self.num as f64 / self.den as f64
+    }
+
+    /// Parses a Rust numeric literal's text (`2`, `0.35`, `1e-3`, `9.8_f64`) exactly, as a decimal.
+    pub fn from_decimal_str(text: &str) -> Option<Rational> {
+        let text: String = text.chars().filter(|&c| c != '_').collect();
+        let text = text.trim_end_matches("f64").trim_end_matches("f32");
+        let (mantissa, exponent) = match text.find(['e', 'E']) {
+            Some(i) => (&text[..i], text[i + 1..].parse::<i32>().ok()?),
+            None => (text, 0),
+        };
+        let (int_part, frac_part) = match mantissa.find('.') {
+            Some(i) => (&mantissa[..i], &mantissa[i + 1..]),
+            None => (mantissa, ""),
+        };
+        if int_part.is_empty() && frac_part.is_empty() {
+            return None;
+        }
+        let digits = format!("{int_part}{frac_part}");
+        if !digits.chars().all(|c| c.is_ascii_digit()) || digits.len() > 30 {
+            return None;
+        }
+        let n: i128 = digits.parse().ok()?;
+        let scale = exponent - frac_part.len() as i32;
+        let ten = Rational::int(10);
+        Rational::int(n).checked_mul(ten.checked_powi(scale as i128)?)
+    }
+}
+
+fn int_root(n: i128, q: u32) -> Option<i128> {
+    if n < 2 {
+        return Some(n);
+    }
+    let guess = (n as f64).powf(1.0 / q as f64).round() as i128;
+    (guess.saturating_sub(1)..=guess + 1).find(|&r| r.checked_pow(q) == Some(n))
+}
+
+impl Ord for Rational {
+    fn cmp(&self, o: &Self) -> Ordering {
+        // Cross-multiplication may overflow for huge values; fall back to f64 there.
+        match (self.num.checked_mul(o.den), o.num.checked_mul(self.den)) {
+            (Some(a), Some(b)) => a.cmp(&b),
+            _ => self.to_f64().total_cmp(&o.to_f64()),
+        }
+    }
+}
+
+impl PartialOrd for Rational {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+
+impl fmt::Display for Rational {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.den == 1 {
+            write!(f, "{}", self.num)
+        } else {
+            write!(f, "{}/{}", self.num, self.den)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn decimal_literals_are_exact() {
+        assert_eq!(Rational::from_decimal_str("0.35"), Rational::new(7, 20));
+        assert_eq!(Rational::from_decimal_str("9.8"), Rational::new(49, 5));
+        assert_eq!(Rational::from_decimal_str("1e-3"), Rational::new(1, 1000));
+        assert_eq!(Rational::from_decimal_str("2.5E2"), Rational::new(250, 1));
+        assert_eq!(Rational::from_decimal_str("1_000"), Rational::new(1000, 1));
+        assert_eq!(Rational::from_decimal_str("abc"), None);
+    }
+
+    #[test]
+    fn arithmetic_normalizes() {
+        let a = Rational::new(2, -4).unwrap();
+        assert_eq!((a.numer(), a.denom()), (-1, 2));
+        let b = Rational::new(1, 3).unwrap();
+        assert_eq!(a.checked_add(b), Rational::new(-1, 6));
+        assert_eq!(a.checked_mul(b), Rational::new(-1, 6));
+        assert_eq!(Rational::new(4, 9).unwrap().exact_root(2), Rational::new(2, 3));
+        assert_eq!(Rational::int(2).exact_root(2), None);
+        assert_eq!(Rational::int(2).checked_powi(-3), Rational::new(1, 8));
+        assert_eq!(Rational::int(i128::MAX).checked_add(Rational::ONE), None);
+    }
+}

@@ -1,0 +1,88 @@
+//! Substitution and traversal: replacing subexpressions, rebuilding through the canonical
+//! constructors, and asking which symbols an expression depends on.
+
+use std::collections::BTreeSet;
+
+use rustc_hash::{FxHashMap, FxHashSet};
+
+use crate::graph::{Expr, Node, Symbol};
+use crate::ops::{atan2, call, pow, product, sum};
+
+/// Rebuilds `e` bottom-up with `f` applied to every node after its children were rebuilt; `f`
+/// returns `None` to keep the rebuilt node. Memoized, so shared subexpressions are visited once.
+pub fn rewrite(e: Expr, f: &mut impl FnMut(Expr) -> Option<Expr>) -> Expr {
+    fn go(e: Expr, f: &mut impl FnMut(Expr) -> Option<Expr>, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
+        if let Some(&r) = memo.get(&e) {
+            return r;
+        }
+        let rebuilt = match e.node() {
+            Node::Num(_) | Node::Sym(_) => e,
+            Node::Add(ts) => sum(ts.iter().map(|&t| go(t, f, memo)).collect::<Vec<_>>()),
+            Node::Mul(fs) => product(fs.iter().map(|&t| go(t, f, memo)).collect::<Vec<_>>()),
+            Node::Pow(b, x) => pow(go(b, f, memo), go(x, f, memo)),
+            Node::Call(h, x) => call(h, go(x, f, memo)),
+            Node::Atan2(y, x) => atan2(go(y, f, memo), go(x, f, memo)),
+        };
+        let r = f(rebuilt).unwrap_or(rebuilt);
+        memo.insert(e, r);
+        r
+    }
+    go(e, f, &mut FxHashMap::default())
+}
+
+/// Replaces each symbol found in `map` by its expression, everywhere in `e`, simultaneously.
+pub fn substitute(e: Expr, map: &FxHashMap<Symbol, Expr>) -> Expr {
+    if map.is_empty() {
+        return e;
+    }
+    rewrite(e, &mut |x| x.as_symbol().and_then(|s| map.get(&s).copied()))
+}
+
+/// Every node reachable from `roots`, children before parents, each once, in a deterministic order
+/// (depth-first, children in canonical order).
+pub fn post_order(roots: &[Expr]) -> Vec<Expr> {
+    let mut seen = FxHashSet::default();
+    let mut out = Vec::new();
+    let mut stack: Vec<(Expr, bool)> = roots.iter().rev().map(|&r| (r, false)).collect();
+    while let Some((e, expanded)) = stack.pop() {
+        if expanded {
+            out.push(e);
+            continue;
+        }
+        if !seen.insert(e) {
+            continue;
+        }
+        stack.push((e, true));
+        let children = children(e);
+        stack.extend(children.into_iter().rev().filter(|c| !seen.contains(c)).map(|c| (c, false)));
+    }
+    out
+}
+
+/// The direct operands of a node.
+pub fn children(e: Expr) -> Vec<Expr> {
+    e.with_node(|n| match n {
+        Node::Num(_) | Node::Sym(_) => Vec::new(),
+        Node::Add(xs) | Node::Mul(xs) => xs.to_vec(),
+        Node::Pow(a, b) | Node::Atan2(a, b) => vec![*a, *b],
+        Node::Call(_, x) => vec![*x],
+    })
+}
+
+/// The symbols `e` depends on, in canonical symbol order.
+pub fn free_symbols(e: Expr) -> Vec<Symbol> {
+    let set: BTreeSet<Symbol> = post_order(&[e]).into_iter().filter_map(Expr::as_symbol).collect();
+    let mut v: Vec<Symbol> = set.into_iter().collect();
+    v.sort_by(|a, b| crate::order::cmp_symbols(*a, *b));
+    v
+}
+
+/// Whether `e` depends on `s`.
+pub fn depends_on(e: Expr, s: Symbol) -> bool {
+    post_order(&[e]).into_iter().any(|x| x.as_symbol() == Some(s))
+}
+
+/// The number of distinct nodes reachable from `roots` (the size of the shared DAG).
+pub fn dag_size(roots: &[Expr]) -> usize {
+    post_order(roots).len()
+}

@@ -1,0 +1,2 @@
+//! The `upright` command line.
+fn main() {}
