@@ -1,1 +1,8 @@
-//! Placeholder.
+//! The model language of upright.
+#![allow(missing_docs)]
+
+mod error;
+mod model;
+
+pub use error::{Location, ModelError};
+pub use model::{Body, Coordinate, Disturbance, Energy, Input, Model, Parameter};
