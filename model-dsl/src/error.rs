@@ -13,6 +13,8 @@ pub struct Location {
     pub column: usize,
     /// The offending text.
     pub text: String,
+    /// The whole source line `line`, so that the error can be shown in context.
+    pub source_line: String,
 }
 
 /// A problem with a model, with the place in the model file where one is known.
@@ -29,14 +31,42 @@ impl ModelError {
     pub fn plain(message: impl Into<String>) -> ModelError {
         ModelError { message: message.into(), location: None }
     }
+
+    /// An error at a place in a model file.
+    pub fn at(message: impl Into<String>, location: Location) -> ModelError {
+        ModelError { message: message.into(), location: Some(location) }
+    }
+
+    /// The 1-based (line, column), when the error has a location.
+    pub fn line_column(&self) -> Option<(usize, usize)> {
+        self.location.as_ref().map(|l| (l.line, l.column))
+    }
 }
 
 impl fmt::Display for ModelError {
+    /// `file:line:col: message`, then the source line with a caret under the offending text, in
+    /// the layout rustc uses, because that is what the people writing models read every day.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match &self.location {
-            Some(l) => write!(f, "{}:{}:{}: {} (at `{}`)", l.file, l.line, l.column, self.message, l.text),
-            None => write!(f, "{}", self.message),
+        let Some(l) = &self.location else {
+            return write!(f, "{}", self.message);
+        };
+        write!(f, "{}:{}:{}: {}", l.file, l.line, l.column, self.message)?;
+        if l.source_line.is_empty() && l.text.is_empty() {
+            return Ok(());
         }
+        let number = l.line.to_string();
+        let gutter = " ".repeat(number.len());
+        let line = l.source_line.trim_end();
+        // Tabs in the prefix are kept as tabs so that the caret lines up whatever the tab width.
+        let prefix: String = line
+            .chars()
+            .take(l.column.saturating_sub(1))
+            .map(|c| if c == '\t' { '\t' } else { ' ' })
+            .collect();
+        let available = line.chars().count().saturating_sub(l.column.saturating_sub(1));
+        let first_line_of_text = l.text.lines().next().unwrap_or("");
+        let width = first_line_of_text.chars().count().min(available).max(1);
+        write!(f, "\n{gutter} |\n{number} | {line}\n{gutter} | {prefix}{}", "^".repeat(width))
     }
 }
 

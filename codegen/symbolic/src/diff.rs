@@ -31,9 +31,9 @@ impl<F: FnMut(Symbol) -> Result<Expr, DiffError>> Differentiator<F> {
         if let Some(&r) = self.memo.get(&e) {
             return Ok(r);
         }
-        let r = match e.node() {
-            Node::Num(_) => zero(),
-            Node::Sym(s) => (self.leaf)(s)?,
+        let r = match &*e.shared() {
+            &Node::Num(_) => zero(),
+            &Node::Sym(s) => (self.leaf)(s)?,
             Node::Add(ts) => {
                 let parts = ts.iter().map(|&t| self.d(t)).collect::<Result<Vec<_>, _>>()?;
                 sum(parts)
@@ -50,7 +50,7 @@ impl<F: FnMut(Symbol) -> Result<Expr, DiffError>> Differentiator<F> {
                 }
                 sum(terms)
             }
-            Node::Pow(b, x) => {
+            &Node::Pow(b, x) => {
                 let db = self.d(b)?;
                 let dx = self.d(x)?;
                 let mut terms = Vec::with_capacity(2);
@@ -64,7 +64,7 @@ impl<F: FnMut(Symbol) -> Result<Expr, DiffError>> Differentiator<F> {
                 }
                 sum(terms)
             }
-            Node::Call(f, x) => {
+            &Node::Call(f, x) => {
                 let dx = self.d(x)?;
                 if dx.is_zero() {
                     zero()
@@ -79,7 +79,7 @@ impl<F: FnMut(Symbol) -> Result<Expr, DiffError>> Differentiator<F> {
                     product([outer, dx])
                 }
             }
-            Node::Atan2(y, x) => {
+            &Node::Atan2(y, x) => {
                 let (dy, dx) = (self.d(y)?, self.d(x)?);
                 if dy.is_zero() && dx.is_zero() {
                     zero()

@@ -17,17 +17,19 @@ pub enum EvalError {
 pub fn eval_many(roots: &[Expr], value: &dyn Fn(Symbol) -> Option<f64>) -> Result<Vec<f64>, EvalError> {
     let mut vals: FxHashMap<Expr, f64> = FxHashMap::default();
     for e in post_order(roots) {
-        let v = e.with_node(|n| -> Result<f64, EvalError> {
-            Ok(match n {
+        // The caller's `value` runs outside the arena's borrow: it may build expressions.
+        let v = match e.as_symbol() {
+            Some(s) => value(s).ok_or_else(|| EvalError::Unbound(crate::print::symbol_text(s)))?,
+            None => e.peek(|n| match n {
                 Node::Num(r) => r.to_f64(),
-                Node::Sym(s) => value(*s).ok_or_else(|| EvalError::Unbound(crate::print::symbol_text(*s)))?,
+                Node::Sym(_) => unreachable!("symbols are evaluated above"),
                 Node::Add(ts) => ts.iter().map(|t| vals[t]).sum(),
                 Node::Mul(fs) => fs.iter().map(|f| vals[f]).product(),
                 Node::Pow(b, x) => power(vals[b], vals[x], x.as_num()),
                 Node::Call(f, x) => f.apply(vals[x]),
                 Node::Atan2(y, x) => vals[y].atan2(vals[x]),
-            })
-        })?;
+            }),
+        };
         vals.insert(e, v);
     }
     Ok(roots.iter().map(|r| vals[r]).collect())

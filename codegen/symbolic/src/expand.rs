@@ -25,62 +25,85 @@ pub enum PolyError {
 /// expanded (up to the 16th power, past which the expression is left as it is). Arguments of
 /// functions and bases of other powers are expanded inside.
 pub fn expand(e: Expr) -> Expr {
-    fn go(e: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
-        if let Some(&r) = memo.get(&e) {
-            return r;
-        }
-        let r = match e.node() {
-            Node::Num(_) | Node::Sym(_) => e,
-            Node::Add(ts) => sum(ts.iter().map(|&t| go(t, memo)).collect::<Vec<_>>()),
-            Node::Mul(fs) => {
-                let parts: Vec<Expr> = fs.iter().map(|&f| go(f, memo)).collect();
-                distribute(&parts)
-            }
-            Node::Pow(b, x) => {
-                let (b, x) = (go(b, memo), go(x, memo));
-                match x.as_num().and_then(Rational::as_integer) {
-                    Some(n) if (2..=16).contains(&n) && is_sum(b) => {
-                        let copies = vec![b; n as usize];
-                        distribute(&copies)
-                    }
-                    _ => pow(b, x),
-                }
-            }
-            Node::Call(f, x) => call(f, go(x, memo)),
-            Node::Atan2(y, x) => atan2(go(y, memo), go(x, memo)),
-        };
-        memo.insert(e, r);
-        r
+    expand_in(e, &mut FxHashMap::default())
+}
+
+/// The highest integer power of a sum that is multiplied out.
+const MAX_EXPANDED_POWER: i128 = 16;
+
+fn expand_in(e: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
+    if let Some(&r) = memo.get(&e) {
+        return r;
     }
-    go(e, &mut FxHashMap::default())
+    let r = match &*e.shared() {
+        Node::Num(_) | Node::Sym(_) => e,
+        Node::Add(ts) => sum(ts.iter().map(|&t| expand_in(t, memo)).collect::<Vec<_>>()),
+        Node::Mul(fs) => {
+            let parts: Vec<Expr> = fs.iter().map(|&f| expand_in(f, memo)).collect();
+            distribute(&parts, memo)
+        }
+        &Node::Pow(b, x) => {
+            let (b, x) = (expand_in(b, memo), expand_in(x, memo));
+            match x.as_num().and_then(Rational::as_integer) {
+                Some(n) if (2..=MAX_EXPANDED_POWER).contains(&n) && is_sum(b) => {
+                    let copies = vec![b; n as usize];
+                    distribute(&copies, memo)
+                }
+                _ => pow(b, x),
+            }
+        }
+        &Node::Call(f, x) => call(f, expand_in(x, memo)),
+        &Node::Atan2(y, x) => atan2(expand_in(y, memo), expand_in(x, memo)),
+    };
+    memo.insert(e, r);
+    r
 }
 
 fn is_sum(e: Expr) -> bool {
-    e.with_node(|n| matches!(n, Node::Add(_)))
+    e.peek(|n| matches!(n, Node::Add(_)))
+}
+
+/// Whether a factor is a sum or a power of a sum that [`expand`] multiplies out.
+fn is_expandable_factor(f: Expr) -> bool {
+    f.peek(|n| match n {
+        Node::Add(_) => true,
+        Node::Pow(b, x) => {
+            is_sum(*b)
+                && x.as_num().and_then(Rational::as_integer).is_some_and(|n| (2..=MAX_EXPANDED_POWER).contains(&n))
+        }
+        _ => false,
+    })
 }
 
 fn terms_of(e: Expr) -> Vec<Expr> {
-    e.with_node(|n| match n {
+    e.peek(|n| match n {
         Node::Add(ts) => ts.to_vec(),
         _ => vec![e],
     })
 }
 
+/// The product of two expanded terms, expanded again when the canonical product recombined
+/// powers into a sum: `sqrt(s + 1) * sqrt(s + 1)` is `s + 1`, and `y (s + 1)` must be multiplied
+/// out for the result to be a polynomial in `s` term by term.
+fn multiply(a: Expr, t: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
+    let r = product([a, t]);
+    let recombined = r.peek(|n| match n {
+        Node::Mul(fs) => fs.iter().any(|&f| is_expandable_factor(f)),
+        Node::Pow(..) => is_expandable_factor(r),
+        _ => false,
+    });
+    if recombined { expand_in(r, memo) } else { r }
+}
+
 /// The product of already expanded factors, multiplied out.
-fn distribute(factors: &[Expr]) -> Expr {
+fn distribute(factors: &[Expr], memo: &mut FxHashMap<Expr, Expr>) -> Expr {
     let mut acc: Vec<Expr> = vec![num(Rational::ONE)];
     for &f in factors {
         let ts = terms_of(f);
-        if ts.len() == 1 {
-            for a in &mut acc {
-                *a = product([*a, f]);
-            }
-            continue;
-        }
         let mut next = Vec::with_capacity(acc.len() * ts.len());
         for &a in &acc {
             for &t in &ts {
-                next.push(product([a, t]));
+                next.push(multiply(a, t, memo));
             }
         }
         // Collect like terms as we go, so that repeated squaring does not blow up.
@@ -95,7 +118,7 @@ pub fn polynomial_coefficients(e: Expr, var: Symbol) -> Result<Vec<Expr>, PolyEr
     let mut by_degree: Vec<Vec<Expr>> = Vec::new();
     let v = var.expr();
     for term in terms_of(expand(e)) {
-        let factors = term.with_node(|n| match n {
+        let factors = term.peek(|n| match n {
             Node::Mul(fs) => fs.to_vec(),
             _ => vec![term],
         });
@@ -105,7 +128,7 @@ pub fn polynomial_coefficients(e: Expr, var: Symbol) -> Result<Vec<Expr>, PolyEr
             let power = if f == v {
                 Some(1)
             } else {
-                f.with_node(|n| match n {
+                f.peek(|n| match n {
                     Node::Pow(b, x) if *b == v => x.as_num().and_then(Rational::as_integer),
                     _ => None,
                 })

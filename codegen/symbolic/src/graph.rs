@@ -8,6 +8,7 @@
 
 use std::cell::RefCell;
 use std::marker::PhantomData;
+use std::rc::Rc;
 
 use rustc_hash::FxHashMap;
 
@@ -122,16 +123,54 @@ struct SymbolData {
     kind: SymbolKind,
 }
 
+/// Nodes are reference-counted so that [`Expr::with_node`] can hand one out without holding the
+/// arena's borrow: a caller's closure may then build expressions (which interns) without panicking.
 #[derive(Default)]
 struct Arena {
-    nodes: Vec<Node>,
-    index: FxHashMap<Node, u32>,
+    nodes: Vec<Rc<Node>>,
+    index: FxHashMap<Rc<Node>, u32>,
     symbols: Vec<SymbolData>,
-    symbol_index: FxHashMap<(String, SymbolKind), u32>,
+    // Keyed by kind first so that a lookup by `&str` needs no allocation.
+    symbol_index: FxHashMap<SymbolKind, FxHashMap<String, u32>>,
+}
+
+impl Arena {
+    fn symbol(&mut self, name: &str, kind: SymbolKind) -> u32 {
+        if let Some(&id) = self.symbol_index.get(&kind).and_then(|m| m.get(name)) {
+            return id;
+        }
+        let id = u32::try_from(self.symbols.len()).expect("more than 2^32 symbols");
+        self.symbols.push(SymbolData { name: name.to_string(), kind });
+        self.symbol_index.entry(kind).or_default().insert(name.to_string(), id);
+        id
+    }
 }
 
 thread_local! {
     static ARENA: RefCell<Arena> = RefCell::new(Arena::default());
+}
+
+/// A read-only view of the current thread's arena, for passes that walk many nodes (the canonical
+/// order) and would otherwise pay a thread-local lookup and a clone per node.
+pub(crate) struct View<'a>(&'a Arena);
+
+impl View<'_> {
+    /// The node behind `e`.
+    pub(crate) fn node(&self, e: Expr) -> &Node {
+        &self.0.nodes[e.id as usize]
+    }
+
+    /// The name and kind of `s`.
+    pub(crate) fn symbol(&self, s: Symbol) -> (&str, SymbolKind) {
+        let d = &self.0.symbols[s.id as usize];
+        (&d.name, d.kind)
+    }
+}
+
+/// Runs `f` with a view of the arena. `f` must not build expressions or symbols: the arena is
+/// borrowed for the duration, and interning would panic.
+pub(crate) fn with_view<R>(f: impl FnOnce(&View<'_>) -> R) -> R {
+    ARENA.with(|a| f(&View(&a.borrow())))
 }
 
 impl Expr {
@@ -143,7 +182,8 @@ impl Expr {
                 return Expr::from_id(id);
             }
             let id = u32::try_from(a.nodes.len()).expect("expression arena exceeds 2^32 nodes");
-            a.nodes.push(node.clone());
+            let node = Rc::new(node);
+            a.nodes.push(Rc::clone(&node));
             a.index.insert(node, id);
             Expr::from_id(id)
         })
@@ -155,11 +195,22 @@ impl Expr {
 
     /// The node behind this handle (a clone: nodes are small, children are handles).
     pub fn node(self) -> Node {
-        ARENA.with(|a| a.borrow().nodes[self.id as usize].clone())
+        self.peek(Node::clone)
     }
 
-    /// Runs `f` on the node without cloning it.
+    /// Runs `f` on the node without cloning it. `f` may build other expressions.
     pub fn with_node<R>(self, f: impl FnOnce(&Node) -> R) -> R {
+        f(&self.shared())
+    }
+
+    /// The node, shared: no deep clone, and no borrow of the arena held while the caller uses it.
+    pub(crate) fn shared(self) -> Rc<Node> {
+        ARENA.with(|a| Rc::clone(&a.borrow().nodes[self.id as usize]))
+    }
+
+    /// Runs `f` on the node while the arena is borrowed: cheaper than [`Expr::with_node`], but `f`
+    /// must not build expressions or symbols (interning would find the arena borrowed and panic).
+    pub(crate) fn peek<R>(self, f: impl FnOnce(&Node) -> R) -> R {
         ARENA.with(|a| f(&a.borrow().nodes[self.id as usize]))
     }
 
@@ -171,7 +222,7 @@ impl Expr {
 
     /// The constant value, if this is a number.
     pub fn as_num(self) -> Option<Rational> {
-        self.with_node(|n| match n {
+        self.peek(|n| match n {
             Node::Num(r) => Some(*r),
             _ => None,
         })
@@ -179,7 +230,7 @@ impl Expr {
 
     /// The symbol, if this is one.
     pub fn as_symbol(self) -> Option<Symbol> {
-        self.with_node(|n| match n {
+        self.peek(|n| match n {
             Node::Sym(s) => Some(*s),
             _ => None,
         })
@@ -205,17 +256,8 @@ impl std::fmt::Debug for Expr {
 impl Symbol {
     /// The symbol with this name and kind, created on first use.
     pub fn new(name: &str, kind: SymbolKind) -> Symbol {
-        ARENA.with(|a| {
-            let mut a = a.borrow_mut();
-            let key = (name.to_string(), kind);
-            if let Some(&id) = a.symbol_index.get(&key) {
-                return Symbol { id, _not_send: PhantomData };
-            }
-            let id = a.symbols.len() as u32;
-            a.symbols.push(SymbolData { name: name.to_string(), kind });
-            a.symbol_index.insert(key, id);
-            Symbol { id, _not_send: PhantomData }
-        })
+        let id = ARENA.with(|a| a.borrow_mut().symbol(name, kind));
+        Symbol { id, _not_send: PhantomData }
     }
 
     /// A model parameter.
@@ -261,20 +303,29 @@ impl Symbol {
     /// For a coordinate or one of its derivatives: the next time derivative (q -> q' -> q''),
     /// `None` past the acceleration or for any other kind.
     pub fn derivative(self) -> Option<Symbol> {
-        match self.kind() {
-            SymbolKind::Coordinate { order } if order < 2 => {
-                Some(Symbol::new(&self.name(), SymbolKind::Coordinate { order: order + 1 }))
-            }
-            _ => None,
-        }
+        self.with_order(|order| (order < 2).then_some(order + 1))
     }
 
     /// For a coordinate's velocity or acceleration: the coordinate itself.
     pub fn base_coordinate(self) -> Option<Symbol> {
-        match self.kind() {
-            SymbolKind::Coordinate { .. } => Some(Symbol::coordinate(&self.name())),
-            _ => None,
-        }
+        self.with_order(|_| Some(0))
+    }
+
+    /// For a coordinate or one of its derivatives: the same coordinate at the derivative order
+    /// `f` picks, looked up in one borrow of the arena (no allocation once it exists).
+    fn with_order(self, f: impl FnOnce(u8) -> Option<u8>) -> Option<Symbol> {
+        ARENA.with(|a| {
+            let mut a = a.borrow_mut();
+            let data = &a.symbols[self.id as usize];
+            let SymbolKind::Coordinate { order } = data.kind else { return None };
+            let target = f(order)?;
+            if target == order {
+                return Some(self);
+            }
+            let name = data.name.clone();
+            let id = a.symbol(&name, SymbolKind::Coordinate { order: target });
+            Some(Symbol { id, _not_send: PhantomData })
+        })
     }
 
     /// The symbol as an expression.

@@ -37,17 +37,38 @@ pub fn one() -> Expr {
 
 /// Splits a term into its numeric coefficient and the rest: `3 x y -> (3, x y)`.
 pub(crate) fn split_coefficient(t: Expr) -> (Rational, Expr) {
-    // The node is cloned rather than borrowed: building the rest interns a node, which needs the
-    // arena mutably.
-    match t.node() {
-        Node::Mul(fs) => match fs[0].as_num() {
-            Some(c) if fs.len() == 2 => (c, fs[1]),
-            Some(c) => (c, Expr::intern(Node::Mul(fs[1..].into()))),
-            None => (Rational::ONE, t),
-        },
-        Node::Num(r) => (r, one()),
-        _ => (Rational::ONE, t),
+    enum Split {
+        Whole,
+        Num(Rational),
+        Two(Rational, Expr),
+        Many(Rational, Box<[Expr]>),
     }
+    // The parts are copied out first: building the rest interns a node, which needs the arena
+    // mutably.
+    let split = t.peek(|n| match n {
+        Node::Mul(fs) => match fs[0].as_num() {
+            Some(c) if fs.len() == 2 => Split::Two(c, fs[1]),
+            Some(c) => Split::Many(c, fs[1..].into()),
+            None => Split::Whole,
+        },
+        Node::Num(r) => Split::Num(*r),
+        _ => Split::Whole,
+    });
+    match split {
+        Split::Whole => (Rational::ONE, t),
+        Split::Num(r) => (r, one()),
+        Split::Two(c, rest) => (c, rest),
+        Split::Many(c, rest) => (c, Expr::intern(Node::Mul(rest))),
+    }
+}
+
+/// The numeric coefficient of a term (`-3` for `-3 x y`), without building the rest.
+pub(crate) fn coefficient(t: Expr) -> Rational {
+    t.peek(|n| match n {
+        Node::Mul(fs) => fs[0].as_num().unwrap_or(Rational::ONE),
+        Node::Num(r) => *r,
+        _ => Rational::ONE,
+    })
 }
 
 /// `c * rest` for a `rest` that carries no coefficient of its own.
@@ -62,7 +83,7 @@ fn scaled(c: Rational, rest: Expr) -> Expr {
         return num(c);
     }
     let mut fs = vec![num(c)];
-    rest.with_node(|n| match n {
+    rest.peek(|n| match n {
         Node::Mul(inner) => fs.extend_from_slice(inner),
         _ => fs.push(rest),
     });
@@ -77,14 +98,22 @@ pub fn sum(terms: impl IntoIterator<Item = Expr>) -> Expr {
     let mut order: Vec<Expr> = Vec::new();
     let mut stack: Vec<Expr> = terms.into_iter().collect();
     while let Some(t) = stack.pop() {
-        let node = t.node();
-        match node {
-            Node::Add(inner) => stack.extend_from_slice(&inner),
-            Node::Num(r) => match constant.checked_add(r) {
+        // Nested sums are flattened in place, without cloning their operand lists.
+        let r = t.peek(|n| match n {
+            Node::Add(inner) => {
+                stack.extend_from_slice(inner);
+                None
+            }
+            Node::Num(r) => Some(Some(*r)),
+            _ => Some(None),
+        });
+        match r {
+            None => {}
+            Some(Some(r)) => match constant.checked_add(r) {
                 Some(c) => constant = c,
                 None => unfolded.push(t),
             },
-            _ => {
+            Some(None) => {
                 let (c, rest) = split_coefficient(t);
                 match coefficients.get_mut(&rest) {
                     Some(acc) => match acc.checked_add(c) {
@@ -127,9 +156,24 @@ pub fn product(factors: impl IntoIterator<Item = Expr>) -> Expr {
     let mut order: Vec<Expr> = Vec::new();
     let mut stack: Vec<Expr> = factors.into_iter().collect();
     while let Some(f) = stack.pop() {
-        let node = f.node();
-        let (base, exponent) = match node {
-            Node::Num(r) => {
+        enum Factor {
+            Flattened,
+            Num(Rational),
+            // `None` for an exponent of one, which cannot be interned inside the borrow.
+            Power(Expr, Option<Expr>),
+        }
+        let factor = f.peek(|n| match n {
+            Node::Num(r) => Factor::Num(*r),
+            Node::Mul(inner) => {
+                stack.extend_from_slice(inner);
+                Factor::Flattened
+            }
+            Node::Pow(b, e) => Factor::Power(*b, Some(*e)),
+            _ => Factor::Power(f, None),
+        });
+        let (base, exponent) = match factor {
+            Factor::Flattened => continue,
+            Factor::Num(r) => {
                 if r.is_zero() {
                     return zero();
                 }
@@ -139,12 +183,7 @@ pub fn product(factors: impl IntoIterator<Item = Expr>) -> Expr {
                 }
                 continue;
             }
-            Node::Mul(inner) => {
-                stack.extend_from_slice(&inner);
-                continue;
-            }
-            Node::Pow(b, e) => (b, e),
-            _ => (f, one()),
+            Factor::Power(b, e) => (b, e.unwrap_or_else(one)),
         };
         match exponents.get_mut(&base) {
             Some(list) => list.push(exponent),
@@ -159,8 +198,20 @@ pub fn product(factors: impl IntoIterator<Item = Expr>) -> Expr {
     for base in order {
         let list = &exponents[&base];
         let p = if list.len() == 1 { pow(base, list[0]) } else { pow(base, sum(list.iter().copied())) };
-        match p.node() {
-            Node::Num(r) => {
+        enum Power {
+            Num(Rational),
+            SameBase,
+            Other,
+        }
+        let power = p.peek(|n| match n {
+            Node::Num(r) => Power::Num(*r),
+            Node::Pow(b, _) if *b == base => Power::SameBase,
+            Node::Pow(..) | Node::Mul(_) => Power::Other,
+            _ if p == base => Power::SameBase,
+            _ => Power::Other,
+        });
+        match power {
+            Power::Num(r) => {
                 if r.is_zero() {
                     return zero();
                 }
@@ -169,13 +220,14 @@ pub fn product(factors: impl IntoIterator<Item = Expr>) -> Expr {
                     None => unfolded.push(p),
                 }
             }
-            Node::Mul(_) => {
-                // An integer power of a product was distributed: its factors may share bases with
-                // others here, so collect once more.
+            Power::Other => {
+                // The power simplified to something with another base: an integer power of a
+                // product was distributed, or `(x^2)^(1/2) * (x^2)^(1/2)` became `x^2`. Its
+                // factors may share bases with others here, so collect once more.
                 redistribute = true;
                 out.push(p);
             }
-            _ => out.push(p),
+            Power::SameBase => out.push(p),
         }
     }
     if redistribute {
@@ -220,24 +272,48 @@ pub fn pow(base: Expr, exponent: Expr) -> Expr {
                 Some(a) => a.as_integer().is_some_and(|k| k % 2 != 0),
                 None => false,
             };
-            if combine { pow(inner, product([e_in, exponent])) } else { raw() }
+            if combine {
+                pow(inner, product([e_in, exponent]))
+            } else {
+                split_fractional_power(base, e).unwrap_or_else(raw)
+            }
         }
         (Node::Mul(fs), Some(e)) if e.is_integer() => product(fs.iter().map(|&f| pow(f, exponent))),
+        (Node::Mul(_), Some(e)) => split_fractional_power(base, e).unwrap_or_else(raw),
         _ => raw(),
     }
 }
 
+/// `B^(n + f) = B^n * B^f` with `0 < f < 1`, for a base whose integer powers do not keep it as
+/// their base (a product distributes, `(x^2)^n` is `x^(2n)`); `None` when `n` is zero.
+///
+/// Such a base may then only carry a proper fractional exponent, which is what makes the form
+/// canonical: `B * sqrt(B)` (where `B` flattens into other factors) and `sqrt(B)^3` must be the
+/// same expression, as `2 * sqrt(2)` and `2^(3/2)` are.
+fn split_fractional_power(base: Expr, e: Rational) -> Option<Expr> {
+    let n = e.numer().div_euclid(e.denom());
+    let f = e.checked_add(Rational::int(n.checked_neg()?))?;
+    if n == 0 {
+        return None;
+    }
+    let whole = pow(base, num(Rational::int(n)));
+    Some(product([whole, Expr::intern(Node::Pow(base, num(f)))]))
+}
+
 fn pow_numbers(b: Rational, e: Rational) -> Option<Expr> {
+    if b.is_zero() && e.is_negative() {
+        // Division by zero has one canonical form, `0^-1`, whatever the exponent: otherwise
+        // `1 / (0 * 0)` and `(sqrt(0))^-2` would differ as handles while printing the same.
+        return Some(Expr::intern(Node::Pow(num(b), num(Rational::MINUS_ONE))));
+    }
     if let Some(n) = e.as_integer() {
         return b.checked_powi(n).map(num);
     }
     if b.is_zero() {
         return (!e.is_negative()).then(zero);
     }
-    if b.is_negative() {
-        return None;
-    }
-    // b^(n + f) = b^n * b^f with 0 < f < 1, so that the irrational part is always a proper root.
+    // b^(n + f) = b^n * b^f with 0 < f < 1, so that the irrational part is always a proper root
+    // (of a negative base too: its value is not real, but its form must still be canonical).
     let n = e.numer().div_euclid(e.denom());
     let f = e.checked_add(Rational::int(-n))?;
     let q = u32::try_from(f.denom()).ok()?;
@@ -275,12 +351,16 @@ pub fn call(f: Func, x: Expr) -> Expr {
     if f == Func::Ln && x.is_one() {
         return zero();
     }
-    let (c, _) = split_coefficient(x);
-    if c.is_negative() && matches!(f, Func::Sin | Func::Cos | Func::Tan) {
-        let flipped = call(f, neg(x));
-        return if f == Func::Cos { flipped } else { neg(flipped) };
+    if coefficient(x).is_negative() && matches!(f, Func::Sin | Func::Cos | Func::Tan) {
+        let flipped = neg(x);
+        // Only when negation really made the coefficient positive: with a coefficient that
+        // overflows on negation, flipping again would recurse forever.
+        if !coefficient(flipped).is_negative() {
+            let inner = call(f, flipped);
+            return if f == Func::Cos { inner } else { neg(inner) };
+        }
     }
-    let inverse = x.with_node(|n| match n {
+    let inverse = x.peek(|n| match n {
         Node::Call(Func::Ln, y) if f == Func::Exp => Some(*y),
         Node::Call(Func::Exp, y) if f == Func::Ln => Some(*y),
         _ => None,

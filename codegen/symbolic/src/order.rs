@@ -4,7 +4,7 @@
 
 use std::cmp::Ordering;
 
-use crate::graph::{Expr, Node, Symbol, SymbolKind};
+use crate::graph::{Expr, Node, Symbol, SymbolKind, View, with_view};
 
 fn kind_rank(k: SymbolKind) -> (u8, u8) {
     match k {
@@ -22,8 +22,16 @@ pub fn cmp_symbols(a: Symbol, b: Symbol) -> Ordering {
     if a == b {
         return Ordering::Equal;
     }
-    let (ka, kb) = (kind_rank(a.kind()), kind_rank(b.kind()));
-    ka.0.cmp(&kb.0).then_with(|| a.name().cmp(&b.name())).then(ka.1.cmp(&kb.1))
+    with_view(|v| cmp_symbols_in(v, a, b))
+}
+
+fn cmp_symbols_in(v: &View<'_>, a: Symbol, b: Symbol) -> Ordering {
+    if a == b {
+        return Ordering::Equal;
+    }
+    let ((na, ka), (nb, kb)) = (v.symbol(a), v.symbol(b));
+    let (ka, kb) = (kind_rank(ka), kind_rank(kb));
+    ka.0.cmp(&kb.0).then_with(|| na.cmp(nb)).then(ka.1.cmp(&kb.1))
 }
 
 fn node_rank(n: &Node) -> u8 {
@@ -38,34 +46,41 @@ fn node_rank(n: &Node) -> u8 {
     }
 }
 
-fn cmp_lists(a: &[Expr], b: &[Expr]) -> Ordering {
-    for (x, y) in a.iter().zip(b) {
-        let c = cmp_exprs(*x, *y);
-        if c != Ordering::Equal {
-            return c;
-        }
-    }
-    a.len().cmp(&b.len())
-}
-
 /// The canonical total order on expressions. Equal handles compare equal at once; otherwise the
 /// comparison walks the two structures.
 pub fn cmp_exprs(a: Expr, b: Expr) -> Ordering {
     if a == b {
         return Ordering::Equal;
     }
-    let (na, nb) = (a.node(), b.node());
-    let r = node_rank(&na).cmp(&node_rank(&nb));
+    // One borrow of the arena for the whole walk: this runs inside every sort of every sum and
+    // product, so it must not clone nodes or look up the thread-local per step.
+    with_view(|v| cmp_in(v, a, b))
+}
+
+fn cmp_in(v: &View<'_>, a: Expr, b: Expr) -> Ordering {
+    if a == b {
+        return Ordering::Equal;
+    }
+    let (na, nb) = (v.node(a), v.node(b));
+    let r = node_rank(na).cmp(&node_rank(nb));
     if r != Ordering::Equal {
         return r;
     }
-    match (&na, &nb) {
+    match (na, nb) {
         (Node::Num(x), Node::Num(y)) => x.cmp(y),
-        (Node::Sym(x), Node::Sym(y)) => cmp_symbols(*x, *y),
-        (Node::Pow(b1, e1), Node::Pow(b2, e2)) => cmp_exprs(*b1, *b2).then_with(|| cmp_exprs(*e1, *e2)),
-        (Node::Mul(x), Node::Mul(y)) | (Node::Add(x), Node::Add(y)) => cmp_lists(x, y),
-        (Node::Call(f, x), Node::Call(g, y)) => f.cmp(g).then_with(|| cmp_exprs(*x, *y)),
-        (Node::Atan2(y1, x1), Node::Atan2(y2, x2)) => cmp_exprs(*y1, *y2).then_with(|| cmp_exprs(*x1, *x2)),
+        (Node::Sym(x), Node::Sym(y)) => cmp_symbols_in(v, *x, *y),
+        (Node::Pow(b1, e1), Node::Pow(b2, e2)) => cmp_in(v, *b1, *b2).then_with(|| cmp_in(v, *e1, *e2)),
+        (Node::Mul(x), Node::Mul(y)) | (Node::Add(x), Node::Add(y)) => {
+            for (p, q) in x.iter().zip(y.iter()) {
+                let c = cmp_in(v, *p, *q);
+                if c != Ordering::Equal {
+                    return c;
+                }
+            }
+            x.len().cmp(&y.len())
+        }
+        (Node::Call(f, x), Node::Call(g, y)) => f.cmp(g).then_with(|| cmp_in(v, *x, *y)),
+        (Node::Atan2(y1, x1), Node::Atan2(y2, x2)) => cmp_in(v, *y1, *y2).then_with(|| cmp_in(v, *x1, *x2)),
         _ => unreachable!("nodes of equal rank have the same variant"),
     }
 }

@@ -4,7 +4,7 @@
 use std::fmt::{self, Write};
 
 use crate::graph::{Expr, Node, Symbol, SymbolKind};
-use crate::ops::split_coefficient;
+use crate::ops::coefficient;
 use crate::rational::Rational;
 
 const SUM: u8 = 1;
@@ -27,13 +27,13 @@ pub fn symbol_text(s: Symbol) -> String {
 }
 
 fn precedence(e: Expr) -> u8 {
-    e.with_node(|n| match n {
+    e.peek(|n| match n {
         Node::Num(r) if r.is_negative() => SUM,
         Node::Num(r) if !r.is_integer() => PRODUCT,
         Node::Num(_) | Node::Sym(_) | Node::Call(..) | Node::Atan2(..) => ATOM,
         Node::Add(_) => SUM,
         Node::Mul(_) => {
-            if split_coefficient(e).0.is_negative() {
+            if coefficient(e).is_negative() {
                 SUM
             } else {
                 PRODUCT
@@ -120,16 +120,15 @@ fn write_product(out: &mut String, factors: &[Expr]) {
 }
 
 fn write_expr(out: &mut String, e: Expr) {
-    match e.node() {
-        Node::Num(r) => {
+    match &*e.shared() {
+        &Node::Num(r) => {
             let _ = write!(out, "{r}");
         }
-        Node::Sym(s) => out.push_str(&symbol_text(s)),
+        &Node::Sym(s) => out.push_str(&symbol_text(s)),
         Node::Add(ts) => {
             for (i, &t) in ts.iter().enumerate() {
-                let (c, _) = split_coefficient(t);
                 if i > 0 {
-                    if c.is_negative() {
+                    if coefficient(t).is_negative() {
                         out.push_str(" - ");
                         write_prec(out, -t, PRODUCT);
                         continue;
@@ -140,7 +139,7 @@ fn write_expr(out: &mut String, e: Expr) {
             }
         }
         Node::Mul(fs) => write_product(out, &fs),
-        Node::Pow(b, x) => match x.as_num() {
+        &Node::Pow(b, x) => match x.as_num() {
             Some(r) if r == Rational::HALF => {
                 out.push_str("sqrt(");
                 write_expr(out, b);
@@ -153,13 +152,13 @@ fn write_expr(out: &mut String, e: Expr) {
                 write_prec(out, x, ATOM);
             }
         },
-        Node::Call(f, x) => {
+        &Node::Call(f, x) => {
             out.push_str(f.name());
             out.push('(');
             write_expr(out, x);
             out.push(')');
         }
-        Node::Atan2(y, x) => {
+        &Node::Atan2(y, x) => {
             out.push_str("atan2(");
             write_expr(out, y);
             out.push_str(", ");

@@ -13,15 +13,31 @@ pub struct Rational {
     den: i128,
 }
 
-fn gcd(mut a: i128, mut b: i128) -> i128 {
-    a = a.abs();
-    b = b.abs();
+/// The gcd of `|a|` and `|b|`, in `u128` because `|i128::MIN|` does not fit an `i128`.
+fn gcd(a: i128, b: i128) -> u128 {
+    let (mut a, mut b) = (a.unsigned_abs(), b.unsigned_abs());
     while b != 0 {
         let r = a % b;
         a = b;
         b = r;
     }
     a
+}
+
+/// The gcd as a divisor of `i128`s; `None` only for `2^127`, when both are `i128::MIN` or zero.
+fn gcd_i(a: i128, b: i128) -> Option<i128> {
+    i128::try_from(gcd(a, b)).ok()
+}
+
+/// The full 256-bit product of two `u128`, as `(high, low)`.
+fn wide_mul(a: u128, b: u128) -> (u128, u128) {
+    let (a1, a0) = (a >> 64, a & u64::MAX as u128);
+    let (b1, b0) = (b >> 64, b & u64::MAX as u128);
+    let (p00, p01, p10, p11) = (a0 * b0, a0 * b1, a1 * b0, a1 * b1);
+    let mid = (p00 >> 64) + (p01 & u64::MAX as u128) + (p10 & u64::MAX as u128);
+    let low = (p00 & u64::MAX as u128) | (mid << 64);
+    let high = p11 + (p01 >> 64) + (p10 >> 64) + (mid >> 64);
+    (high, low)
 }
 
 impl Rational {
@@ -39,8 +55,11 @@ impl Rational {
         if den == 0 {
             return None;
         }
-        let g = gcd(num, den);
-        let (mut n, mut d) = (num / g, den / g);
+        let (mut n, mut d) = match gcd_i(num, den) {
+            Some(g) => (num / g, den / g),
+            // Both are multiples of 2^127: `den` is `i128::MIN` and `num` is zero or the same.
+            None => (num.signum(), -1),
+        };
         if d < 0 {
             n = n.checked_neg()?;
             d = d.checked_neg()?;
@@ -90,7 +109,7 @@ impl Rational {
 
     /// Sum, `None` on overflow.
     pub fn checked_add(self, o: Rational) -> Option<Rational> {
-        let g = gcd(self.den, o.den);
+        let g = gcd_i(self.den, o.den)?;
         let l = (self.den / g).checked_mul(o.den)?;
         let a = self.num.checked_mul(l / self.den)?;
         let b = o.num.checked_mul(l / o.den)?;
@@ -99,8 +118,8 @@ impl Rational {
 
     /// Product, `None` on overflow.
     pub fn checked_mul(self, o: Rational) -> Option<Rational> {
-        let g1 = gcd(self.num, o.den).max(1);
-        let g2 = gcd(o.num, self.den).max(1);
+        let g1 = gcd_i(self.num, o.den)?.max(1);
+        let g2 = gcd_i(o.num, self.den)?.max(1);
         let n = (self.num / g1).checked_mul(o.num / g2)?;
         let d = (self.den / g2).checked_mul(o.den / g1)?;
         Rational::new(n, d)
@@ -170,7 +189,7 @@ impl Rational {
             return None;
         }
         let n: i128 = digits.parse().ok()?;
-        let scale = exponent - frac_part.len() as i32;
+        let scale = exponent.checked_sub(i32::try_from(frac_part.len()).ok()?)?;
         let ten = Rational::int(10);
         Rational::int(n).checked_mul(ten.checked_powi(scale as i128)?)
     }
@@ -180,16 +199,30 @@ fn int_root(n: i128, q: u32) -> Option<i128> {
     if n < 2 {
         return Some(n);
     }
+    if q == 1 {
+        return Some(n);
+    }
     let guess = (n as f64).powf(1.0 / q as f64).round() as i128;
-    (guess.saturating_sub(1)..=guess + 1).find(|&r| r.checked_pow(q) == Some(n))
+    (guess.saturating_sub(1)..=guess.saturating_add(1)).find(|&r| r.checked_pow(q) == Some(n))
 }
 
 impl Ord for Rational {
     fn cmp(&self, o: &Self) -> Ordering {
-        // Cross-multiplication may overflow for huge values; fall back to f64 there.
         match (self.num.checked_mul(o.den), o.num.checked_mul(self.den)) {
             (Some(a), Some(b)) => a.cmp(&b),
-            _ => self.to_f64().total_cmp(&o.to_f64()),
+            // Cross-multiplication overflowed: compare the exact 256-bit products, so that distinct
+            // values never compare equal (an f64 comparison would, and the canonical order would
+            // then depend on the order of construction).
+            _ => {
+                let sign = |r: &Rational| r.num.signum();
+                match sign(self).cmp(&sign(o)) {
+                    Ordering::Equal => {}
+                    unequal => return unequal,
+                }
+                let a = wide_mul(self.num.unsigned_abs(), o.den.unsigned_abs());
+                let b = wide_mul(o.num.unsigned_abs(), self.den.unsigned_abs());
+                if sign(self) < 0 { b.cmp(&a) } else { a.cmp(&b) }
+            }
         }
     }
 }
@@ -235,5 +268,37 @@ mod tests {
         assert_eq!(Rational::int(2).exact_root(2), None);
         assert_eq!(Rational::int(2).checked_powi(-3), Rational::new(1, 8));
         assert_eq!(Rational::int(i128::MAX).checked_add(Rational::ONE), None);
+    }
+
+    #[test]
+    fn extremes_do_not_panic() {
+        let min = Rational::new(i128::MIN, 1).unwrap();
+        assert_eq!(min.numer(), i128::MIN);
+        assert_eq!(Rational::new(i128::MIN, i128::MIN), Some(Rational::ONE));
+        assert_eq!(Rational::new(0, i128::MIN), Some(Rational::ZERO));
+        assert_eq!(Rational::new(1, i128::MIN), None);
+        assert_eq!(Rational::new(i128::MIN, -2), Rational::new(1 << 126, 1));
+        assert_eq!(min.checked_neg(), None);
+        assert_eq!(min.recip(), None);
+        assert_eq!(Rational::int(-2).checked_powi(127), Some(min));
+        assert_eq!(min.checked_mul(Rational::new(1, 3).unwrap()), Rational::new(i128::MIN, 3));
+        assert_eq!(min.checked_add(min), None);
+        assert_eq!(Rational::int(i128::MAX).exact_root(1), Some(Rational::int(i128::MAX)));
+        assert_eq!(Rational::int(i128::MAX).exact_root(2), None);
+        assert_eq!(Rational::from_decimal_str("1e-2147483648"), None);
+        assert_eq!(Rational::from_decimal_str("1e2147483647"), None);
+    }
+
+    #[test]
+    fn order_is_exact_for_huge_values() {
+        let big = i128::MAX;
+        let a = Rational::new(big, big - 1).unwrap();
+        let b = Rational::new(big - 1, big - 2).unwrap();
+        assert!(a < b, "1 + 1/(n-1) < 1 + 1/(n-2)");
+        assert!(a.checked_neg().unwrap() > b.checked_neg().unwrap());
+        assert_eq!(a.cmp(&a), Ordering::Equal);
+        assert!(Rational::int(i128::MIN) < Rational::new(i128::MIN + 1, big).unwrap());
+        let (h, l) = wide_mul(u128::MAX, u128::MAX);
+        assert_eq!((h, l), (u128::MAX - 1, 1));
     }
 }

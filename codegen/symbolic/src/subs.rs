@@ -15,13 +15,13 @@ pub fn rewrite(e: Expr, f: &mut impl FnMut(Expr) -> Option<Expr>) -> Expr {
         if let Some(&r) = memo.get(&e) {
             return r;
         }
-        let rebuilt = match e.node() {
-            Node::Num(_) | Node::Sym(_) => e,
+        let rebuilt = match &*e.shared() {
+            &Node::Num(_) | &Node::Sym(_) => e,
             Node::Add(ts) => sum(ts.iter().map(|&t| go(t, f, memo)).collect::<Vec<_>>()),
             Node::Mul(fs) => product(fs.iter().map(|&t| go(t, f, memo)).collect::<Vec<_>>()),
-            Node::Pow(b, x) => pow(go(b, f, memo), go(x, f, memo)),
-            Node::Call(h, x) => call(h, go(x, f, memo)),
-            Node::Atan2(y, x) => atan2(go(y, f, memo), go(x, f, memo)),
+            &Node::Pow(b, x) => pow(go(b, f, memo), go(x, f, memo)),
+            &Node::Call(h, x) => call(h, go(x, f, memo)),
+            &Node::Atan2(y, x) => atan2(go(y, f, memo), go(x, f, memo)),
         };
         let r = f(rebuilt).unwrap_or(rebuilt);
         memo.insert(e, r);
@@ -30,12 +30,30 @@ pub fn rewrite(e: Expr, f: &mut impl FnMut(Expr) -> Option<Expr>) -> Expr {
     go(e, f, &mut FxHashMap::default())
 }
 
-/// Replaces each symbol found in `map` by its expression, everywhere in `e`, simultaneously.
+/// Replaces each symbol found in `map` by its expression, everywhere in `e`, simultaneously: a
+/// replacement is never itself substituted into, even when simplification turns it into a symbol
+/// of `map` (with `{q: sqrt(a), a: 0}`, `q^2` becomes `a`, not `0`).
 pub fn substitute(e: Expr, map: &FxHashMap<Symbol, Expr>) -> Expr {
+    fn go(e: Expr, map: &FxHashMap<Symbol, Expr>, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
+        if let Some(&r) = memo.get(&e) {
+            return r;
+        }
+        let r = match &*e.shared() {
+            Node::Num(_) => e,
+            Node::Sym(s) => map.get(s).copied().unwrap_or(e),
+            Node::Add(ts) => sum(ts.iter().map(|&t| go(t, map, memo)).collect::<Vec<_>>()),
+            Node::Mul(fs) => product(fs.iter().map(|&t| go(t, map, memo)).collect::<Vec<_>>()),
+            &Node::Pow(b, x) => pow(go(b, map, memo), go(x, map, memo)),
+            &Node::Call(h, x) => call(h, go(x, map, memo)),
+            &Node::Atan2(y, x) => atan2(go(y, map, memo), go(x, map, memo)),
+        };
+        memo.insert(e, r);
+        r
+    }
     if map.is_empty() {
         return e;
     }
-    rewrite(e, &mut |x| x.as_symbol().and_then(|s| map.get(&s).copied()))
+    go(e, map, &mut FxHashMap::default())
 }
 
 /// Every node reachable from `roots`, children before parents, each once, in a deterministic order
@@ -61,7 +79,7 @@ pub fn post_order(roots: &[Expr]) -> Vec<Expr> {
 
 /// The direct operands of a node.
 pub fn children(e: Expr) -> Vec<Expr> {
-    e.with_node(|n| match n {
+    e.peek(|n| match n {
         Node::Num(_) | Node::Sym(_) => Vec::new(),
         Node::Add(xs) | Node::Mul(xs) => xs.to_vec(),
         Node::Pow(a, b) | Node::Atan2(a, b) => vec![*a, *b],

@@ -1,0 +1,311 @@
+//! From a model to its equations: Euler-Lagrange (18)-(19), the partial feedback linearization
+//! blocks of (21), the input that realizes a commanded actuated acceleration (23), and the internal
+//! dynamics (7), (24)-(26) with their Jacobians.
+
+use model_dsl::{Model, ModelError};
+use symbolic::{Expr, Symbol, SymbolKind, depends_on, free_symbols, partial, product, sum, zero};
+
+use crate::program::Program;
+
+/// Why a model's equations could not be derived.
+#[derive(Debug, thiserror::Error)]
+pub enum DeriveError {
+    /// The model itself is inconsistent (energy, bodies, ...).
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// The model is outside what the tracking construction supports, with the reason.
+    #[error("model `{model}`: {reason}")]
+    Unsupported {
+        /// The model's name.
+        model: String,
+        /// What is not supported, and what to do instead.
+        reason: String,
+    },
+}
+
+/// Everything symbolic about one model, as expressions over its symbols.
+///
+/// Notation follows the paper: `D q'' + b(q, q') = Q`, where `b = C(q, q') q' + G(q)` collects the
+/// Coriolis, centrifugal and gravity terms and `Q = B u + Q0` the generalized forces (inputs `u`
+/// through `B`, and `Q0`: friction, other forces and disturbance channels).
+#[derive(Clone, Debug)]
+pub struct Equations {
+    /// The model they come from.
+    pub model: Model,
+    /// Kinetic energy T(q, q').
+    pub kinetic: Expr,
+    /// Potential energy V(q).
+    pub potential: Expr,
+    /// Mass matrix D(q) of (19), `D_ij = d^2 T / dq'_i dq'_j`.
+    pub mass_matrix: Vec<Vec<Expr>>,
+    /// Gravity terms G(q) = dV/dq of (19).
+    pub gravity: Vec<Expr>,
+    /// Coriolis and centrifugal terms C(q, q') q' of (19).
+    pub coriolis: Vec<Expr>,
+    /// Input matrix `B = dQ/du` (n x k).
+    pub input_matrix: Vec<Vec<Expr>>,
+    /// Input-free generalized forces Q0(q, q', v_f): friction, disturbances, other forces.
+    pub other_forces: Vec<Expr>,
+    /// Indices of the actuated coordinates (in input order: input j drives `actuated[j]`).
+    pub actuated: Vec<usize>,
+    /// Indices of the unactuated coordinates, in coordinate order.
+    pub unactuated: Vec<usize>,
+}
+
+impl Equations {
+    /// Derives the Euler-Lagrange equations (18) of `model`.
+    pub fn derive(model: &Model) -> Result<Equations, DeriveError> {
+        // Expanded, the energy's monomials collect (the beam's integral leaves L^3 / L^3 factors
+        // that only cancel once multiplied out), and every derivative below is smaller for it.
+        let (kinetic, potential) = model.energies()?;
+        let (kinetic, potential) = (symbolic::expand(kinetic), symbolic::expand(potential));
+        let q = model.q();
+        let qd = model.qd();
+        let n = q.len();
+        let unsupported = |reason: String| DeriveError::Unsupported { model: model.name.clone(), reason };
+
+        if depends_on_time(kinetic) || depends_on_time(potential) {
+            return Err(unsupported("the energy depends on time explicitly; only autonomous models are supported".into()));
+        }
+        let momenta: Vec<Expr> = qd.iter().map(|&v| partial(kinetic, v)).collect();
+        let mass_matrix: Vec<Vec<Expr>> =
+            momenta.iter().map(|&p| qd.iter().map(|&v| partial(p, v)).collect()).collect();
+        let gravity: Vec<Expr> = q.iter().map(|&s| partial(potential, s)).collect();
+        // d/dt (dT/dq'_i) - dT/dq_i with q'' = 0: sum_j dp_i/dq_j q'_j - dT/dq_i.
+        let coriolis: Vec<Expr> = (0..n)
+            .map(|i| {
+                let mut terms: Vec<Expr> = (0..n).map(|j| partial(momenta[i], q[j]) * qd[j]).collect();
+                terms.push(-partial(kinetic, q[i]));
+                sum(terms)
+            })
+            .collect();
+
+        // Generalized forces: inputs, disturbance channels, friction (Rayleigh), other forces.
+        let mut forces: Vec<Vec<Expr>> = vec![Vec::new(); n];
+        for input in &model.inputs {
+            forces[input.coordinate].push(input.symbol.expr());
+        }
+        for d in &model.disturbances {
+            forces[d.coordinate].push(d.symbol.expr());
+        }
+        for (i, f) in &model.forces {
+            forces[*i].push(*f);
+        }
+        if let Some(r) = model.rayleigh {
+            for (i, &v) in qd.iter().enumerate() {
+                forces[i].push(-partial(r, v));
+            }
+        }
+        let forces: Vec<Expr> = forces.into_iter().map(sum).collect();
+        if forces.iter().any(|&f| depends_on_time(f)) {
+            return Err(unsupported("a generalized force depends on time explicitly; model time-varying forces as disturbance channels".into()));
+        }
+        let inputs: Vec<Symbol> = model.inputs.iter().map(|i| i.symbol).collect();
+        let input_matrix: Vec<Vec<Expr>> =
+            forces.iter().map(|&f| inputs.iter().map(|&u| partial(f, u)).collect()).collect();
+        let input_values: Vec<(Symbol, Expr)> = inputs.iter().map(|&u| (u, zero())).collect();
+        let other_forces: Vec<Expr> = forces
+            .iter()
+            .map(|&f| symbolic::substitute(f, &input_values.iter().copied().collect()))
+            .collect();
+        for row in &input_matrix {
+            for &entry in row {
+                if inputs.iter().any(|&u| depends_on(entry, u)) {
+                    return Err(unsupported("an input enters the generalized forces nonlinearly".into()));
+                }
+            }
+        }
+
+        let actuated: Vec<usize> = model.inputs.iter().map(|i| i.coordinate).collect();
+        let unactuated: Vec<usize> = (0..n).filter(|i| !actuated.contains(i)).collect();
+        for (j, &a) in actuated.iter().enumerate() {
+            if actuated[..j].contains(&a) {
+                return Err(unsupported(format!(
+                    "two inputs act on coordinate `{}`; each actuated coordinate takes exactly one input",
+                    model.coords[a].name
+                )));
+            }
+        }
+        // Partial feedback linearization solves the actuated rows for u: the inputs must not reach
+        // the unactuated rows, and input j must reach only its own coordinate.
+        for (i, row) in input_matrix.iter().enumerate() {
+            for (j, &b) in row.iter().enumerate() {
+                let own = actuated[j] == i;
+                if !own && !b.is_zero() {
+                    return Err(unsupported(format!(
+                        "input `{}` reaches coordinate `{}` as well as its own; only collocated inputs are supported",
+                        model.inputs[j].name, model.coords[i].name
+                    )));
+                }
+            }
+        }
+        let mut outputs = model.outputs.clone();
+        outputs.sort_unstable();
+        let mut act_sorted = actuated.clone();
+        act_sorted.sort_unstable();
+        if outputs != act_sorted {
+            return Err(unsupported(
+                "the outputs must be exactly the actuated coordinates (collocated partial feedback linearization)".into(),
+            ));
+        }
+
+        Ok(Equations {
+            model: model.clone(),
+            kinetic,
+            potential,
+            mass_matrix,
+            gravity,
+            coriolis,
+            input_matrix,
+            other_forces,
+            actuated,
+            unactuated,
+        })
+    }
+
+    /// `b = C q' + G`, the velocity and gravity terms.
+    pub fn bias(&self) -> Vec<Expr> {
+        self.coriolis.iter().zip(&self.gravity).map(|(&c, &g)| c + g).collect()
+    }
+
+    /// The full generalized force `Q = B u + Q0`.
+    pub fn forces(&self) -> Vec<Expr> {
+        let inputs: Vec<Symbol> = self.model.inputs.iter().map(|i| i.symbol).collect();
+        self.input_matrix
+            .iter()
+            .zip(&self.other_forces)
+            .map(|(row, &q0)| sum(row.iter().zip(&inputs).map(|(&b, &u)| b * u).chain([q0])))
+            .collect()
+    }
+
+    /// The explicit accelerations q'' = D^-1 (Q - b) of (19), as a program and its outputs.
+    pub fn accelerations(&self) -> (Program, Vec<Expr>) {
+        let mut p = Program::new("");
+        let rhs: Vec<Expr> = self.forces().iter().zip(self.bias()).map(|(&f, b)| f - b).collect();
+        let x = p.ldl_solve("m", &self.mass_matrix, &[rhs]);
+        (p, x.into_iter().next().unwrap_or_default())
+    }
+
+    /// The blocks of (21): `q''_a = H11 u + H12`, `q''_u = H21 u + H22`, as a program and the
+    /// outputs `(H11, H12, H21, H22)`.
+    pub fn h_blocks(&self) -> (Program, HBlocks) {
+        let mut p = Program::new("");
+        let k = self.actuated.len();
+        let mut rhs: Vec<Vec<Expr>> = (0..k).map(|j| self.input_matrix.iter().map(|row| row[j]).collect()).collect();
+        rhs.push(self.other_forces.iter().zip(self.bias()).map(|(&f, b)| f - b).collect());
+        let cols = p.ldl_solve("m", &self.mass_matrix, &rhs);
+        let pick = |rows: &[usize], col: &[Expr]| rows.iter().map(|&i| col[i]).collect::<Vec<_>>();
+        let h11 = self.actuated.iter().map(|&i| (0..k).map(|j| cols[j][i]).collect()).collect();
+        let h21 = self.unactuated.iter().map(|&i| (0..k).map(|j| cols[j][i]).collect()).collect();
+        let h12 = pick(&self.actuated, &cols[k]);
+        let h22 = pick(&self.unactuated, &cols[k]);
+        (p, HBlocks { h11, h12, h21, h22 })
+    }
+
+    /// The internal dynamics with `q''_a = v` imposed: `q''_u = -D_uu^-1 (D_ua v + b_u - Q_u)`,
+    /// bound in `p` (`Q_u` holds no input: the inputs are collocated). Returns `q''_u`.
+    fn unactuated_accelerations(&self, p: &mut Program, v: &[Expr]) -> Vec<Expr> {
+        let (a, u) = (&self.actuated, &self.unactuated);
+        let d = &self.mass_matrix;
+        let duu: Vec<Vec<Expr>> = u.iter().map(|&i| u.iter().map(|&j| d[i][j]).collect()).collect();
+        let bias = self.bias();
+        let rhs: Vec<Expr> = u
+            .iter()
+            .map(|&i| {
+                let dua_v = a.iter().zip(v).map(|(&j, &vj)| d[i][j] * vj);
+                self.other_forces[i] - bias[i] - sum(dua_v)
+            })
+            .collect();
+        p.ldl_solve("u", &duu, &[rhs]).into_iter().next().unwrap_or_default()
+    }
+
+    /// The internal dynamics `zeta' = s(zeta, xi, v)` of (7)/(26), with `zeta` the unactuated
+    /// coordinates interleaved with their velocities (`X, X', Y, Y'`) and `xi` the actuated ones
+    /// likewise. Returns the program and `s`.
+    pub fn internal_dynamics(&self, v: &[Expr]) -> (Program, Vec<Expr>) {
+        let mut p = Program::new("");
+        let qu_dd = self.unactuated_accelerations(&mut p, v);
+        let qd = self.model.qd();
+        let s = self.unactuated.iter().zip(qu_dd).flat_map(|(&i, acc)| [qd[i].expr(), acc]).collect();
+        (p, s)
+    }
+
+    /// The input that realizes `q''_a = v` (23): `u = B_a^-1 (D_aa v + D_au q''_u + b_a - Q0_a)`,
+    /// with `q''_u` from the internal dynamics. Returns the program and `u`.
+    pub fn input_for(&self, v: &[Expr]) -> (Program, Vec<Expr>) {
+        let mut p = Program::new("");
+        let qu_dd = self.unactuated_accelerations(&mut p, v);
+        let d = &self.mass_matrix;
+        let bias = self.bias();
+        let u = self
+            .actuated
+            .iter()
+            .enumerate()
+            .map(|(j, &i)| {
+                let mut t: Vec<Expr> = self.actuated.iter().zip(v).map(|(&c, &vc)| d[i][c] * vc).collect();
+                t.extend(self.unactuated.iter().zip(&qu_dd).map(|(&c, &acc)| d[i][c] * acc));
+                t.push(bias[i]);
+                t.push(-self.other_forces[i]);
+                sum(t) / self.input_matrix[i][j]
+            })
+            .collect();
+        (p, u)
+    }
+
+    /// The internal dynamics and their Jacobians with respect to `zeta`, `xi` and `v`, everywhere.
+    /// Returns the program, `s`, and the three Jacobians (rows: entries of `s`).
+    pub fn internal_jacobians(&self, v: &[Symbol]) -> (Program, Vec<Expr>, [Vec<Vec<Expr>>; 3]) {
+        let v_exprs: Vec<Expr> = v.iter().map(|s| s.expr()).collect();
+        let (mut p, s) = self.internal_dynamics(&v_exprs);
+        let (zeta, xi) = (self.zeta_symbols(), self.xi_symbols());
+        let jac = |p: &mut Program, vars: &[Symbol]| -> Vec<Vec<Expr>> {
+            s.iter().map(|&e| vars.iter().map(|&var| p.derivative(e, var)).collect()).collect()
+        };
+        let jz = jac(&mut p, &zeta);
+        let jx = jac(&mut p, &xi);
+        let jv = jac(&mut p, v);
+        (p, s, [jz, jx, jv])
+    }
+
+    /// `zeta`: the unactuated coordinates interleaved with their velocities.
+    pub fn zeta_symbols(&self) -> Vec<Symbol> {
+        self.interleaved(&self.unactuated)
+    }
+
+    /// `xi`: the actuated coordinates (the outputs) interleaved with their velocities.
+    pub fn xi_symbols(&self) -> Vec<Symbol> {
+        self.interleaved(&self.actuated)
+    }
+
+    fn interleaved(&self, idx: &[usize]) -> Vec<Symbol> {
+        let coords = &self.model.coords;
+        idx.iter().flat_map(|&i| [coords[i].symbol, coords[i].velocity()]).collect()
+    }
+
+    /// The symbols of the commanded actuated accelerations `v` (named after the coordinates).
+    pub fn v_symbols(&self) -> Vec<Symbol> {
+        self.actuated.iter().map(|&i| Symbol::free(&format!("v_{}", self.model.coords[i].name))).collect()
+    }
+
+    /// The product `B u` for inputs `u` (used by tests).
+    pub fn input_forces(&self, u: &[Expr]) -> Vec<Expr> {
+        self.input_matrix.iter().map(|row| sum(row.iter().zip(u).map(|(&b, &x)| product([b, x])))).collect()
+    }
+}
+
+/// The four blocks of (21), in the paper's names.
+#[derive(Clone, Debug)]
+pub struct HBlocks {
+    /// `dq''_a / du` (k x k).
+    pub h11: Vec<Vec<Expr>>,
+    /// The input-free part of `q''_a` (k).
+    pub h12: Vec<Expr>,
+    /// `dq''_u / du` (u x k).
+    pub h21: Vec<Vec<Expr>>,
+    /// The input-free part of `q''_u` (u).
+    pub h22: Vec<Expr>,
+}
+
+fn depends_on_time(e: Expr) -> bool {
+    free_symbols(e).into_iter().any(|s| s.kind() == SymbolKind::Time)
+}

@@ -1,0 +1,520 @@
+//! Rust emission: expressions and straight-line programs to tokens with `quote`, every
+//! subexpression used more than once bound once with `let` (the hash-consed graph makes common
+//! subexpressions plain to see: a node with two parents is one).
+
+use proc_macro2::{Ident, Literal, Span, TokenStream};
+use quote::quote;
+use rustc_hash::{FxHashMap, FxHashSet};
+use symbolic::{Expr, Func, Node, Rational, Symbol, SymbolKind, children, free_symbols, post_order};
+
+use crate::names::rust_name;
+use crate::program::Program;
+
+/// The shape of what a function returns.
+#[derive(Clone, Debug)]
+pub enum Output {
+    /// One number.
+    Scalar(Expr),
+    /// `[f64; n]`.
+    Vector(Vec<Expr>),
+    /// `[[f64; c]; r]`, row-major.
+    Matrix(Vec<Vec<Expr>>),
+    /// A tuple of the above.
+    Tuple(Vec<Output>),
+}
+
+impl Output {
+    fn flatten(&self, out: &mut Vec<Expr>) {
+        match self {
+            Output::Scalar(e) => out.push(*e),
+            Output::Vector(v) => out.extend(v),
+            Output::Matrix(m) => m.iter().for_each(|r| out.extend(r)),
+            Output::Tuple(t) => t.iter().for_each(|o| o.flatten(out)),
+        }
+    }
+
+    fn ty(&self) -> TokenStream {
+        match self {
+            Output::Scalar(_) => quote!(f64),
+            Output::Vector(v) => {
+                let n = Literal::usize_unsuffixed(v.len());
+                quote!([f64; #n])
+            }
+            Output::Matrix(m) => {
+                let r = Literal::usize_unsuffixed(m.len());
+                let c = Literal::usize_unsuffixed(m.first().map_or(0, Vec::len));
+                quote!([[f64; #c]; #r])
+            }
+            Output::Tuple(t) => {
+                let tys = t.iter().map(Output::ty);
+                quote!((#(#tys),*))
+            }
+        }
+    }
+
+    fn value(&self, em: &Emitter) -> TokenStream {
+        match self {
+            Output::Scalar(e) => em.expr(*e),
+            Output::Vector(v) => {
+                let xs = v.iter().map(|&e| em.expr(e));
+                quote!([#(#xs),*])
+            }
+            Output::Matrix(m) => {
+                let rows = m.iter().map(|r| {
+                    let xs = r.iter().map(|&e| em.expr(e));
+                    quote!([#(#xs),*])
+                });
+                quote!([#(#rows),*])
+            }
+            Output::Tuple(t) => {
+                let xs = t.iter().map(|o| o.value(em));
+                quote!((#(#xs),*))
+            }
+        }
+    }
+}
+
+/// One array argument of a generated function: `name: &[f64; n]`, unpacked into the symbols.
+#[derive(Clone, Debug)]
+pub struct Arg {
+    /// The argument's name.
+    pub name: &'static str,
+    /// The symbols of its elements, in order.
+    pub symbols: Vec<Symbol>,
+}
+
+/// Everything needed to emit one function.
+#[derive(Clone, Debug)]
+pub struct FunctionSpec {
+    /// The function's name.
+    pub name: &'static str,
+    /// Its doc comment (what it computes, with the paper's equation numbers).
+    pub doc: String,
+    /// The array arguments after `p: &Params`.
+    pub args: Vec<Arg>,
+    /// Temporaries computed before the outputs.
+    pub program: Program,
+    /// What it returns.
+    pub output: Output,
+    /// Domain constraints `(expression, text)`: each must be positive, else `OutOfDomain`.
+    pub domain: Vec<(Expr, String)>,
+}
+
+/// Operation counts of one emitted function, before and after common-subexpression elimination.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct OpStats {
+    /// The function's name.
+    pub function: String,
+    /// Arithmetic operations if every expression were written out as a tree.
+    pub ops_tree: u64,
+    /// Arithmetic operations in the emitted code (each shared node once).
+    pub ops_emitted: u64,
+    /// Distinct nodes in the function's DAG.
+    pub nodes: usize,
+    /// `let` bindings emitted.
+    pub lets: usize,
+}
+
+/// The arithmetic operations a node costs by itself (children not counted).
+fn node_ops(e: Expr) -> u64 {
+    match e.node() {
+        Node::Num(_) | Node::Sym(_) => 0,
+        Node::Add(ts) => ts.len() as u64 - 1,
+        Node::Mul(fs) => fs.len() as u64 - 1,
+        Node::Pow(_, x) => match x.as_num() {
+            Some(r) if r.is_integer() => {
+                let n = r.numer().unsigned_abs();
+                // Square-and-multiply, plus a division for a negative power.
+                (128 - n.leading_zeros() as u64).saturating_sub(1) + u64::from(n.count_ones() > 1) + u64::from(r.is_negative())
+            }
+            _ => 1,
+        },
+        Node::Call(..) | Node::Atan2(..) => 1,
+    }
+}
+
+struct Emitter {
+    /// Names of the shared subexpressions bound so far.
+    names: FxHashMap<Expr, Ident>,
+    /// The identifier of every symbol the function mentions.
+    symbols: FxHashMap<Symbol, Ident>,
+    /// Every identifier in use, so that generated names never shadow the model's.
+    taken: FxHashSet<String>,
+}
+
+impl Emitter {
+    /// Names the symbols: the model's own (parameters, coordinates, inputs, disturbances) keep
+    /// their names; generated ones (temporaries, commanded accelerations) give way with a `_`.
+    fn new(symbols: &[Symbol]) -> Emitter {
+        let mut em = Emitter { names: FxHashMap::default(), symbols: FxHashMap::default(), taken: FxHashSet::default() };
+        let (generated, model): (Vec<Symbol>, Vec<Symbol>) =
+            symbols.iter().partition(|s| s.kind() == SymbolKind::Free);
+        for s in model {
+            let name = rust_name(s);
+            em.taken.insert(name.clone());
+            em.symbols.insert(s, ident(&name));
+        }
+        for s in generated {
+            let id = em.fresh(&rust_name(s));
+            em.symbols.insert(s, id);
+        }
+        em
+    }
+
+    /// `base`, or `base` with underscores appended until it is free; then marks it taken.
+    fn fresh(&mut self, base: &str) -> Ident {
+        let mut name = base.to_string();
+        while self.taken.contains(&name) {
+            name.push('_');
+        }
+        self.taken.insert(name.clone());
+        ident(&name)
+    }
+
+    fn symbol(&self, s: Symbol) -> Ident {
+        self.symbols.get(&s).cloned().unwrap_or_else(|| ident(&rust_name(s)))
+    }
+}
+
+fn ident(s: &str) -> Ident {
+    Ident::new(s, Span::call_site())
+}
+
+fn float(r: Rational) -> TokenStream {
+    let lit = |n: i128| Literal::f64_unsuffixed(n as f64);
+    if r.is_integer() {
+        let l = lit(r.numer());
+        quote!(#l)
+    } else {
+        let (n, d) = (lit(r.numer()), lit(r.denom()));
+        quote!((#n / #d))
+    }
+}
+
+const SUM: u8 = 1;
+const PRODUCT: u8 = 2;
+const UNARY: u8 = 3;
+const POSTFIX: u8 = 4;
+
+impl Emitter {
+    fn expr(&self, e: Expr) -> TokenStream {
+        self.at(e, 0)
+    }
+
+    /// Tokens for `e` in a context that needs at least precedence `min`.
+    fn at(&self, e: Expr, min: u8) -> TokenStream {
+        let (tokens, prec) = self.raw(e);
+        if prec < min { quote!((#tokens)) } else { tokens }
+    }
+
+    fn raw(&self, e: Expr) -> (TokenStream, u8) {
+        if let Some(name) = self.names.get(&e) {
+            return (quote!(#name), POSTFIX);
+        }
+        match e.node() {
+            Node::Num(r) => {
+                if r.is_negative() {
+                    let t = float(r.checked_neg().unwrap_or(r));
+                    (quote!(-#t), UNARY)
+                } else {
+                    (float(r), POSTFIX)
+                }
+            }
+            Node::Sym(s) => {
+                let id = self.symbol(s);
+                (quote!(#id), POSTFIX)
+            }
+            Node::Add(ts) => {
+                let mut out = TokenStream::new();
+                for (i, &t) in ts.iter().enumerate() {
+                    let c = coefficient(t);
+                    if i == 0 {
+                        out.extend(self.at(t, SUM));
+                    } else if c.is_negative() && !self.names.contains_key(&t) {
+                        let pos = self.at(-t, PRODUCT);
+                        out.extend(quote!(- #pos));
+                    } else {
+                        let x = self.at(t, PRODUCT);
+                        out.extend(quote!(+ #x));
+                    }
+                }
+                (out, SUM)
+            }
+            Node::Mul(fs) => self.product(&fs),
+            Node::Pow(b, x) => match x.as_num() {
+                Some(r) if r.is_negative() => self.product(&[e]),
+                Some(r) => (self.positive_power(b, r), POSTFIX),
+                None => {
+                    let (bt, xt) = (self.receiver(b), self.expr(x));
+                    (quote!(#bt.powf(#xt)), POSTFIX)
+                }
+            },
+            Node::Call(f, x) => {
+                let xt = self.receiver(x);
+                let m = ident(match f {
+                    Func::Sin => "sin",
+                    Func::Cos => "cos",
+                    Func::Tan => "tan",
+                    Func::Exp => "exp",
+                    Func::Ln => "ln",
+                });
+                (quote!(#xt.#m()), POSTFIX)
+            }
+            Node::Atan2(y, x) => {
+                let (yt, xt) = (self.receiver(y), self.expr(x));
+                (quote!(#yt.atan2(#xt)), POSTFIX)
+            }
+        }
+    }
+
+    /// A method-call receiver: a bare literal needs its type (`2.0_f64.sqrt()`).
+    fn receiver(&self, b: Expr) -> TokenStream {
+        match b.as_num() {
+            Some(r) if !self.names.contains_key(&b) => {
+                let n = Literal::f64_suffixed(r.to_f64());
+                quote!(#n)
+            }
+            _ => self.at(b, POSTFIX),
+        }
+    }
+
+    fn positive_power(&self, b: Expr, r: Rational) -> TokenStream {
+        let bt = self.receiver(b);
+        if let Some(n) = r.as_integer() {
+            let n = Literal::i32_unsuffixed(n as i32);
+            return quote!(#bt.powi(#n));
+        }
+        if r.denom() == 2 {
+            if r.numer() == 1 {
+                return quote!(#bt.sqrt());
+            }
+            let n = Literal::i32_unsuffixed(r.numer() as i32);
+            return quote!(#bt.sqrt().powi(#n));
+        }
+        let x = float(r);
+        quote!(#bt.powf(#x))
+    }
+
+    fn product(&self, fs: &[Expr]) -> (TokenStream, u8) {
+        let mut coeff = Rational::ONE;
+        let (mut up, mut down): (Vec<TokenStream>, Vec<TokenStream>) = (Vec::new(), Vec::new());
+        for &f in fs {
+            if let Some(r) = f.as_num() {
+                coeff = r;
+                continue;
+            }
+            let negative_power = f.with_node(|n| match n {
+                Node::Pow(b, x) => x.as_num().filter(|r| r.is_negative()).map(|r| (*b, r)),
+                _ => None,
+            });
+            match negative_power {
+                Some((b, r)) if !self.names.contains_key(&f) => {
+                    let r = r.checked_neg().unwrap_or(r);
+                    down.push(if r.is_one() { self.at(b, POSTFIX) } else { self.positive_power(b, r) });
+                }
+                _ => up.push(self.at(f, PRODUCT)),
+            }
+        }
+        let negative = coeff.is_negative();
+        let c = if negative { coeff.checked_neg().unwrap_or(coeff) } else { coeff };
+        if !c.is_one() {
+            let n = Literal::f64_unsuffixed(c.numer() as f64);
+            up.insert(0, quote!(#n));
+            if c.denom() != 1 {
+                let d = Literal::f64_unsuffixed(c.denom() as f64);
+                down.insert(0, quote!(#d));
+            }
+        }
+        let num = if up.is_empty() { quote!(1.0) } else { join_star(&up) };
+        let body = match down.len() {
+            0 => num,
+            1 => {
+                let d = &down[0];
+                quote!(#num / #d)
+            }
+            _ => {
+                let dens = join_star(&down);
+                quote!(#num / (#dens))
+            }
+        };
+        if negative { (quote!(-(#body)), UNARY) } else { (body, PRODUCT) }
+    }
+}
+
+fn join_star(xs: &[TokenStream]) -> TokenStream {
+    let mut out = TokenStream::new();
+    for (i, x) in xs.iter().enumerate() {
+        if i > 0 {
+            out.extend(quote!(*));
+        }
+        out.extend(x.clone());
+    }
+    out
+}
+
+/// The numeric coefficient of a term (`-3 x y` has -3).
+fn coefficient(t: Expr) -> Rational {
+    match t.node() {
+        Node::Num(r) => r,
+        Node::Mul(fs) => fs[0].as_num().unwrap_or(Rational::ONE),
+        _ => Rational::ONE,
+    }
+}
+
+/// Counts how often each node is referenced (by parents in the DAG, and by roots).
+fn use_counts(roots: &[Expr]) -> FxHashMap<Expr, usize> {
+    let mut counts: FxHashMap<Expr, usize> = FxHashMap::default();
+    for e in post_order(roots) {
+        for c in children(e) {
+            *counts.entry(c).or_default() += 1;
+        }
+    }
+    for &r in roots {
+        *counts.entry(r).or_default() += 1;
+    }
+    counts
+}
+
+/// Whether a node is worth a `let` when shared: anything but a leaf or a negated leaf.
+fn worth_binding(e: Expr) -> bool {
+    match e.node() {
+        Node::Num(_) | Node::Sym(_) => false,
+        Node::Mul(fs) => !(fs.len() == 2 && fs[0].as_num().is_some() && fs[1].as_symbol().is_some()),
+        _ => true,
+    }
+}
+
+/// Emits one function; returns its tokens and its operation counts.
+pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (TokenStream, OpStats) {
+    let mut outputs = Vec::new();
+    spec.output.flatten(&mut outputs);
+    let temps = live_temps(&spec.program, &outputs);
+    let mut roots: Vec<Expr> = spec.domain.iter().map(|d| d.0).collect();
+    roots.extend(temps.iter().map(|t| t.value));
+    roots.extend(&outputs);
+
+    let counts = use_counts(&roots);
+    let used: FxHashSet<Symbol> = roots.iter().flat_map(|&r| free_symbols(r)).collect();
+    let mut mentioned: Vec<Symbol> = used.iter().copied().collect();
+    mentioned.extend(spec.args.iter().flat_map(|a| a.symbols.iter().copied()));
+    mentioned.extend(temps.iter().map(|t| t.symbol));
+    mentioned.sort_by(|a, b| symbolic::order::cmp_symbols(*a, *b));
+    mentioned.dedup();
+    let mut em = Emitter::new(&mentioned);
+    let mut body = TokenStream::new();
+    let mut emitted: FxHashSet<Expr> = FxHashSet::default();
+    let mut next = 1usize;
+    let mut stats = OpStats { function: spec.name.to_string(), ..OpStats::default() };
+    let all_nodes = post_order(&roots);
+    stats.nodes = all_nodes.len();
+    stats.ops_emitted = all_nodes.iter().map(|&e| node_ops(e)).sum();
+    stats.ops_tree = tree_ops(&roots);
+
+    // Shared subexpressions of a root are bound just before the root needs them.
+    let mut bind_shared = |root: Expr, em: &mut Emitter, body: &mut TokenStream| {
+        for e in post_order(&[root]) {
+            if e != root && counts.get(&e).copied().unwrap_or(0) >= 2 && worth_binding(e) && emitted.insert(e) {
+                let value = em.expr(e);
+                let name = em.fresh(&format!("s{next}"));
+                next += 1;
+                body.extend(quote!(let #name = #value;));
+                em.names.insert(e, name);
+            }
+        }
+    };
+
+    for (e, text) in &spec.domain {
+        bind_shared(*e, &mut em, &mut body);
+        let v = em.at(*e, POSTFIX);
+        body.extend(quote! {
+            if !(#v > 0.0) {
+                return Err(#error_path::OutOfDomain { constraint: #text });
+            }
+        });
+    }
+    for t in &temps {
+        bind_shared(t.value, &mut em, &mut body);
+        let name = em.symbol(t.symbol);
+        let v = em.expr(t.value);
+        body.extend(quote!(let #name = #v;));
+        if t.must_be_positive {
+            let text = name.to_string();
+            body.extend(quote! {
+                if !(#name > 0.0) {
+                    return Err(#error_path::Singular { pivot: #text });
+                }
+            });
+        }
+    }
+    for &o in &outputs {
+        bind_shared(o, &mut em, &mut body);
+    }
+    let value = spec.output.value(&em);
+    stats.lets = em.names.len() + temps.len();
+
+    // Unpack exactly the arguments and parameters the body uses.
+    let mut unpack = TokenStream::new();
+    let mut params: Vec<Symbol> = used.iter().copied().filter(|s| s.kind() == SymbolKind::Parameter).collect();
+    params.sort_by_key(|s| s.name());
+    let p_ident = if params.is_empty() { quote!(_p) } else { quote!(p) };
+    if !params.is_empty() {
+        let names = params.iter().map(|s| ident(&s.name()));
+        unpack.extend(quote!(let Params { #(#names,)* .. } = *p;));
+    }
+    let mut arg_decls = Vec::new();
+    for a in &spec.args {
+        let n = a.symbols.len();
+        let used_any = a.symbols.iter().any(|s| used.contains(s));
+        let an = ident(&if used_any { a.name.to_string() } else { format!("_{}", a.name) });
+        arg_decls.push(quote!(#an: &[f64; #n]));
+        if used_any {
+            let pats = a.symbols.iter().map(|s| {
+                if used.contains(s) {
+                    let id = em.symbol(*s);
+                    quote!(#id)
+                } else {
+                    quote!(_)
+                }
+            });
+            unpack.extend(quote!(let [#(#pats),*] = *#an;));
+        }
+    }
+    let name = ident(spec.name);
+    let ty = spec.output.ty();
+    let doc = &spec.doc;
+    let tokens = quote! {
+        #[doc = #doc]
+        pub fn #name(#p_ident: &Params, #(#arg_decls),*) -> Result<#ty, #error_path> {
+            #unpack
+            #body
+            Ok(#value)
+        }
+    };
+    (tokens, stats)
+}
+
+/// The temporaries the outputs need, in program order: a program built for several purposes (the
+/// internal dynamics and their Jacobians) leaves some unused by any one function.
+fn live_temps<'a>(program: &'a Program, outputs: &[Expr]) -> Vec<&'a crate::program::Temp> {
+    let mut live: FxHashSet<Symbol> = outputs.iter().flat_map(|&o| free_symbols(o)).collect();
+    let mut keep = vec![false; program.temps.len()];
+    for (i, t) in program.temps.iter().enumerate().rev() {
+        // Pivot checks stay even when unused: a singular matrix must be reported.
+        if live.contains(&t.symbol) || t.must_be_positive {
+            keep[i] = true;
+            live.extend(free_symbols(t.value));
+        }
+    }
+    program.temps.iter().zip(keep).filter_map(|(t, k)| k.then_some(t)).collect()
+}
+
+/// Operation count of the roots written out as trees (no sharing), saturating.
+fn tree_ops(roots: &[Expr]) -> u64 {
+    let mut memo: FxHashMap<Expr, u64> = FxHashMap::default();
+    for e in post_order(roots) {
+        let own = node_ops(e);
+        let total = children(e).iter().fold(own, |acc, c| acc.saturating_add(memo[c]));
+        memo.insert(e, total);
+    }
+    roots.iter().fold(0u64, |acc, r| acc.saturating_add(memo[r]))
+}

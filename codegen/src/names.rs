@@ -1,0 +1,15 @@
+//! How the model's symbols are spelled in generated Rust.
+
+use symbolic::{Symbol, SymbolKind};
+
+/// The Rust identifier for a symbol: the model's own name for coordinates, parameters and inputs,
+/// `x_dot` and `x_ddot` for a coordinate's velocity and acceleration, `v_x` for the disturbance
+/// channel of coordinate `x`.
+pub fn rust_name(s: Symbol) -> String {
+    match s.kind() {
+        SymbolKind::Coordinate { order: 0 } => s.name(),
+        SymbolKind::Coordinate { order: 1 } => format!("{}_dot", s.name()),
+        SymbolKind::Coordinate { .. } => format!("{}_ddot", s.name()),
+        _ => s.name(),
+    }
+}

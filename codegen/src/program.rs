@@ -1,0 +1,169 @@
+//! Straight-line programs: named temporaries bound in order, then outputs. This is where the
+//! engine stops inverting symbolically and starts emitting numeric elimination.
+//!
+//! A mass matrix inverted symbolically swells without bound (a 4x4 adjugate of rational functions
+//! with square roots has thousands of terms before a GCD it cannot afford). Instead, [`Program::ldl_solve`]
+//! runs the LDL^T elimination over *expressions*, but binds every pivot and multiplier that is not
+//! trivially small to a fresh temporary. The elimination is thus specialized to the matrix's
+//! structure for free: an entry that is exactly zero or a constant folds away in the canonical form
+//! (for the pendulum, `D_aa = m I` makes half of the elimination vanish), while what remains is
+//! numeric straight-line code of the size of a hand-written solver. Derivatives through the
+//! temporaries are taken in forward mode ([`Program::derivative`]), so Jacobians of the internal
+//! dynamics cost a constant factor over the dynamics themselves.
+
+use rustc_hash::FxHashMap;
+use symbolic::{Expr, Node, Symbol, free_symbols, partial, product, sum, zero};
+
+use crate::names::rust_name;
+
+/// One temporary: `let name = value;`.
+#[derive(Clone, Debug)]
+pub struct Temp {
+    /// The temporary's symbol (a free symbol named as in the emitted code).
+    pub symbol: Symbol,
+    /// Its defining expression, over inputs and earlier temporaries.
+    pub value: Expr,
+    /// Whether the value must be strictly positive (a pivot of a positive definite matrix); the
+    /// emitted code checks it and reports a singular matrix otherwise.
+    pub must_be_positive: bool,
+}
+
+/// A straight-line program: temporaries in dependency order.
+#[derive(Clone, Debug, Default)]
+pub struct Program {
+    /// The temporaries, each depending only on inputs and earlier ones.
+    pub temps: Vec<Temp>,
+    index: FxHashMap<Symbol, usize>,
+    /// Memo of `d temp / d var`.
+    derivatives: FxHashMap<(Symbol, Symbol), Expr>,
+    prefix: String,
+}
+
+/// Whether an expression is cheap enough to repeat rather than bind: a number, a symbol, or a
+/// number times a symbol.
+fn is_simple(e: Expr) -> bool {
+    match e.node() {
+        Node::Num(_) | Node::Sym(_) => true,
+        Node::Mul(fs) => fs.len() == 2 && fs[0].as_num().is_some() && fs[1].as_symbol().is_some(),
+        _ => false,
+    }
+}
+
+impl Program {
+    /// An empty program whose temporaries are named `{prefix}...`; the prefix keeps them apart from
+    /// the model's own names.
+    pub fn new(prefix: &str) -> Program {
+        Program { prefix: prefix.to_string(), ..Program::default() }
+    }
+
+    /// Binds `value` to a temporary named `{prefix}{name}` unless it is simple, and returns what to
+    /// use in its place.
+    pub fn bind(&mut self, name: &str, value: Expr, must_be_positive: bool) -> Expr {
+        let positive_constant = value.as_num().is_some_and(|r| !r.is_negative() && !r.is_zero());
+        if is_simple(value) && (!must_be_positive || positive_constant) {
+            return value;
+        }
+        let symbol = Symbol::free(&format!("{}{}", self.prefix, name));
+        self.index.insert(symbol, self.temps.len());
+        self.temps.push(Temp { symbol, value, must_be_positive });
+        symbol.expr()
+    }
+
+    /// Whether `s` is one of this program's temporaries.
+    pub fn is_temp(&self, s: Symbol) -> bool {
+        self.index.contains_key(&s)
+    }
+
+    /// Solves `A x = b` for each right-hand side in `rhs`, `A` symmetric positive definite, by
+    /// LDL^T elimination without pivoting (a mass matrix needs none), with pivots checked positive.
+    /// `tag` names the temporaries (`{prefix}{tag}_d1`, `{prefix}{tag}_l21`, ...).
+    pub fn ldl_solve(&mut self, tag: &str, a: &[Vec<Expr>], rhs: &[Vec<Expr>]) -> Vec<Vec<Expr>> {
+        let n = a.len();
+        let mut l = vec![vec![zero(); n]; n];
+        let mut d = vec![zero(); n];
+        for j in 0..n {
+            let mut dj = vec![a[j][j]];
+            for k in 0..j {
+                dj.push(-(l[j][k].powi(2) * d[k]));
+            }
+            d[j] = self.bind(&format!("{tag}_d{}", j + 1), sum(dj), true);
+            for i in j + 1..n {
+                let mut lij = vec![a[i][j]];
+                for k in 0..j {
+                    lij.push(-(l[i][k] * l[j][k] * d[k]));
+                }
+                let lij = sum(lij);
+                l[i][j] = if lij.is_zero() {
+                    lij
+                } else {
+                    self.bind(&format!("{tag}_l{}{}", i + 1, j + 1), lij / d[j], false)
+                };
+            }
+        }
+        rhs.iter()
+            .enumerate()
+            .map(|(r, b)| {
+                // Forward substitution L y = b, then D z = y, then back substitution L^T x = z.
+                let mut y = vec![zero(); n];
+                for i in 0..n {
+                    let mut t = vec![b[i]];
+                    for k in 0..i {
+                        t.push(-(l[i][k] * y[k]));
+                    }
+                    y[i] = self.bind(&format!("{tag}_y{}_{}", r + 1, i + 1), sum(t), false);
+                }
+                let mut x = vec![zero(); n];
+                for i in (0..n).rev() {
+                    let mut t = vec![y[i] / d[i]];
+                    for k in i + 1..n {
+                        t.push(-(l[k][i] * x[k]));
+                    }
+                    x[i] = self.bind(&format!("{tag}_x{}_{}", r + 1, i + 1), sum(t), false);
+                }
+                x
+            })
+            .collect()
+    }
+
+    /// The total derivative of `e` with respect to the input symbol `var`, through the temporaries
+    /// (forward mode: each `d temp / d var` becomes a temporary of its own, bound once).
+    pub fn derivative(&mut self, e: Expr, var: Symbol) -> Expr {
+        let mut terms = vec![partial(e, var)];
+        for s in free_symbols(e) {
+            if self.is_temp(s) {
+                let dt = self.temp_derivative(s, var);
+                if !dt.is_zero() {
+                    terms.push(product([partial(e, s), dt]));
+                }
+            }
+        }
+        sum(terms)
+    }
+
+    /// Evaluates the program and then `outputs` in `f64`, with input symbol values from `value`
+    /// (an interpreter for tests and for checking emitted code).
+    pub fn eval(
+        &self,
+        outputs: &[Expr],
+        value: &dyn Fn(Symbol) -> Option<f64>,
+    ) -> Result<Vec<f64>, symbolic::EvalError> {
+        let mut temps: FxHashMap<Symbol, f64> = FxHashMap::default();
+        for t in &self.temps {
+            let v = symbolic::eval_many(&[t.value], &|s| temps.get(&s).copied().or_else(|| value(s)))?[0];
+            temps.insert(t.symbol, v);
+        }
+        symbolic::eval_many(outputs, &|s| temps.get(&s).copied().or_else(|| value(s)))
+    }
+
+    fn temp_derivative(&mut self, temp: Symbol, var: Symbol) -> Expr {
+        if let Some(&d) = self.derivatives.get(&(temp, var)) {
+            return d;
+        }
+        let value = self.temps[self.index[&temp]].value;
+        let d = self.derivative(value, var);
+        let name = format!("{}_d{}", temp.name().trim_start_matches(&self.prefix), rust_name(var));
+        let d = self.bind(&name, d, false);
+        self.derivatives.insert((temp, var), d);
+        d
+    }
+}

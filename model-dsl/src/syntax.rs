@@ -1,0 +1,684 @@
+//! The syntax tree of a model file, parsed with syn from Rust tokens.
+//!
+//! Expressions get a parser of their own (precedence climbing over the token stream) rather than
+//! syn's `Expr`, because in Rust `^` is XOR and binds more loosely than `+`, while in a model it is
+//! the power and binds tightest.
+
+use proc_macro2::{Span, TokenStream};
+use syn::parse::ParseStream;
+use syn::{Attribute, Ident, LitFloat, LitInt, LitStr, Token, braced, bracketed, parenthesized};
+
+/// Where a piece of syntax is: 1-based line and 0-based character column of its first and one past
+/// its last character.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Sp {
+    pub(crate) lo: (usize, usize),
+    pub(crate) hi: (usize, usize),
+}
+
+impl Sp {
+    pub(crate) fn of(span: Span) -> Sp {
+        let (a, b) = (span.start(), span.end());
+        Sp { lo: (a.line, a.column), hi: (b.line, b.column) }
+    }
+
+    /// The smallest span covering both.
+    pub(crate) fn to(self, other: Sp) -> Sp {
+        Sp { lo: self.lo.min(other.lo), hi: self.hi.max(other.hi) }
+    }
+}
+
+/// A name as written.
+#[derive(Clone, Debug)]
+pub(crate) struct Name {
+    pub(crate) text: String,
+    pub(crate) sp: Sp,
+    span: Span,
+}
+
+impl Name {
+    fn of(ident: &Ident) -> Name {
+        Name { text: ident.to_string(), sp: Sp::of(ident.span()), span: ident.span() }
+    }
+}
+
+/// A binary operator.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Op {
+    Add,
+    Sub,
+    Mul,
+    Div,
+    Pow,
+}
+
+/// An expression as written.
+#[derive(Clone, Debug)]
+pub(crate) enum Ast {
+    /// A numeric literal: its digits in base 10 (no suffix), whether it was an integer literal,
+    /// and its suffix.
+    Num { digits: String, integer: bool, suffix: String, sp: Sp },
+    Name(Name),
+    Call { func: Name, args: Vec<Ast>, sp: Sp },
+    Neg { inner: Box<Ast>, sp: Sp },
+    Bin { op: Op, lhs: Box<Ast>, rhs: Box<Ast> },
+    Paren { inner: Box<Ast>, sp: Sp },
+}
+
+impl Ast {
+    pub(crate) fn sp(&self) -> Sp {
+        match self {
+            Ast::Num { sp, .. } | Ast::Call { sp, .. } | Ast::Neg { sp, .. } | Ast::Paren { sp, .. } => *sp,
+            Ast::Name(n) => n.sp,
+            Ast::Bin { lhs, rhs, .. } => lhs.sp().to(rhs.sp()),
+        }
+    }
+}
+
+/// `name: default [unit] "description"`.
+#[derive(Clone, Debug)]
+pub(crate) struct ParamAst {
+    pub(crate) name: Name,
+    pub(crate) default: Ast,
+    /// The span of the bracketed unit, brackets included.
+    pub(crate) unit: Option<Sp>,
+    pub(crate) description: Option<String>,
+    /// `///` comments before the parameter: its description when there is no string.
+    pub(crate) doc: String,
+}
+
+/// `lhs > rhs` or `lhs < rhs`.
+#[derive(Clone, Debug)]
+pub(crate) struct ConditionAst {
+    pub(crate) lhs: Ast,
+    pub(crate) greater: bool,
+    pub(crate) rhs: Ast,
+}
+
+/// One clause of a body.
+#[derive(Clone, Debug)]
+pub(crate) enum Clause {
+    Mass { kw: Name, value: Ast },
+    Line { kw: Name, var: Name, lower: Ast, upper: Ast },
+    Density { kw: Name, value: Ast },
+    At { kw: Name, components: Vec<Ast>, sp: Sp },
+}
+
+/// `body name { ... }` or `point name { ... }`.
+#[derive(Clone, Debug)]
+pub(crate) struct BodyAst {
+    pub(crate) kw: Name,
+    pub(crate) name: Name,
+    pub(crate) clauses: Vec<Clause>,
+}
+
+/// Which energy-like function a `name = expr;` item gives.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Function {
+    Kinetic,
+    Potential,
+    Rayleigh,
+}
+
+/// An item of the model's body.
+#[derive(Clone, Debug)]
+pub(crate) enum Item {
+    Params(Vec<ParamAst>),
+    Coords(Vec<Name>),
+    Inputs(Vec<(Name, Name)>),
+    Outputs(Vec<Name>),
+    Disturbances(Vec<(Option<Name>, Name)>),
+    Let { name: Name, value: Ast },
+    Domain(Vec<ConditionAst>),
+    Body(BodyAst),
+    Gravity { kw: Name, components: Vec<Ast>, sp: Sp },
+    Function { which: Function, kw: Name, value: Ast },
+    Friction(Vec<(Name, Ast)>),
+    Forces(Vec<(Name, Ast)>),
+}
+
+/// A whole model file.
+#[derive(Clone, Debug)]
+pub(crate) struct ModelAst {
+    pub(crate) doc: String,
+    pub(crate) name: Name,
+    pub(crate) items: Vec<(Sp, Item)>,
+}
+
+/// The sections a model may have, for messages and suggestions.
+pub(crate) const SECTIONS: [&str; 15] = [
+    "params",
+    "coords",
+    "inputs",
+    "outputs",
+    "disturbances",
+    "domain",
+    "body",
+    "point",
+    "gravity",
+    "kinetic",
+    "potential",
+    "rayleigh",
+    "friction",
+    "forces",
+    "let",
+];
+
+/// How deeply expressions may nest: deep enough for any model, shallow enough that the recursive
+/// parser cannot overflow the stack on hostile input.
+const MAX_DEPTH: usize = 200;
+
+fn doc_text(attrs: &[Attribute]) -> syn::Result<String> {
+    let mut lines = Vec::new();
+    for a in attrs {
+        if !a.path().is_ident("doc") {
+            return Err(syn::Error::new_spanned(a, "only doc comments (`///`) may stand here"));
+        }
+        match &a.meta {
+            syn::Meta::NameValue(nv) => match &nv.value {
+                syn::Expr::Lit(syn::ExprLit { lit: syn::Lit::Str(s), .. }) => lines.push(s.value()),
+                _ => return Err(syn::Error::new_spanned(a, "a doc comment must be text")),
+            },
+            _ => return Err(syn::Error::new_spanned(a, "a doc comment must be text")),
+        }
+    }
+    // `/// text` arrives as " text"; one leading space is the comment's, the rest the author's.
+    let lines: Vec<&str> = lines.iter().map(|l| l.strip_prefix(' ').unwrap_or(l)).collect();
+    Ok(lines.join("\n"))
+}
+
+/// What the next token is, for "found ..." in messages.
+fn found(input: ParseStream) -> String {
+    let tt: proc_macro2::TokenTree = match input.fork().parse() {
+        Ok(tt) => tt,
+        Err(_) => return "the end".to_string(),
+    };
+    let text = match &tt {
+        proc_macro2::TokenTree::Group(g) => match g.delimiter() {
+            proc_macro2::Delimiter::Parenthesis => "(".to_string(),
+            proc_macro2::Delimiter::Brace => "{".to_string(),
+            proc_macro2::Delimiter::Bracket => "[".to_string(),
+            proc_macro2::Delimiter::None => g.to_string(),
+        },
+        other => other.to_string(),
+    };
+    format!("`{text}`")
+}
+
+fn error(input: ParseStream, expected: &str) -> syn::Error {
+    if input.is_empty() {
+        // syn says "unexpected end of input, " itself.
+        return input.error(format!("expected {expected}"));
+    }
+    input.error(format!("expected {expected}, found {}", found(input)))
+}
+
+fn parse_name(input: ParseStream, what: &str) -> syn::Result<Name> {
+    if input.peek(Ident) {
+        let ident: Ident = input.parse()?;
+        return Ok(Name::of(&ident));
+    }
+    if let Ok(ident) = input.fork().call(<Ident as syn::ext::IdentExt>::parse_any) {
+        return Err(syn::Error::new(ident.span(), format!("`{ident}` is a Rust keyword and cannot be {what}")));
+    }
+    Err(error(input, what))
+}
+
+/// The word that starts an item or clause, keywords included (`let`, `in` are handled by callers).
+fn peek_word(input: ParseStream) -> Option<String> {
+    input.fork().call(<Ident as syn::ext::IdentExt>::parse_any).ok().map(|i| i.to_string())
+}
+
+fn expect_end(content: ParseStream, what: &str) -> syn::Result<()> {
+    if content.is_empty() { Ok(()) } else { Err(error(content, what)) }
+}
+
+fn expect_semi(input: ParseStream, after: &str) -> syn::Result<()> {
+    if input.peek(Token![;]) {
+        input.parse::<Token![;]>()?;
+        Ok(())
+    } else {
+        Err(error(input, &format!("an operator or `;` after {after}")))
+    }
+}
+
+/// Entries separated by commas, a trailing comma allowed, each preceded by optional doc comments
+/// (handed to `entry`).
+fn comma_list<T>(content: ParseStream, mut entry: impl FnMut(ParseStream, String) -> syn::Result<T>) -> syn::Result<Vec<T>> {
+    let mut out = Vec::new();
+    while !content.is_empty() {
+        let doc = doc_text(&content.call(Attribute::parse_outer)?)?;
+        out.push(entry(content, doc)?);
+        if content.is_empty() {
+            break;
+        }
+        if content.peek(Token![,]) {
+            content.parse::<Token![,]>()?;
+        } else {
+            return Err(error(content, "`,` between entries"));
+        }
+    }
+    Ok(out)
+}
+
+// Expressions: `+ -` < `* /` < unary `-` < `^` (right associative) < atoms.
+
+pub(crate) fn expr(input: ParseStream, depth: usize) -> syn::Result<Ast> {
+    if depth > MAX_DEPTH {
+        return Err(input.error("the expression is nested too deeply"));
+    }
+    let mut lhs = term(input, depth + 1)?;
+    loop {
+        let op = if input.peek(Token![+]) {
+            input.parse::<Token![+]>()?;
+            Op::Add
+        } else if input.peek(Token![-]) && !input.peek(Token![->]) {
+            input.parse::<Token![-]>()?;
+            Op::Sub
+        } else {
+            return Ok(lhs);
+        };
+        let rhs = term(input, depth + 1)?;
+        lhs = Ast::Bin { op, lhs: Box::new(lhs), rhs: Box::new(rhs) };
+    }
+}
+
+fn term(input: ParseStream, depth: usize) -> syn::Result<Ast> {
+    let mut lhs = unary(input, depth + 1)?;
+    loop {
+        let op = if input.peek(Token![*]) {
+            input.parse::<Token![*]>()?;
+            if input.peek(Token![*]) {
+                return Err(input.error("`**` is not an operator in a model: write powers with `^` (`x^2`)"));
+            }
+            Op::Mul
+        } else if input.peek(Token![/]) {
+            input.parse::<Token![/]>()?;
+            Op::Div
+        } else {
+            return Ok(lhs);
+        };
+        let rhs = unary(input, depth + 1)?;
+        lhs = Ast::Bin { op, lhs: Box::new(lhs), rhs: Box::new(rhs) };
+    }
+}
+
+fn unary(input: ParseStream, depth: usize) -> syn::Result<Ast> {
+    if depth > MAX_DEPTH {
+        return Err(input.error("the expression is nested too deeply"));
+    }
+    if input.peek(Token![-]) && !input.peek(Token![->]) {
+        let minus: Token![-] = input.parse()?;
+        let inner = unary(input, depth + 1)?;
+        let sp = Sp::of(minus.span).to(inner.sp());
+        return Ok(Ast::Neg { inner: Box::new(inner), sp });
+    }
+    power(input, depth + 1)
+}
+
+fn power(input: ParseStream, depth: usize) -> syn::Result<Ast> {
+    let base = atom(input, depth + 1)?;
+    if !input.peek(Token![^]) {
+        return Ok(base);
+    }
+    input.parse::<Token![^]>()?;
+    let exponent = exponent(input, depth + 1)?;
+    Ok(Ast::Bin { op: Op::Pow, lhs: Box::new(base), rhs: Box::new(exponent) })
+}
+
+/// The exponent of `^`: a power again (so `a^b^c` is `a^(b^c)`), possibly negated (`x^-1`).
+fn exponent(input: ParseStream, depth: usize) -> syn::Result<Ast> {
+    if depth > MAX_DEPTH {
+        return Err(input.error("the expression is nested too deeply"));
+    }
+    if input.peek(Token![-]) && !input.peek(Token![->]) {
+        let minus: Token![-] = input.parse()?;
+        let inner = exponent(input, depth + 1)?;
+        let sp = Sp::of(minus.span).to(inner.sp());
+        return Ok(Ast::Neg { inner: Box::new(inner), sp });
+    }
+    power(input, depth + 1)
+}
+
+fn atom(input: ParseStream, depth: usize) -> syn::Result<Ast> {
+    if depth > MAX_DEPTH {
+        return Err(input.error("the expression is nested too deeply"));
+    }
+    if input.peek(LitInt) {
+        let lit: LitInt = input.parse()?;
+        let sp = Sp::of(lit.span());
+        return Ok(Ast::Num { digits: lit.base10_digits().to_string(), integer: true, suffix: lit.suffix().to_string(), sp });
+    }
+    if input.peek(LitFloat) {
+        let lit: LitFloat = input.parse()?;
+        let sp = Sp::of(lit.span());
+        return Ok(Ast::Num { digits: lit.base10_digits().to_string(), integer: false, suffix: lit.suffix().to_string(), sp });
+    }
+    if input.peek(Ident) {
+        let name = Name::of(&input.parse::<Ident>()?);
+        if !input.peek(syn::token::Paren) {
+            return Ok(Ast::Name(name));
+        }
+        let content;
+        let parens = parenthesized!(content in input);
+        let mut args = Vec::new();
+        while !content.is_empty() {
+            args.push(expr(&content, depth + 1)?);
+            if content.is_empty() {
+                break;
+            }
+            if content.peek(Token![,]) {
+                content.parse::<Token![,]>()?;
+            } else {
+                return Err(error(&content, "an operator, `,` or `)`"));
+            }
+        }
+        let sp = name.sp.to(Sp::of(parens.span.close()));
+        return Ok(Ast::Call { func: name, args, sp });
+    }
+    if input.peek(syn::token::Paren) {
+        let content;
+        let parens = parenthesized!(content in input);
+        if content.is_empty() {
+            return Err(syn::Error::new(parens.span.join(), "expected an expression inside `( )`"));
+        }
+        let inner = expr(&content, depth + 1)?;
+        expect_end(&content, "an operator or `)`")?;
+        let sp = Sp::of(parens.span.open()).to(Sp::of(parens.span.close()));
+        return Ok(Ast::Paren { inner: Box::new(inner), sp });
+    }
+    if input.peek(LitStr) {
+        return Err(input.error("expected an expression, found a string"));
+    }
+    if let Some(word) = peek_word(input) {
+        return Err(input.error(format!("expected an expression, found the keyword `{word}`")));
+    }
+    Err(error(input, "an expression (a number, a name, a function call or `(`)"))
+}
+
+// Items.
+
+fn params(content: ParseStream) -> syn::Result<Vec<ParamAst>> {
+    comma_list(content, |c, doc| {
+        let name = parse_name(c, "a parameter name")?;
+        if !c.peek(Token![:]) {
+            return Err(error(c, &format!("`:` and the default value of `{}`", name.text)));
+        }
+        c.parse::<Token![:]>()?;
+        let default = expr(c, 0)?;
+        let mut unit = None;
+        if c.peek(syn::token::Bracket) {
+            let inner;
+            let brackets = bracketed!(inner in c);
+            inner.parse::<TokenStream>()?;
+            unit = Some(Sp::of(brackets.span.open()).to(Sp::of(brackets.span.close())));
+        }
+        let mut description = None;
+        if c.peek(LitStr) {
+            description = Some(c.parse::<LitStr>()?.value());
+        }
+        if !c.is_empty() && !c.peek(Token![,]) {
+            return Err(error(c, "an operator, a unit `[...]`, a description `\"...\"` or `,`"));
+        }
+        Ok(ParamAst { name, default, unit, description, doc })
+    })
+}
+
+fn names(content: ParseStream, what: &str) -> syn::Result<Vec<Name>> {
+    comma_list(content, |c, _| parse_name(c, what))
+}
+
+fn inputs(content: ParseStream) -> syn::Result<Vec<(Name, Name)>> {
+    comma_list(content, |c, _| {
+        let name = parse_name(c, "an input name")?;
+        if !c.peek(Token![->]) {
+            if c.is_empty() || c.peek(Token![,]) {
+                return Err(syn::Error::new(
+                    name.span,
+                    format!(
+                        "input `{0}` acts on no coordinate: name the coordinate it drives, as in `{0} -> x`",
+                        name.text
+                    ),
+                ));
+            }
+            return Err(error(c, &format!("`->` and the coordinate `{}` drives", name.text)));
+        }
+        c.parse::<Token![->]>()?;
+        let target = parse_name(c, "a coordinate")?;
+        Ok((name, target))
+    })
+}
+
+fn disturbances(content: ParseStream) -> syn::Result<Vec<(Option<Name>, Name)>> {
+    comma_list(content, |c, _| {
+        let first = parse_name(c, "a coordinate or a channel name")?;
+        if c.peek(Token![->]) {
+            c.parse::<Token![->]>()?;
+            let target = parse_name(c, "a coordinate")?;
+            Ok((Some(first), target))
+        } else {
+            Ok((None, first))
+        }
+    })
+}
+
+fn conditions(content: ParseStream) -> syn::Result<Vec<ConditionAst>> {
+    comma_list(content, |c, _| {
+        let lhs = expr(c, 0)?;
+        let greater = if c.peek(Token![>=]) || c.peek(Token![<=]) {
+            return Err(c.error("domain conditions are strict: use `>` or `<`"));
+        } else if c.peek(Token![>]) {
+            c.parse::<Token![>]>()?;
+            true
+        } else if c.peek(Token![<]) {
+            c.parse::<Token![<]>()?;
+            false
+        } else {
+            return Err(error(c, "an operator, `>` or `<`"));
+        };
+        let rhs = expr(c, 0)?;
+        Ok(ConditionAst { lhs, greater, rhs })
+    })
+}
+
+fn named_exprs(content: ParseStream, what: &str) -> syn::Result<Vec<(Name, Ast)>> {
+    comma_list(content, |c, _| {
+        let name = parse_name(c, "a coordinate")?;
+        if !c.peek(Token![:]) {
+            return Err(error(c, &format!("`:` and {what}")));
+        }
+        c.parse::<Token![:]>()?;
+        Ok((name, expr(c, 0)?))
+    })
+}
+
+fn vector(input: ParseStream) -> syn::Result<(Vec<Ast>, Sp)> {
+    if !input.peek(syn::token::Bracket) {
+        return Err(error(input, "a vector `[...]`"));
+    }
+    let content;
+    let brackets = bracketed!(content in input);
+    let components = comma_list(&content, |c, _| expr(c, 0))?;
+    let sp = Sp::of(brackets.span.open()).to(Sp::of(brackets.span.close()));
+    Ok((components, sp))
+}
+
+fn body(input: ParseStream, kw: Name) -> syn::Result<BodyAst> {
+    let name = parse_name(input, "the body's name")?;
+    if !input.peek(syn::token::Brace) {
+        return Err(error(input, &format!("`{{` after `{} {}`", kw.text, name.text)));
+    }
+    let content;
+    braced!(content in input);
+    let mut clauses = Vec::new();
+    while !content.is_empty() {
+        let Some(word) = peek_word(&content) else {
+            return Err(error(&content, "a clause (`mass`, `line`, `density` or `at`)"));
+        };
+        let kw = Name::of(&content.call(<Ident as syn::ext::IdentExt>::parse_any)?);
+        let clause = match word.as_str() {
+            "mass" => Clause::Mass { kw, value: expr(&content, 0)? },
+            "density" => Clause::Density { kw, value: expr(&content, 0)? },
+            "line" => {
+                let var = parse_name(&content, "the line's variable")?;
+                if !content.peek(Token![in]) {
+                    return Err(error(&content, &format!("`in` and the range of `{}`", var.text)));
+                }
+                content.parse::<Token![in]>()?;
+                let lower = expr(&content, 0)?;
+                if content.peek(Token![..=]) {
+                    return Err(content.error("write the range as `a .. b`"));
+                }
+                if !content.peek(Token![..]) {
+                    return Err(error(&content, "an operator or `..`"));
+                }
+                content.parse::<Token![..]>()?;
+                let upper = expr(&content, 0)?;
+                Clause::Line { kw, var, lower, upper }
+            }
+            "at" => {
+                let (components, sp) = vector(&content)?;
+                Clause::At { kw, components, sp }
+            }
+            other => {
+                let hint = crate::suggest::did_you_mean(other, ["mass", "line", "density", "at"]);
+                return Err(syn::Error::new(
+                    kw.span,
+                    format!("unknown clause `{other}` in a body: expected `mass`, `line`, `density` or `at`{hint}"),
+                ));
+            }
+        };
+        clauses.push(clause);
+        if content.is_empty() {
+            break;
+        }
+        if content.peek(Token![;]) {
+            content.parse::<Token![;]>()?;
+        } else if content.peek(Token![,]) {
+            content.parse::<Token![,]>()?;
+        } else {
+            return Err(error(&content, "an operator, `;` or `,`"));
+        }
+    }
+    Ok(BodyAst { kw, name, clauses })
+}
+
+fn item(input: ParseStream) -> syn::Result<(Sp, Item)> {
+    if input.peek(Token![let]) {
+        let kw: Token![let] = input.parse()?;
+        let name = parse_name(input, "the name of the definition")?;
+        if !input.peek(Token![=]) {
+            return Err(error(input, &format!("`=` after `let {}`", name.text)));
+        }
+        input.parse::<Token![=]>()?;
+        let value = expr(input, 0)?;
+        expect_semi(input, &format!("the definition of `{}`", name.text))?;
+        return Ok((Sp::of(kw.span).to(name.sp), Item::Let { name, value }));
+    }
+    let Some(word) = peek_word(input) else {
+        return Err(error(input, "a section (`params`, `coords`, `inputs`, ...) or `let`"));
+    };
+    let kw = Name::of(&input.call(<Ident as syn::ext::IdentExt>::parse_any)?);
+    let sp = kw.sp;
+    let braced_section = |input: ParseStream, kw: &Name| -> syn::Result<()> {
+        if input.peek(syn::token::Brace) {
+            Ok(())
+        } else {
+            Err(error(input, &format!("`{{` after `{}`", kw.text)))
+        }
+    };
+    let item = match word.as_str() {
+        "params" | "coords" | "inputs" | "outputs" | "disturbances" | "domain" | "friction" | "forces" => {
+            braced_section(input, &kw)?;
+            let content;
+            braced!(content in input);
+            let c = &content;
+            match word.as_str() {
+                "params" => Item::Params(params(c)?),
+                "coords" => Item::Coords(names(c, "a coordinate name")?),
+                "inputs" => Item::Inputs(inputs(c)?),
+                "outputs" => Item::Outputs(names(c, "a coordinate")?),
+                "disturbances" => Item::Disturbances(disturbances(c)?),
+                "domain" => Item::Domain(conditions(c)?),
+                "friction" => Item::Friction(named_exprs(c, "its friction coefficient")?),
+                _ => Item::Forces(named_exprs(c, "the force on it")?),
+            }
+        }
+        "body" | "point" => Item::Body(body(input, kw)?),
+        "gravity" => {
+            if input.peek(Token![=]) {
+                input.parse::<Token![=]>()?;
+            }
+            let (components, vsp) = vector(input)?;
+            expect_semi(input, "the gravity vector")?;
+            Item::Gravity { kw, components, sp: vsp }
+        }
+        "kinetic" | "potential" | "rayleigh" => {
+            let which = match word.as_str() {
+                "kinetic" => Function::Kinetic,
+                "potential" => Function::Potential,
+                _ => Function::Rayleigh,
+            };
+            if !input.peek(Token![=]) {
+                return Err(error(input, &format!("`=` after `{word}`")));
+            }
+            input.parse::<Token![=]>()?;
+            let value = expr(input, 0)?;
+            expect_semi(input, &format!("the {word} expression"))?;
+            Item::Function { which, kw, value }
+        }
+        other => {
+            let hint = crate::suggest::did_you_mean(other, SECTIONS);
+            return Err(syn::Error::new(
+                kw.span,
+                format!(
+                    "unknown section `{other}`: expected `params`, `coords`, `inputs`, `outputs`, `let`, `domain`, \
+                     `body`, `point`, `gravity`, `kinetic`, `potential`, `rayleigh`, `friction`, `forces` or \
+                     `disturbances`{hint}"
+                ),
+            ));
+        }
+    };
+    Ok((sp, item))
+}
+
+/// Parses a model file: `/// docs`, then `model name { items }`, and nothing after.
+pub(crate) fn model(input: ParseStream) -> syn::Result<ModelAst> {
+    let mut attrs = input.call(Attribute::parse_inner)?;
+    attrs.extend(input.call(Attribute::parse_outer)?);
+    let doc = doc_text(&attrs)?;
+    match peek_word(input) {
+        Some(w) if w == "model" => {
+            input.call(<Ident as syn::ext::IdentExt>::parse_any)?;
+        }
+        _ => return Err(error(input, "`model name { ... }`")),
+    }
+    let name = parse_name(input, "the model's name")?;
+    if !input.peek(syn::token::Brace) {
+        return Err(error(input, &format!("`{{` after `model {}`", name.text)));
+    }
+    let content;
+    braced!(content in input);
+    let mut items = Vec::new();
+    while !content.is_empty() {
+        // Doc comments on items are documentation for the reader of the file, not for the model.
+        doc_text(&content.call(Attribute::parse_outer)?)?;
+        if content.is_empty() {
+            break;
+        }
+        items.push(item(&content)?);
+    }
+    if !input.is_empty() {
+        return Err(error(input, "the end of the file after the model"));
+    }
+    Ok(ModelAst { doc, name, items })
+}
+
+/// Parses one expression that must fill the whole input.
+pub(crate) fn whole_expr(input: ParseStream) -> syn::Result<Ast> {
+    let e = expr(input, 0)?;
+    if !input.is_empty() {
+        return Err(error(input, "an operator or the end of the expression"));
+    }
+    Ok(e)
+}

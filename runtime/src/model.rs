@@ -1,0 +1,182 @@
+//! The interface every generated model implements. `runtime` knows models only through it.
+//!
+//! Vectors are slices; matrices are row-major slices. Ordering conventions follow the paper:
+//! `q = (q_a..., q_u...)` in the model's coordinate order; `zeta` holds the unactuated coordinates
+//! interleaved with their velocities (`X, X', Y, Y'`: `z5..z8` of (25)), `xi` the actuated ones
+//! (`x, x', y, y'`: `z1..z4`), and `v` the commanded accelerations of the actuated coordinates.
+
+/// A parameter of a model, with its default (Table 1 of the paper for the pendulum).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ParameterInfo {
+    /// The parameter's name in the model file.
+    pub name: &'static str,
+    /// Its default value.
+    pub default: f64,
+    /// Its unit, as written in the model file.
+    pub unit: &'static str,
+    /// A one-line description.
+    pub description: &'static str,
+}
+
+/// What a model is: names, dimensions and structure, fixed at generation time.
+#[derive(Clone, Copy, Debug)]
+pub struct ModelInfo {
+    /// The model's name.
+    pub name: &'static str,
+    /// The model file it was generated from, relative to the repository root.
+    pub source: &'static str,
+    /// The model's documentation.
+    pub doc: &'static str,
+    /// Generalized coordinates, in order.
+    pub coordinates: &'static [&'static str],
+    /// Inputs, in order.
+    pub inputs: &'static [&'static str],
+    /// Tracked outputs (indices into `coordinates`).
+    pub outputs: &'static [usize],
+    /// Actuated coordinates, in input order (input j drives `actuated[j]`).
+    pub actuated: &'static [usize],
+    /// Unactuated coordinates, in coordinate order.
+    pub unactuated: &'static [usize],
+    /// Parameters, in order.
+    pub parameters: &'static [ParameterInfo],
+    /// The domain constraints, as written (each expression must stay positive).
+    pub domain: &'static [&'static str],
+}
+
+impl ModelInfo {
+    /// Number of generalized coordinates n.
+    pub fn n(&self) -> usize {
+        self.coordinates.len()
+    }
+    /// Number of inputs (= actuated coordinates) k.
+    pub fn k(&self) -> usize {
+        self.inputs.len()
+    }
+    /// Number of unactuated coordinates n - k.
+    pub fn u(&self) -> usize {
+        self.unactuated.len()
+    }
+}
+
+/// Why a model function could not be evaluated at a point.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum EvalError {
+    /// The point is outside the model's domain (for the pendulum: outside U).
+    #[error("the state is outside the model's domain: `{constraint}` does not hold")]
+    OutOfDomain {
+        /// The violated constraint, as written in the model file.
+        constraint: &'static str,
+    },
+    /// The mass matrix (or its unactuated block) is not positive definite here.
+    #[error("the mass matrix is singular or not positive definite here (pivot `{pivot}`)")]
+    Singular {
+        /// The pivot that was not positive.
+        pivot: &'static str,
+    },
+    /// A slice had the wrong length.
+    #[error("argument `{argument}` has length {got}, expected {expected}")]
+    Dimension {
+        /// The argument's name.
+        argument: &'static str,
+        /// The length the model needs.
+        expected: usize,
+        /// The length given.
+        got: usize,
+    },
+}
+
+/// An unknown parameter name.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("model `{model}` has no parameter `{name}` (it has: {known})")]
+pub struct UnknownParameter {
+    /// The model's name.
+    pub model: &'static str,
+    /// The name asked for.
+    pub name: String,
+    /// The model's parameter names, comma-separated.
+    pub known: String,
+}
+
+/// A mechanical model's equations, as generated from its model file.
+pub trait MechanicalModel: Send + Sync {
+    /// Names, dimensions and structure.
+    fn info(&self) -> &'static ModelInfo;
+    /// The current value of a parameter.
+    fn parameter(&self, name: &str) -> Result<f64, UnknownParameter>;
+    /// Sets a parameter (friction coefficients are parameters: zero them for the design model (20)).
+    fn set_parameter(&mut self, name: &str, value: f64) -> Result<(), UnknownParameter>;
+    /// Whether `q` satisfies every domain constraint.
+    fn in_domain(&self, q: &[f64]) -> bool;
+    /// Kinetic and potential energy (T, V) at `(q, q')`.
+    fn energy(&self, q: &[f64], qd: &[f64]) -> Result<(f64, f64), EvalError>;
+    /// The mass matrix D(q) of (19), row-major into `out` (n x n).
+    fn mass_matrix(&self, q: &[f64], out: &mut [f64]) -> Result<(), EvalError>;
+    /// The explicit accelerations q'' = D^-1 (Q - C q' - G) of (19), with inputs `u` and
+    /// disturbance channels `vf` (one per coordinate; zeros for none).
+    fn accelerations(&self, q: &[f64], qd: &[f64], u: &[f64], vf: &[f64], out: &mut [f64]) -> Result<(), EvalError>;
+    /// The blocks of (21): `q''_a = H11 u + H12`, `q''_u = H21 u + H22` (row-major; H11 k x k,
+    /// H12 k, H21 (n-k) x k, H22 n-k).
+    #[allow(clippy::too_many_arguments)]
+    fn h_blocks(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        vf: &[f64],
+        h11: &mut [f64],
+        h12: &mut [f64],
+        h21: &mut [f64],
+        h22: &mut [f64],
+    ) -> Result<(), EvalError>;
+    /// The inputs that realize the actuated accelerations `v` (the partial feedback linearization
+    /// (23), `u = H11^-1 (v - H12)`).
+    fn input_for(&self, q: &[f64], qd: &[f64], v: &[f64], vf: &[f64], out: &mut [f64]) -> Result<(), EvalError>;
+    /// The internal dynamics `zeta' = s(zeta, xi, v)` of (7), (24)-(26) (2(n-k) entries).
+    fn internal_dynamics(&self, zeta: &[f64], xi: &[f64], v: &[f64], vf: &[f64], out: &mut [f64]) -> Result<(), EvalError>;
+    /// The Jacobians of the internal dynamics with respect to `zeta`, `xi` and `v`, row-major
+    /// (`d_zeta`: 2(n-k) x 2(n-k), `d_xi`: 2(n-k) x 2k, `d_v`: 2(n-k) x k).
+    #[allow(clippy::too_many_arguments)]
+    fn internal_jacobian(
+        &self,
+        zeta: &[f64],
+        xi: &[f64],
+        v: &[f64],
+        vf: &[f64],
+        d_zeta: &mut [f64],
+        d_xi: &mut [f64],
+        d_v: &mut [f64],
+    ) -> Result<(), EvalError>;
+}
+
+/// Helpers the generated trait implementations use to move between slices and fixed arrays.
+pub mod glue {
+    use super::EvalError;
+
+    /// Borrows a slice as a fixed-size array, or reports its length.
+    pub fn array<'a, const N: usize>(s: &'a [f64], argument: &'static str) -> Result<&'a [f64; N], EvalError> {
+        s.try_into().map_err(|_| EvalError::Dimension { argument, expected: N, got: s.len() })
+    }
+
+    /// Copies a vector into `out`, checking its length.
+    pub fn write_vector<const N: usize>(v: &[f64; N], out: &mut [f64], argument: &'static str) -> Result<(), EvalError> {
+        if out.len() != N {
+            return Err(EvalError::Dimension { argument, expected: N, got: out.len() });
+        }
+        out.copy_from_slice(v);
+        Ok(())
+    }
+
+    /// Copies a matrix into `out` row-major, checking its length.
+    pub fn write_matrix<const R: usize, const C: usize>(
+        m: &[[f64; C]; R],
+        out: &mut [f64],
+        argument: &'static str,
+    ) -> Result<(), EvalError> {
+        if out.len() != R * C {
+            return Err(EvalError::Dimension { argument, expected: R * C, got: out.len() });
+        }
+        for (dst, row) in out.chunks_exact_mut(C.max(1)).zip(m) {
+            dst.copy_from_slice(row);
+        }
+        Ok(())
+    }
+}

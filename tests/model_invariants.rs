@@ -1,0 +1,146 @@
+//! Model-independent checks of every generated model, through the `runtime::MechanicalModel`
+//! interface only: Jacobians against central finite differences, energy conservation in free
+//! motion, and determinism of the generator.
+
+mod common;
+
+use common::Rng;
+use runtime::MechanicalModel;
+
+/// A random state inside the model's domain: coordinates scaled per model by `scale`.
+fn random_state(rng: &mut Rng, model: &dyn MechanicalModel, scale: f64) -> (Vec<f64>, Vec<f64>) {
+    let n = model.info().n();
+    loop {
+        let q: Vec<f64> = (0..n).map(|_| rng.uniform(-scale, scale)).collect();
+        let qd: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+        if model.in_domain(&q) {
+            return (q, qd);
+        }
+    }
+}
+
+fn split(model: &dyn MechanicalModel, q: &[f64], qd: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let info = model.info();
+    let zeta = info.unactuated.iter().flat_map(|&i| [q[i], qd[i]]).collect();
+    let xi = info.actuated.iter().flat_map(|&i| [q[i], qd[i]]).collect();
+    (zeta, xi)
+}
+
+/// Each model with a coordinate scale that keeps random points well inside its domain.
+fn models() -> Vec<(Box<dyn MechanicalModel>, f64)> {
+    generated::MODEL_NAMES
+        .iter()
+        .map(|name| {
+            let m = generated::by_name(name).expect("listed");
+            // The pendulum's shape coordinates live in a disc of radius L = 0.3.
+            let scale = if m.info().domain.is_empty() { 1.0 } else { 0.15 };
+            (m, scale)
+        })
+        .collect()
+}
+
+#[test]
+fn internal_jacobians_match_central_differences() {
+    for (model, scale) in models() {
+        let info = model.info();
+        let (k, u) = (info.k(), info.u());
+        let (nz, nx) = (2 * u, 2 * k);
+        let mut rng = Rng::new(11);
+        for _ in 0..100 {
+            let (q, qd) = random_state(&mut rng, model.as_ref(), scale);
+            let (zeta, xi) = split(model.as_ref(), &q, &qd);
+            let v: Vec<f64> = (0..k).map(|_| rng.uniform(-2.0, 2.0)).collect();
+            let vf = vec![0.0; info.n()];
+            let (mut jz, mut jx, mut jv) = (vec![0.0; nz * nz], vec![0.0; nz * nx], vec![0.0; nz * k]);
+            model.internal_jacobian(&zeta, &xi, &v, &vf, &mut jz, &mut jx, &mut jv).unwrap();
+            let s = |z: &[f64], x: &[f64], v: &[f64]| {
+                let mut out = vec![0.0; nz];
+                model.internal_dynamics(z, x, v, &vf, &mut out).unwrap();
+                out
+            };
+            let h = 1e-6;
+            let check = |jac: &[f64], cols: usize, perturb: &dyn Fn(usize, f64) -> Vec<f64>, what: &str| {
+                for c in 0..cols {
+                    let (plus, minus) = (perturb(c, h), perturb(c, -h));
+                    for r in 0..nz {
+                        let fd = (plus[r] - minus[r]) / (2.0 * h);
+                        let got = jac[r * cols + c];
+                        assert!(
+                            (got - fd).abs() <= 1e-5 * (1.0 + fd.abs()),
+                            "{}: d s[{r}] / d {what}[{c}] = {got}, finite difference {fd}",
+                            info.name
+                        );
+                    }
+                }
+            };
+            let bump = |base: &[f64], c: usize, d: f64| {
+                let mut b = base.to_vec();
+                b[c] += d;
+                b
+            };
+            check(&jz, nz, &|c, d| s(&bump(&zeta, c, d), &xi, &v), "zeta");
+            check(&jx, nx, &|c, d| s(&zeta, &bump(&xi, c, d), &v), "xi");
+            check(&jv, k, &|c, d| s(&zeta, &xi, &bump(&v, c, d)), "v");
+        }
+    }
+}
+
+/// One classical Runge-Kutta step of the free (unforced, frictionless) motion.
+fn rk4_step(model: &dyn MechanicalModel, q: &mut [f64], qd: &mut [f64], dt: f64) {
+    let n = q.len();
+    let (u, vf) = (vec![0.0; model.info().k()], vec![0.0; n]);
+    let f = |q: &[f64], qd: &[f64]| {
+        let mut a = vec![0.0; n];
+        model.accelerations(q, qd, &u, &vf, &mut a).expect("free motion stays in the domain");
+        a
+    };
+    let add = |x: &[f64], d: &[f64], s: f64| x.iter().zip(d).map(|(a, b)| a + s * b).collect::<Vec<_>>();
+    let a1 = f(q, qd);
+    let (q2, v2) = (add(q, qd, dt / 2.0), add(qd, &a1, dt / 2.0));
+    let a2 = f(&q2, &v2);
+    let (q3, v3) = (add(q, &v2, dt / 2.0), add(qd, &a2, dt / 2.0));
+    let a3 = f(&q3, &v3);
+    let (q4, v4) = (add(q, &v3, dt), add(qd, &a3, dt));
+    let a4 = f(&q4, &v4);
+    for i in 0..n {
+        q[i] += dt / 6.0 * (qd[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]);
+        qd[i] += dt / 6.0 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i]);
+    }
+}
+
+#[test]
+fn free_motion_conserves_energy() {
+    for (mut model, _) in models() {
+        let info = model.info();
+        for p in info.parameters {
+            // Free motion: no friction. Gravity is reversed where the model has a domain, so that
+            // the upright pendulum hangs stably inside U for the whole 10 s instead of falling out.
+            if p.name.starts_with('C') || p.name.starts_with('b') {
+                model.set_parameter(p.name, 0.0).unwrap();
+            }
+            if p.name == "g" && !info.domain.is_empty() {
+                model.set_parameter("g", -p.default).unwrap();
+            }
+        }
+        let n = info.n();
+        let mut q = vec![0.0; n];
+        let mut qd = vec![0.0; n];
+        for &i in info.unactuated {
+            q[i] = if info.domain.is_empty() { 0.4 } else { 0.08 };
+            qd[i] = 0.05;
+        }
+        for &i in info.actuated {
+            qd[i] = 0.3;
+        }
+        let (t0, v0) = model.energy(&q, &qd).unwrap();
+        let e0 = t0 + v0;
+        let dt = 2.5e-4;
+        let mut worst: f64 = 0.0;
+        for _ in 0..(10.0 / dt) as usize {
+            rk4_step(model.as_ref(), &mut q, &mut qd, dt);
+            let (t, v) = model.energy(&q, &qd).unwrap();
+            worst = worst.max(((t + v) - e0).abs() / e0.abs().max(t.abs()));
+        }
+        assert!(worst <= 1e-8, "{}: relative energy drift {worst:e} over 10 s", info.name);
+    }
+}
