@@ -24,6 +24,16 @@ pub enum Output {
 }
 
 impl Output {
+    /// The same shape with `f` applied to every entry.
+    pub fn map(&self, f: &mut impl FnMut(Expr) -> Expr) -> Output {
+        match self {
+            Output::Scalar(e) => Output::Scalar(f(*e)),
+            Output::Vector(v) => Output::Vector(v.iter().map(|&e| f(e)).collect()),
+            Output::Matrix(m) => Output::Matrix(m.iter().map(|r| r.iter().map(|&e| f(e)).collect()).collect()),
+            Output::Tuple(t) => Output::Tuple(t.iter().map(|o| o.map(f)).collect()),
+        }
+    }
+
     fn flatten(&self, out: &mut Vec<Expr>) {
         match self {
             Output::Scalar(e) => out.push(*e),
@@ -180,6 +190,12 @@ fn ident(s: &str) -> Ident {
     Ident::new(s, Span::call_site())
 }
 
+/// One `#[doc]` attribute per line, so that the formatter prints `///` comments.
+pub fn doc_attrs(text: &str) -> TokenStream {
+    let lines = text.lines().map(|l| if l.starts_with(' ') || l.is_empty() { l.to_string() } else { format!(" {l}") });
+    quote!(#(#[doc = #lines])*)
+}
+
 fn float(r: Rational) -> TokenStream {
     let lit = |n: i128| Literal::f64_unsuffixed(n as f64);
     if r.is_integer() {
@@ -317,13 +333,13 @@ impl Emitter {
         }
         let negative = coeff.is_negative();
         let c = if negative { coeff.checked_neg().unwrap_or(coeff) } else { coeff };
-        if !c.is_one() {
+        if c.numer() != 1 {
             let n = Literal::f64_unsuffixed(c.numer() as f64);
             up.insert(0, quote!(#n));
-            if c.denom() != 1 {
-                let d = Literal::f64_unsuffixed(c.denom() as f64);
-                down.insert(0, quote!(#d));
-            }
+        }
+        if c.denom() != 1 {
+            let d = Literal::f64_unsuffixed(c.denom() as f64);
+            down.insert(0, quote!(#d));
         }
         let num = if up.is_empty() { quote!(1.0) } else { join_star(&up) };
         let body = match down.len() {
@@ -386,10 +402,15 @@ fn worth_binding(e: Expr) -> bool {
 
 /// Emits one function; returns its tokens and its operation counts.
 pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (TokenStream, OpStats) {
+    let output = spec.output.map(&mut crate::simplify::for_emission);
     let mut outputs = Vec::new();
-    spec.output.flatten(&mut outputs);
-    let temps = live_temps(&spec.program, &outputs);
+    output.flatten(&mut outputs);
+    let temps: Vec<crate::program::Temp> = live_temps(&spec.program, &outputs)
+        .into_iter()
+        .map(|t| crate::program::Temp { value: crate::simplify::for_emission(t.value), ..t.clone() })
+        .collect();
     let mut roots: Vec<Expr> = spec.domain.iter().map(|d| d.0).collect();
+    roots.extend(&spec.program.checks);
     roots.extend(temps.iter().map(|t| t.value));
     roots.extend(&outputs);
 
@@ -432,6 +453,16 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (TokenStream, 
             }
         });
     }
+    for &c in &spec.program.checks {
+        bind_shared(c, &mut em, &mut body);
+        let v = em.at(c, POSTFIX);
+        let text = c.to_string();
+        body.extend(quote! {
+            if !(#v > 0.0) {
+                return Err(#error_path::Singular { pivot: #text });
+            }
+        });
+    }
     for t in &temps {
         bind_shared(t.value, &mut em, &mut body);
         let name = em.symbol(t.symbol);
@@ -449,7 +480,7 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (TokenStream, 
     for &o in &outputs {
         bind_shared(o, &mut em, &mut body);
     }
-    let value = spec.output.value(&em);
+    let value = output.value(&em);
     stats.lets = em.names.len() + temps.len();
 
     // Unpack exactly the arguments and parameters the body uses.
@@ -463,7 +494,7 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (TokenStream, 
     }
     let mut arg_decls = Vec::new();
     for a in &spec.args {
-        let n = a.symbols.len();
+        let n = Literal::usize_unsuffixed(a.symbols.len());
         let used_any = a.symbols.iter().any(|s| used.contains(s));
         let an = ident(&if used_any { a.name.to_string() } else { format!("_{}", a.name) });
         arg_decls.push(quote!(#an: &[f64; #n]));
@@ -480,10 +511,10 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (TokenStream, 
         }
     }
     let name = ident(spec.name);
-    let ty = spec.output.ty();
-    let doc = &spec.doc;
+    let ty = output.ty();
+    let doc = doc_attrs(&spec.doc);
     let tokens = quote! {
-        #[doc = #doc]
+        #doc
         pub fn #name(#p_ident: &Params, #(#arg_decls),*) -> Result<#ty, #error_path> {
             #unpack
             #body

@@ -33,6 +33,8 @@ pub struct Temp {
 pub struct Program {
     /// The temporaries, each depending only on inputs and earlier ones.
     pub temps: Vec<Temp>,
+    /// Pivots simple enough to stay inline (a parameter, say) that must still be positive.
+    pub checks: Vec<Expr>,
     index: FxHashMap<Symbol, usize>,
     /// Memo of `d temp / d var`.
     derivatives: FxHashMap<(Symbol, Symbol), Expr>,
@@ -59,8 +61,13 @@ impl Program {
     /// Binds `value` to a temporary named `{prefix}{name}` unless it is simple, and returns what to
     /// use in its place.
     pub fn bind(&mut self, name: &str, value: Expr, must_be_positive: bool) -> Expr {
-        let positive_constant = value.as_num().is_some_and(|r| !r.is_negative() && !r.is_zero());
-        if is_simple(value) && (!must_be_positive || positive_constant) {
+        if is_simple(value) {
+            // Kept inline so that it folds (a pivot `m` makes the multiplier `m / m` exactly 1);
+            // its positivity is still checked, up front.
+            let positive_constant = value.as_num().is_some_and(|r| !r.is_negative() && !r.is_zero());
+            if must_be_positive && !positive_constant && !self.checks.contains(&value) {
+                self.checks.push(value);
+            }
             return value;
         }
         let symbol = Symbol::free(&format!("{}{}", self.prefix, name));

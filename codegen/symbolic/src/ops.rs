@@ -273,7 +273,7 @@ pub fn pow(base: Expr, exponent: Expr) -> Expr {
                 None => false,
             };
             if combine {
-                pow(inner, product([e_in, exponent]))
+                pow(inner, scale_exponent(e_in, e))
             } else {
                 split_fractional_power(base, e).unwrap_or_else(raw)
             }
@@ -281,6 +281,16 @@ pub fn pow(base: Expr, exponent: Expr) -> Expr {
         (Node::Mul(fs), Some(e)) if e.is_integer() => product(fs.iter().map(|&f| pow(f, exponent))),
         (Node::Mul(_), Some(e)) => split_fractional_power(base, e).unwrap_or_else(raw),
         _ => raw(),
+    }
+}
+
+/// `a * c` for an exponent `a` and a number `c`, distributed over a sum: `(x^(a + 1))^2` must be
+/// `x^(2 a + 2)`, as `x^(a + 1) * x^(a + 1)` is (where the exponents are added, and a sum of
+/// sums flattens), not `x^(2 (a + 1))`.
+fn scale_exponent(a: Expr, c: Rational) -> Expr {
+    match &*a.shared() {
+        Node::Add(ts) => sum(ts.iter().map(|&t| product([t, num(c)])).collect::<Vec<_>>()),
+        _ => product([a, num(c)]),
     }
 }
 

@@ -439,6 +439,9 @@ fn wild_tree() -> impl Strategy<Value = Tree> {
             3 => (inner.clone(), -300i32..=300).prop_map(move |(x, n)| Tree::Pow(b(x), n)),
             1 => inner.clone().prop_map(move |x| Tree::Neg(b(x))),
             1 => inner.clone().prop_map(move |x| Tree::Sqrt(b(x))),
+            1 => (inner.clone(), any::<i64>(), any::<i64>().prop_filter("nonzero", |q| *q != 0))
+                .prop_map(move |(x, p, q)| Tree::Root(b(x), p, q)),
+            1 => (inner.clone(), inner.clone()).prop_map(move |(x, y)| Tree::PowT(b(x), b(y))),
             1 => inner.clone().prop_map(move |x| Tree::Sin(b(x))),
             1 => inner.clone().prop_map(move |x| Tree::Cos(b(x))),
             1 => inner.clone().prop_map(move |x| Tree::Tan(b(x))),

@@ -23,6 +23,10 @@ pub enum Tree {
     Mul(Box<Tree>, Box<Tree>),
     Div(Box<Tree>, Box<Tree>),
     Pow(Box<Tree>, i32),
+    /// `a^(p/q)`, positive domain only.
+    Root(Box<Tree>, i64, i64),
+    /// `a^b`, positive domain only.
+    PowT(Box<Tree>, Box<Tree>),
     Sqrt(Box<Tree>),
     Sin(Box<Tree>),
     Cos(Box<Tree>),
@@ -101,6 +105,11 @@ pub fn tree(domain: Domain, depth: u32, size: u32) -> impl Strategy<Value = Tree
         if domain == Domain::Positive {
             ops.push((2, inner.clone().prop_map(move |x| Tree::Sqrt(b(x))).boxed()));
             ops.push((1, inner.clone().prop_map(move |x| Tree::Ln(b(x))).boxed()));
+            ops.push((
+                1,
+                (inner.clone(), -5i64..=5, 1i64..=4).prop_map(move |(x, p, q)| Tree::Root(b(x), p, q)).boxed(),
+            ));
+            ops.push((1, (inner.clone(), inner.clone()).prop_map(move |(x, y)| Tree::PowT(b(x), b(y))).boxed()));
         }
         proptest::strategy::Union::new_weighted(ops)
     })
@@ -164,6 +173,23 @@ pub fn naive(t: &Tree, x: &[f64; NVARS]) -> Option<Approx> {
             let v = a.v.powi(*n);
             let d = if *n == 0 { 0.0 } else { (*n as f64 * a.v.powi(*n - 1)).abs() };
             Approx { v, err: d * a.err + v.abs() * U * 4.0 }
+        }
+        Tree::Root(a, p, q) => {
+            let a = naive(a, x)?;
+            if a.v <= 1e3 * a.err || a.v < 1e-6 {
+                return None;
+            }
+            let r = *p as f64 / *q as f64;
+            let v = a.v.powf(r);
+            Approx { v, err: (r * v / a.v).abs() * a.err + 4.0 * v.abs() * U }
+        }
+        Tree::PowT(a, e) => {
+            let (a, e) = (naive(a, x)?, naive(e, x)?);
+            if a.v <= 1e3 * a.err || a.v < 1e-6 || (e.v * a.v.ln()).abs() > 30.0 {
+                return None;
+            }
+            let v = a.v.powf(e.v);
+            Approx { v, err: (e.v * v / a.v).abs() * a.err + (v * a.v.ln()).abs() * e.err + 4.0 * v.abs() * U }
         }
         Tree::Sqrt(a) => {
             let a = naive(a, x)?;
@@ -236,6 +262,8 @@ pub fn build(t: &Tree, vars: &Vars) -> Expr {
         Tree::Mul(a, b) => build(a, vars) * build(b, vars),
         Tree::Div(a, b) => build(a, vars) / build(b, vars),
         Tree::Pow(a, n) => build(a, vars).powi(*n as i64),
+        Tree::Root(a, p, q) => build(a, vars).pow(frac(*p, *q).unwrap()),
+        Tree::PowT(a, e) => build(a, vars).pow(build(e, vars)),
         Tree::Sqrt(a) => build(a, vars).sqrt(),
         Tree::Sin(a) => build(a, vars).sin(),
         Tree::Cos(a) => build(a, vars).cos(),
@@ -378,6 +406,18 @@ pub fn build_shuffled(t: &Tree, vars: &Vars, rng: &mut Rng) -> Expr {
         }
         Tree::Num(..) | Tree::Var(_) => build(t, vars),
         Tree::Pow(a, n) => build_shuffled(a, vars, rng).powi(*n as i64),
+        Tree::Root(a, p, q) if *p != 0 && p.abs() <= 8 && rng.coin() => {
+            // a^(p/q) as |p| copies of a^(1/q), multiplied (and inverted for p < 0).
+            let copies: Vec<Expr> =
+                (0..p.abs()).map(|_| build_shuffled(a, vars, rng).pow(frac(1, *q).unwrap())).collect();
+            let m = associate(copies, rng, false);
+            if *p < 0 { recip(m) } else { m }
+        }
+        Tree::Root(a, p, q) => build_shuffled(a, vars, rng).pow(frac(*p, *q).unwrap()),
+        Tree::PowT(a, e) => {
+            let ab = build_shuffled(a, vars, rng);
+            ab.pow(build_shuffled(e, vars, rng))
+        }
         Tree::Sqrt(a) => build_shuffled(a, vars, rng).sqrt(),
         Tree::Sin(a) => build_shuffled(a, vars, rng).sin(),
         Tree::Cos(a) => build_shuffled(a, vars, rng).cos(),

@@ -1,0 +1,122 @@
+//! Simplification for emission: expand so that like terms meet and cancel, then pull common
+//! factors out of every sum (`a x / h^4 + b x^3 / h^4 = x (a + b x^2) / h^4`), which is what a person
+//! deriving Appendix A by hand does, and what keeps the operation count of the emitted code low.
+
+use rustc_hash::FxHashMap;
+use symbolic::{Expr, Node, Rational, expand, num, pow, product, rewrite, sum};
+
+/// The form in which an expression is emitted: expanded, then factored.
+pub fn for_emission(e: Expr) -> Expr {
+    factor(expand(e))
+}
+
+/// A term as its coefficient and its factors' exponents.
+fn monomial(t: Expr) -> (Rational, Vec<(Expr, Rational)>) {
+    let factors = match t.node() {
+        Node::Mul(fs) => fs.to_vec(),
+        _ => vec![t],
+    };
+    let mut coeff = Rational::ONE;
+    let mut out = Vec::with_capacity(factors.len());
+    for f in factors {
+        match f.node() {
+            Node::Num(r) => coeff = r,
+            Node::Pow(b, x) => match x.as_num() {
+                Some(r) => out.push((b, r)),
+                None => out.push((f, Rational::ONE)),
+            },
+            _ => out.push((f, Rational::ONE)),
+        }
+    }
+    (coeff, out)
+}
+
+fn gcd(a: i128, b: i128) -> i128 {
+    let (mut a, mut b) = (a.abs(), b.abs());
+    while b != 0 {
+        (a, b) = (b, a % b);
+    }
+    a
+}
+
+/// The rational gcd of the coefficients (negative if all are), so that `6a + 9b = 3 (2a + 3b)`.
+fn coefficient_gcd(monomials: &[(Rational, Vec<(Expr, Rational)>)]) -> Rational {
+    let (mut num_gcd, mut den_lcm) = (0i128, 1i128);
+    for (c, _) in monomials {
+        num_gcd = gcd(num_gcd, c.numer());
+        let g = gcd(den_lcm, c.denom());
+        den_lcm = den_lcm / g * c.denom();
+    }
+    let g = Rational::new(num_gcd.max(1), den_lcm.max(1)).unwrap_or(Rational::ONE);
+    if monomials.iter().all(|(c, _)| c.is_negative()) { g.checked_neg().unwrap_or(g) } else { g }
+}
+
+/// Greedy multivariate Horner form of a sum: pull out the factor shared by the most terms, recurse
+/// on the terms that had it and on the others. Only integer powers are pulled out (a fractional
+/// one would assume its base non-negative), and only powers of one sign, so that nothing is divided
+/// by what was a numerator.
+fn horner(terms: &[Expr]) -> Expr {
+    if terms.len() < 2 {
+        return sum(terms.iter().copied());
+    }
+    let monomials: Vec<(Rational, Vec<(Expr, Rational)>)> = terms.iter().map(|&t| monomial(t)).collect();
+    // For each (base, sign of exponent): how many terms have it, and the smallest |exponent|.
+    let mut counts: FxHashMap<(Expr, bool), (usize, Rational)> = FxHashMap::default();
+    for (_, fs) in &monomials {
+        for &(b, e) in fs {
+            if !e.is_integer() || e.is_zero() {
+                continue;
+            }
+            let negative = e.is_negative();
+            let magnitude = if negative { e.checked_neg().unwrap_or(e) } else { e };
+            let entry = counts.entry((b, negative)).or_insert((0, magnitude));
+            entry.0 += 1;
+            if magnitude < entry.1 {
+                entry.1 = magnitude;
+            }
+        }
+    }
+    let best = counts
+        .iter()
+        .filter(|(_, (n, _))| *n >= 2)
+        .max_by(|a, b| {
+            (a.1.0)
+                .cmp(&b.1.0)
+                .then_with(|| symbolic::order::cmp_exprs(b.0.0, a.0.0))
+                .then_with(|| b.0.1.cmp(&a.0.1))
+        })
+        .map(|(&(b, negative), &(_, magnitude))| (b, if negative { magnitude.checked_neg().unwrap_or(magnitude) } else { magnitude }));
+    let Some((base, exponent)) = best else {
+        let g = coefficient_gcd(&monomials);
+        if g.is_one() {
+            return sum(terms.iter().copied());
+        }
+        let inv = num(g.recip().unwrap_or(Rational::ONE));
+        return product([num(g), sum(terms.iter().map(|&t| product([t, inv])))]);
+    };
+    let has = |fs: &[(Expr, Rational)]| {
+        fs.iter().any(|&(b, e)| b == base && e.is_integer() && e.is_negative() == exponent.is_negative())
+    };
+    let (mut group, mut rest) = (Vec::new(), Vec::new());
+    for (t, (_, fs)) in terms.iter().zip(&monomials) {
+        if has(fs) { group.push(*t) } else { rest.push(*t) }
+    }
+    let divide = pow(base, num(exponent.checked_neg().unwrap_or(exponent)));
+    let inner: Vec<Expr> = group.iter().map(|&t| product([t, divide])).collect();
+    let factored = product([pow(base, num(exponent)), horner(&inner)]);
+    if rest.is_empty() { factored } else { sum([factored, horner(&rest)]) }
+}
+
+/// Pulls common factors out of one sum, if that changes anything.
+fn factor_sum(terms: &[Expr]) -> Option<Expr> {
+    let h = horner(terms);
+    h.with_node(|n| !matches!(n, Node::Add(ts) if ts.len() == terms.len())).then_some(h)
+}
+
+/// Factors every sum in `e`, innermost first.
+pub fn factor(e: Expr) -> Expr {
+    rewrite(e, &mut |x| match x.node() {
+        Node::Add(ts) => factor_sum(&ts),
+        _ => None,
+    })
+}

@@ -1,0 +1,31 @@
+//! `upright codegen MODEL [--stats]`.
+
+use super::{CliError, model_path};
+
+pub use codegen::Error as CodegenError;
+
+/// Arguments of `upright codegen`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// A model name (see `upright models`) or the path of a model file.
+    pub model: String,
+    /// Print, for each emitted function, node and operation counts before and after
+    /// common-subexpression elimination instead of the source.
+    #[arg(long)]
+    pub stats: bool,
+}
+
+/// Generates the model's Rust source and prints it, or its statistics.
+pub fn run(args: &Args) -> Result<(), CliError> {
+    let path = model_path(&args.model)?;
+    let generated = codegen::generate_from_file(&path, &path.display().to_string())?;
+    if !args.stats {
+        print!("{}", generated.code);
+        return Ok(());
+    }
+    println!("{:<20} {:>10} {:>10} {:>8} {:>6}", "function", "ops(tree)", "ops(CSE)", "nodes", "lets");
+    for s in &generated.stats {
+        println!("{:<20} {:>10} {:>10} {:>8} {:>6}", s.function, s.ops_tree, s.ops_emitted, s.nodes, s.lets);
+    }
+    Ok(())
+}
