@@ -21,7 +21,11 @@ fn random_state(rng: &mut Rng, model: &dyn MechanicalModel, scale: f64) -> (Vec<
 
 fn split(model: &dyn MechanicalModel, q: &[f64], qd: &[f64]) -> (Vec<f64>, Vec<f64>) {
     let info = model.info();
-    let zeta = info.unactuated.iter().flat_map(|&i| [q[i], qd[i]]).collect();
+    let zeta = info
+        .unactuated
+        .iter()
+        .flat_map(|&i| [q[i], qd[i]])
+        .collect();
     let xi = info.actuated.iter().flat_map(|&i| [q[i], qd[i]]).collect();
     (zeta, xi)
 }
@@ -33,7 +37,11 @@ fn models() -> Vec<(Box<dyn MechanicalModel>, f64)> {
         .map(|name| {
             let m = generated::by_name(name).expect("listed");
             // The pendulum's shape coordinates live in a disc of radius L = 0.3.
-            let scale = if m.info().domain.is_empty() { 1.0 } else { 0.15 };
+            let scale = if m.info().domain.is_empty() {
+                1.0
+            } else {
+                0.15
+            };
             (m, scale)
         })
         .collect()
@@ -51,28 +59,32 @@ fn internal_jacobians_match_central_differences() {
             let (zeta, xi) = split(model.as_ref(), &q, &qd);
             let v: Vec<f64> = (0..k).map(|_| rng.uniform(-2.0, 2.0)).collect();
             let vf = vec![0.0; info.n()];
-            let (mut jz, mut jx, mut jv) = (vec![0.0; nz * nz], vec![0.0; nz * nx], vec![0.0; nz * k]);
-            model.internal_jacobian(&zeta, &xi, &v, &vf, &mut jz, &mut jx, &mut jv).unwrap();
+            let (mut jz, mut jx, mut jv) =
+                (vec![0.0; nz * nz], vec![0.0; nz * nx], vec![0.0; nz * k]);
+            model
+                .internal_jacobian(&zeta, &xi, &v, &vf, &mut jz, &mut jx, &mut jv)
+                .unwrap();
             let s = |z: &[f64], x: &[f64], v: &[f64]| {
                 let mut out = vec![0.0; nz];
                 model.internal_dynamics(z, x, v, &vf, &mut out).unwrap();
                 out
             };
             let h = 1e-6;
-            let check = |jac: &[f64], cols: usize, perturb: &dyn Fn(usize, f64) -> Vec<f64>, what: &str| {
-                for c in 0..cols {
-                    let (plus, minus) = (perturb(c, h), perturb(c, -h));
-                    for r in 0..nz {
-                        let fd = (plus[r] - minus[r]) / (2.0 * h);
-                        let got = jac[r * cols + c];
-                        assert!(
-                            (got - fd).abs() <= 1e-5 * (1.0 + fd.abs()),
-                            "{}: d s[{r}] / d {what}[{c}] = {got}, finite difference {fd}",
-                            info.name
-                        );
+            let check =
+                |jac: &[f64], cols: usize, perturb: &dyn Fn(usize, f64) -> Vec<f64>, what: &str| {
+                    for c in 0..cols {
+                        let (plus, minus) = (perturb(c, h), perturb(c, -h));
+                        for r in 0..nz {
+                            let fd = (plus[r] - minus[r]) / (2.0 * h);
+                            let got = jac[r * cols + c];
+                            assert!(
+                                (got - fd).abs() <= 1e-5 * (1.0 + fd.abs()),
+                                "{}: d s[{r}] / d {what}[{c}] = {got}, finite difference {fd}",
+                                info.name
+                            );
+                        }
                     }
-                }
-            };
+                };
             let bump = |base: &[f64], c: usize, d: f64| {
                 let mut b = base.to_vec();
                 b[c] += d;
@@ -91,10 +103,13 @@ fn rk4_step(model: &dyn MechanicalModel, q: &mut [f64], qd: &mut [f64], dt: f64)
     let (u, vf) = (vec![0.0; model.info().k()], vec![0.0; n]);
     let f = |q: &[f64], qd: &[f64]| {
         let mut a = vec![0.0; n];
-        model.accelerations(q, qd, &u, &vf, &mut a).expect("free motion stays in the domain");
+        model
+            .accelerations(q, qd, &u, &vf, &mut a)
+            .expect("free motion stays in the domain");
         a
     };
-    let add = |x: &[f64], d: &[f64], s: f64| x.iter().zip(d).map(|(a, b)| a + s * b).collect::<Vec<_>>();
+    let add =
+        |x: &[f64], d: &[f64], s: f64| x.iter().zip(d).map(|(a, b)| a + s * b).collect::<Vec<_>>();
     let a1 = f(q, qd);
     let (q2, v2) = (add(q, qd, dt / 2.0), add(qd, &a1, dt / 2.0));
     let a2 = f(&q2, &v2);
@@ -141,6 +156,10 @@ fn free_motion_conserves_energy() {
             let (t, v) = model.energy(&q, &qd).unwrap();
             worst = worst.max(((t + v) - e0).abs() / e0.abs().max(t.abs()));
         }
-        assert!(worst <= 1e-8, "{}: relative energy drift {worst:e} over 10 s", info.name);
+        assert!(
+            worst <= 1e-8,
+            "{}: relative energy drift {worst:e} over 10 s",
+            info.name
+        );
     }
 }

@@ -62,19 +62,28 @@ impl Equations {
         let q = model.q();
         let qd = model.qd();
         let n = q.len();
-        let unsupported = |reason: String| DeriveError::Unsupported { model: model.name.clone(), reason };
+        let unsupported = |reason: String| DeriveError::Unsupported {
+            model: model.name.clone(),
+            reason,
+        };
 
         if depends_on_time(kinetic) || depends_on_time(potential) {
-            return Err(unsupported("the energy depends on time explicitly; only autonomous models are supported".into()));
+            return Err(unsupported(
+                "the energy depends on time explicitly; only autonomous models are supported"
+                    .into(),
+            ));
         }
         let momenta: Vec<Expr> = qd.iter().map(|&v| partial(kinetic, v)).collect();
-        let mass_matrix: Vec<Vec<Expr>> =
-            momenta.iter().map(|&p| qd.iter().map(|&v| partial(p, v)).collect()).collect();
+        let mass_matrix: Vec<Vec<Expr>> = momenta
+            .iter()
+            .map(|&p| qd.iter().map(|&v| partial(p, v)).collect())
+            .collect();
         let gravity: Vec<Expr> = q.iter().map(|&s| partial(potential, s)).collect();
         // d/dt (dT/dq'_i) - dT/dq_i with q'' = 0: sum_j dp_i/dq_j q'_j - dT/dq_i.
         let coriolis: Vec<Expr> = (0..n)
             .map(|i| {
-                let mut terms: Vec<Expr> = (0..n).map(|j| partial(momenta[i], q[j]) * qd[j]).collect();
+                let mut terms: Vec<Expr> =
+                    (0..n).map(|j| partial(momenta[i], q[j]) * qd[j]).collect();
                 terms.push(-partial(kinetic, q[i]));
                 sum(terms)
             })
@@ -101,8 +110,10 @@ impl Equations {
             return Err(unsupported("a generalized force depends on time explicitly; model time-varying forces as disturbance channels".into()));
         }
         let inputs: Vec<Symbol> = model.inputs.iter().map(|i| i.symbol).collect();
-        let input_matrix: Vec<Vec<Expr>> =
-            forces.iter().map(|&f| inputs.iter().map(|&u| partial(f, u)).collect()).collect();
+        let input_matrix: Vec<Vec<Expr>> = forces
+            .iter()
+            .map(|&f| inputs.iter().map(|&u| partial(f, u)).collect())
+            .collect();
         let input_values: Vec<(Symbol, Expr)> = inputs.iter().map(|&u| (u, zero())).collect();
         let other_forces: Vec<Expr> = forces
             .iter()
@@ -111,7 +122,9 @@ impl Equations {
         for row in &input_matrix {
             for &entry in row {
                 if inputs.iter().any(|&u| depends_on(entry, u)) {
-                    return Err(unsupported("an input enters the generalized forces nonlinearly".into()));
+                    return Err(unsupported(
+                        "an input enters the generalized forces nonlinearly".into(),
+                    ));
                 }
             }
         }
@@ -165,7 +178,11 @@ impl Equations {
 
     /// `b = C q' + G`, the velocity and gravity terms.
     pub fn bias(&self) -> Vec<Expr> {
-        self.coriolis.iter().zip(&self.gravity).map(|(&c, &g)| c + g).collect()
+        self.coriolis
+            .iter()
+            .zip(&self.gravity)
+            .map(|(&c, &g)| c + g)
+            .collect()
     }
 
     /// The full generalized force `Q = B u + Q0`.
@@ -181,7 +198,12 @@ impl Equations {
     /// The explicit accelerations q'' = D^-1 (Q - b) of (19), as a program and its outputs.
     pub fn accelerations(&self) -> (Program, Vec<Expr>) {
         let mut p = Program::new("");
-        let rhs: Vec<Expr> = self.forces().iter().zip(self.bias()).map(|(&f, b)| f - b).collect();
+        let rhs: Vec<Expr> = self
+            .forces()
+            .iter()
+            .zip(self.bias())
+            .map(|(&f, b)| f - b)
+            .collect();
         let x = p.ldl_solve("m", &self.mass_matrix, &[rhs]);
         (p, x.into_iter().next().unwrap_or_default())
     }
@@ -191,12 +213,28 @@ impl Equations {
     pub fn h_blocks(&self) -> (Program, HBlocks) {
         let mut p = Program::new("");
         let k = self.actuated.len();
-        let mut rhs: Vec<Vec<Expr>> = (0..k).map(|j| self.input_matrix.iter().map(|row| row[j]).collect()).collect();
-        rhs.push(self.other_forces.iter().zip(self.bias()).map(|(&f, b)| f - b).collect());
+        let mut rhs: Vec<Vec<Expr>> = (0..k)
+            .map(|j| self.input_matrix.iter().map(|row| row[j]).collect())
+            .collect();
+        rhs.push(
+            self.other_forces
+                .iter()
+                .zip(self.bias())
+                .map(|(&f, b)| f - b)
+                .collect(),
+        );
         let cols = p.ldl_solve("m", &self.mass_matrix, &rhs);
         let pick = |rows: &[usize], col: &[Expr]| rows.iter().map(|&i| col[i]).collect::<Vec<_>>();
-        let h11 = self.actuated.iter().map(|&i| (0..k).map(|j| cols[j][i]).collect()).collect();
-        let h21 = self.unactuated.iter().map(|&i| (0..k).map(|j| cols[j][i]).collect()).collect();
+        let h11 = self
+            .actuated
+            .iter()
+            .map(|&i| (0..k).map(|j| cols[j][i]).collect())
+            .collect();
+        let h21 = self
+            .unactuated
+            .iter()
+            .map(|&i| (0..k).map(|j| cols[j][i]).collect())
+            .collect();
         let h12 = pick(&self.actuated, &cols[k]);
         let h22 = pick(&self.unactuated, &cols[k]);
         (p, HBlocks { h11, h12, h21, h22 })
@@ -207,7 +245,10 @@ impl Equations {
     fn unactuated_accelerations(&self, p: &mut Program, v: &[Expr]) -> Vec<Expr> {
         let (a, u) = (&self.actuated, &self.unactuated);
         let d = &self.mass_matrix;
-        let duu: Vec<Vec<Expr>> = u.iter().map(|&i| u.iter().map(|&j| d[i][j]).collect()).collect();
+        let duu: Vec<Vec<Expr>> = u
+            .iter()
+            .map(|&i| u.iter().map(|&j| d[i][j]).collect())
+            .collect();
         let bias = self.bias();
         let rhs: Vec<Expr> = u
             .iter()
@@ -216,7 +257,10 @@ impl Equations {
                 self.other_forces[i] - bias[i] - sum(dua_v)
             })
             .collect();
-        p.ldl_solve("u", &duu, &[rhs]).into_iter().next().unwrap_or_default()
+        p.ldl_solve("u", &duu, &[rhs])
+            .into_iter()
+            .next()
+            .unwrap_or_default()
     }
 
     /// The internal dynamics `zeta' = s(zeta, xi, v)` of (7)/(26), with `zeta` the unactuated
@@ -226,7 +270,12 @@ impl Equations {
         let mut p = Program::new("");
         let qu_dd = self.unactuated_accelerations(&mut p, v);
         let qd = self.model.qd();
-        let s = self.unactuated.iter().zip(qu_dd).flat_map(|(&i, acc)| [qd[i].expr(), acc]).collect();
+        let s = self
+            .unactuated
+            .iter()
+            .zip(qu_dd)
+            .flat_map(|(&i, acc)| [qd[i].expr(), acc])
+            .collect();
         (p, s)
     }
 
@@ -242,8 +291,18 @@ impl Equations {
             .iter()
             .enumerate()
             .map(|(j, &i)| {
-                let mut t: Vec<Expr> = self.actuated.iter().zip(v).map(|(&c, &vc)| d[i][c] * vc).collect();
-                t.extend(self.unactuated.iter().zip(&qu_dd).map(|(&c, &acc)| d[i][c] * acc));
+                let mut t: Vec<Expr> = self
+                    .actuated
+                    .iter()
+                    .zip(v)
+                    .map(|(&c, &vc)| d[i][c] * vc)
+                    .collect();
+                t.extend(
+                    self.unactuated
+                        .iter()
+                        .zip(&qu_dd)
+                        .map(|(&c, &acc)| d[i][c] * acc),
+                );
                 t.push(bias[i]);
                 t.push(-self.other_forces[i]);
                 sum(t) / self.input_matrix[i][j]
@@ -259,7 +318,9 @@ impl Equations {
         let (mut p, s) = self.internal_dynamics(&v_exprs);
         let (zeta, xi) = (self.zeta_symbols(), self.xi_symbols());
         let jac = |p: &mut Program, vars: &[Symbol]| -> Vec<Vec<Expr>> {
-            s.iter().map(|&e| vars.iter().map(|&var| p.derivative(e, var)).collect()).collect()
+            s.iter()
+                .map(|&e| vars.iter().map(|&var| p.derivative(e, var)).collect())
+                .collect()
         };
         let jz = jac(&mut p, &zeta);
         let jx = jac(&mut p, &xi);
@@ -279,17 +340,25 @@ impl Equations {
 
     fn interleaved(&self, idx: &[usize]) -> Vec<Symbol> {
         let coords = &self.model.coords;
-        idx.iter().flat_map(|&i| [coords[i].symbol, coords[i].velocity()]).collect()
+        idx.iter()
+            .flat_map(|&i| [coords[i].symbol, coords[i].velocity()])
+            .collect()
     }
 
     /// The symbols of the commanded actuated accelerations `v` (named after the coordinates).
     pub fn v_symbols(&self) -> Vec<Symbol> {
-        self.actuated.iter().map(|&i| Symbol::free(&format!("v_{}", self.model.coords[i].name))).collect()
+        self.actuated
+            .iter()
+            .map(|&i| Symbol::free(&format!("v_{}", self.model.coords[i].name)))
+            .collect()
     }
 
     /// The product `B u` for inputs `u` (used by tests).
     pub fn input_forces(&self, u: &[Expr]) -> Vec<Expr> {
-        self.input_matrix.iter().map(|row| sum(row.iter().zip(u).map(|(&b, &x)| product([b, x])))).collect()
+        self.input_matrix
+            .iter()
+            .map(|row| sum(row.iter().zip(u).map(|(&b, &x)| product([b, x]))))
+            .collect()
     }
 }
 
@@ -307,5 +376,7 @@ pub struct HBlocks {
 }
 
 fn depends_on_time(e: Expr) -> bool {
-    free_symbols(e).into_iter().any(|s| s.kind() == SymbolKind::Time)
+    free_symbols(e)
+        .into_iter()
+        .any(|s| s.kind() == SymbolKind::Time)
 }

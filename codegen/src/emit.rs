@@ -5,7 +5,9 @@
 use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::quote;
 use rustc_hash::{FxHashMap, FxHashSet};
-use symbolic::{Expr, Func, Node, Rational, Symbol, SymbolKind, children, free_symbols, post_order};
+use symbolic::{
+    Expr, Func, Node, Rational, Symbol, SymbolKind, children, free_symbols, post_order,
+};
 
 use crate::names::rust_name;
 use crate::program::Program;
@@ -29,7 +31,11 @@ impl Output {
         match self {
             Output::Scalar(e) => Output::Scalar(f(*e)),
             Output::Vector(v) => Output::Vector(v.iter().map(|&e| f(e)).collect()),
-            Output::Matrix(m) => Output::Matrix(m.iter().map(|r| r.iter().map(|&e| f(e)).collect()).collect()),
+            Output::Matrix(m) => Output::Matrix(
+                m.iter()
+                    .map(|r| r.iter().map(|&e| f(e)).collect())
+                    .collect(),
+            ),
             Output::Tuple(t) => Output::Tuple(t.iter().map(|o| o.map(f)).collect()),
         }
     }
@@ -135,7 +141,9 @@ fn node_ops(e: Expr) -> u64 {
             Some(r) if r.is_integer() => {
                 let n = r.numer().unsigned_abs();
                 // Square-and-multiply, plus a division for a negative power.
-                (128 - n.leading_zeros() as u64).saturating_sub(1) + u64::from(n.count_ones() > 1) + u64::from(r.is_negative())
+                (128 - n.leading_zeros() as u64).saturating_sub(1)
+                    + u64::from(n.count_ones() > 1)
+                    + u64::from(r.is_negative())
             }
             _ => 1,
         },
@@ -156,7 +164,11 @@ impl Emitter {
     /// Names the symbols: the model's own (parameters, coordinates, inputs, disturbances) keep
     /// their names; generated ones (temporaries, commanded accelerations) give way with a `_`.
     fn new(symbols: &[Symbol]) -> Emitter {
-        let mut em = Emitter { names: FxHashMap::default(), symbols: FxHashMap::default(), taken: FxHashSet::default() };
+        let mut em = Emitter {
+            names: FxHashMap::default(),
+            symbols: FxHashMap::default(),
+            taken: FxHashSet::default(),
+        };
         let (generated, model): (Vec<Symbol>, Vec<Symbol>) =
             symbols.iter().partition(|s| s.kind() == SymbolKind::Free);
         for s in model {
@@ -182,7 +194,10 @@ impl Emitter {
     }
 
     fn symbol(&self, s: Symbol) -> Ident {
-        self.symbols.get(&s).cloned().unwrap_or_else(|| ident(&rust_name(s)))
+        self.symbols
+            .get(&s)
+            .cloned()
+            .unwrap_or_else(|| ident(&rust_name(s)))
     }
 }
 
@@ -192,7 +207,13 @@ fn ident(s: &str) -> Ident {
 
 /// One `#[doc]` attribute per line, so that the formatter prints `///` comments.
 pub fn doc_attrs(text: &str) -> TokenStream {
-    let lines = text.lines().map(|l| if l.starts_with(' ') || l.is_empty() { l.to_string() } else { format!(" {l}") });
+    let lines = text.lines().map(|l| {
+        if l.starts_with(' ') || l.is_empty() {
+            l.to_string()
+        } else {
+            format!(" {l}")
+        }
+    });
     quote!(#(#[doc = #lines])*)
 }
 
@@ -220,7 +241,11 @@ impl Emitter {
     /// Tokens for `e` in a context that needs at least precedence `min`.
     fn at(&self, e: Expr, min: u8) -> TokenStream {
         let (tokens, prec) = self.raw(e);
-        if prec < min { quote!((#tokens)) } else { tokens }
+        if prec < min {
+            quote!((#tokens))
+        } else {
+            tokens
+        }
     }
 
     fn raw(&self, e: Expr) -> (TokenStream, u8) {
@@ -326,13 +351,21 @@ impl Emitter {
             match negative_power {
                 Some((b, r)) if !self.names.contains_key(&f) => {
                     let r = r.checked_neg().unwrap_or(r);
-                    down.push(if r.is_one() { self.at(b, POSTFIX) } else { self.positive_power(b, r) });
+                    down.push(if r.is_one() {
+                        self.at(b, POSTFIX)
+                    } else {
+                        self.positive_power(b, r)
+                    });
                 }
                 _ => up.push(self.at(f, PRODUCT)),
             }
         }
         let negative = coeff.is_negative();
-        let c = if negative { coeff.checked_neg().unwrap_or(coeff) } else { coeff };
+        let c = if negative {
+            coeff.checked_neg().unwrap_or(coeff)
+        } else {
+            coeff
+        };
         if c.numer() != 1 {
             let n = Literal::f64_unsuffixed(c.numer() as f64);
             up.insert(0, quote!(#n));
@@ -341,7 +374,11 @@ impl Emitter {
             let d = Literal::f64_unsuffixed(c.denom() as f64);
             down.insert(0, quote!(#d));
         }
-        let num = if up.is_empty() { quote!(1.0) } else { join_star(&up) };
+        let num = if up.is_empty() {
+            quote!(1.0)
+        } else {
+            join_star(&up)
+        };
         let body = match down.len() {
             0 => num,
             1 => {
@@ -353,7 +390,11 @@ impl Emitter {
                 quote!(#num / (#dens))
             }
         };
-        if negative { (quote!(-(#body)), UNARY) } else { (body, PRODUCT) }
+        if negative {
+            (quote!(-(#body)), UNARY)
+        } else {
+            (body, PRODUCT)
+        }
     }
 }
 
@@ -395,7 +436,9 @@ fn use_counts(roots: &[Expr]) -> FxHashMap<Expr, usize> {
 fn worth_binding(e: Expr) -> bool {
     match e.node() {
         Node::Num(_) | Node::Sym(_) => false,
-        Node::Mul(fs) => !(fs.len() == 2 && fs[0].as_num().is_some() && fs[1].as_symbol().is_some()),
+        Node::Mul(fs) => {
+            !(fs.len() == 2 && fs[0].as_num().is_some() && fs[1].as_symbol().is_some())
+        }
         _ => true,
     }
 }
@@ -407,7 +450,10 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (TokenStream, 
     output.flatten(&mut outputs);
     let temps: Vec<crate::program::Temp> = live_temps(&spec.program, &outputs)
         .into_iter()
-        .map(|t| crate::program::Temp { value: crate::simplify::for_emission(t.value), ..t.clone() })
+        .map(|t| crate::program::Temp {
+            value: crate::simplify::for_emission(t.value),
+            ..t.clone()
+        })
         .collect();
     let mut roots: Vec<Expr> = spec.domain.iter().map(|d| d.0).collect();
     roots.extend(&spec.program.checks);
@@ -425,7 +471,10 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (TokenStream, 
     let mut body = TokenStream::new();
     let mut emitted: FxHashSet<Expr> = FxHashSet::default();
     let mut next = 1usize;
-    let mut stats = OpStats { function: spec.name.to_string(), ..OpStats::default() };
+    let mut stats = OpStats {
+        function: spec.name.to_string(),
+        ..OpStats::default()
+    };
     let all_nodes = post_order(&roots);
     stats.nodes = all_nodes.len();
     stats.ops_emitted = all_nodes.iter().map(|&e| node_ops(e)).sum();
@@ -434,7 +483,11 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (TokenStream, 
     // Shared subexpressions of a root are bound just before the root needs them.
     let mut bind_shared = |root: Expr, em: &mut Emitter, body: &mut TokenStream| {
         for e in post_order(&[root]) {
-            if e != root && counts.get(&e).copied().unwrap_or(0) >= 2 && worth_binding(e) && emitted.insert(e) {
+            if e != root
+                && counts.get(&e).copied().unwrap_or(0) >= 2
+                && worth_binding(e)
+                && emitted.insert(e)
+            {
                 let value = em.expr(e);
                 let name = em.fresh(&format!("s{next}"));
                 next += 1;
@@ -485,9 +538,17 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (TokenStream, 
 
     // Unpack exactly the arguments and parameters the body uses.
     let mut unpack = TokenStream::new();
-    let mut params: Vec<Symbol> = used.iter().copied().filter(|s| s.kind() == SymbolKind::Parameter).collect();
+    let mut params: Vec<Symbol> = used
+        .iter()
+        .copied()
+        .filter(|s| s.kind() == SymbolKind::Parameter)
+        .collect();
     params.sort_by_key(|s| s.name());
-    let p_ident = if params.is_empty() { quote!(_p) } else { quote!(p) };
+    let p_ident = if params.is_empty() {
+        quote!(_p)
+    } else {
+        quote!(p)
+    };
     if !params.is_empty() {
         let names = params.iter().map(|s| ident(&s.name()));
         unpack.extend(quote!(let Params { #(#names,)* .. } = *p;));
@@ -496,7 +557,11 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (TokenStream, 
     for a in &spec.args {
         let n = Literal::usize_unsuffixed(a.symbols.len());
         let used_any = a.symbols.iter().any(|s| used.contains(s));
-        let an = ident(&if used_any { a.name.to_string() } else { format!("_{}", a.name) });
+        let an = ident(&if used_any {
+            a.name.to_string()
+        } else {
+            format!("_{}", a.name)
+        });
         arg_decls.push(quote!(#an: &[f64; #n]));
         if used_any {
             let pats = a.symbols.iter().map(|s| {
@@ -536,7 +601,12 @@ fn live_temps<'a>(program: &'a Program, outputs: &[Expr]) -> Vec<&'a crate::prog
             live.extend(free_symbols(t.value));
         }
     }
-    program.temps.iter().zip(keep).filter_map(|(t, k)| k.then_some(t)).collect()
+    program
+        .temps
+        .iter()
+        .zip(keep)
+        .filter_map(|(t, k)| k.then_some(t))
+        .collect()
 }
 
 /// Operation count of the roots written out as trees (no sharing), saturating.
@@ -544,8 +614,12 @@ fn tree_ops(roots: &[Expr]) -> u64 {
     let mut memo: FxHashMap<Expr, u64> = FxHashMap::default();
     for e in post_order(roots) {
         let own = node_ops(e);
-        let total = children(e).iter().fold(own, |acc, c| acc.saturating_add(memo[c]));
+        let total = children(e)
+            .iter()
+            .fold(own, |acc, c| acc.saturating_add(memo[c]));
         memo.insert(e, total);
     }
-    roots.iter().fold(0u64, |acc, r| acc.saturating_add(memo[r]))
+    roots
+        .iter()
+        .fold(0u64, |acc, r| acc.saturating_add(memo[r]))
 }

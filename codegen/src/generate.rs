@@ -39,70 +39,87 @@ pub fn generate(eq: &Equations, source: &str) -> Result<Generated, DeriveError> 
     let zeta = eq.zeta_symbols();
     let xi = eq.xi_symbols();
 
-    let arg = |name: &'static str, symbols: &[Symbol]| Arg { name, symbols: symbols.to_vec() };
-    let domain: Vec<(Expr, String)> = model.domain.iter().map(|&d| (d, format!("{d} > 0"))).collect();
+    let arg = |name: &'static str, symbols: &[Symbol]| Arg {
+        name,
+        symbols: symbols.to_vec(),
+    };
+    let domain: Vec<(Expr, String)> = model
+        .domain
+        .iter()
+        .map(|&d| (d, format!("{d} > 0")))
+        .collect();
     let no_domain: Vec<(Expr, String)> = Vec::new();
-    let mut specs: Vec<FunctionSpec> = Vec::new();
+    let (p_acc, acc) = eq.accelerations();
+    let (p_h, h) = eq.h_blocks();
+    let (p_in, u_for) = eq.input_for(&v_exprs);
+    let (p_s, _, [jz, jx, jv]) = eq.internal_jacobians(&v);
+    let (p_s_only, s_only) = eq.internal_dynamics(&v_exprs);
+    let specs = vec![
 
-    specs.push(FunctionSpec {
+    FunctionSpec {
         name: "kinetic_energy",
         doc: " Kinetic energy T(q, q') (eq. (15) for the pendulum).".into(),
         args: vec![arg("q", &q), arg("qd", &qd)],
         program: Program::default(),
         output: Output::Scalar(eq.kinetic),
         domain: domain.clone(),
-    });
-    specs.push(FunctionSpec {
+    },
+    FunctionSpec {
         name: "potential_energy",
         doc: " Potential energy V(q) (eq. (16) for the pendulum, up to a constant).".into(),
         args: vec![arg("q", &q)],
         program: Program::default(),
         output: Output::Scalar(eq.potential),
         domain: domain.clone(),
-    });
-    specs.push(FunctionSpec {
+    },
+    FunctionSpec {
         name: "mass_matrix",
         doc: " The mass matrix D(q) of (19): `D_ij = d^2 T / dq'_i dq'_j`.".into(),
         args: vec![arg("q", &q)],
         program: Program::default(),
         output: Output::Matrix(eq.mass_matrix.clone()),
         domain: domain.clone(),
-    });
-    specs.push(FunctionSpec {
+    },
+    FunctionSpec {
         name: "gravity",
         doc: " The gravity terms G(q) = dV/dq of (19).".into(),
         args: vec![arg("q", &q)],
         program: Program::default(),
         output: Output::Vector(eq.gravity.clone()),
         domain: domain.clone(),
-    });
-    specs.push(FunctionSpec {
+    },
+    FunctionSpec {
         name: "coriolis",
         doc: " The Coriolis and centrifugal terms C(q, q') q' of (19).".into(),
         args: vec![arg("q", &q), arg("qd", &qd)],
         program: Program::default(),
         output: Output::Vector(eq.coriolis.clone()),
         domain: domain.clone(),
-    });
-    specs.push(FunctionSpec {
+    },
+    FunctionSpec {
         name: "generalized_forces",
-        doc: " The generalized forces Q of (19) and (46): inputs, friction and disturbance channels.".into(),
-        args: vec![arg("q", &q), arg("qd", &qd), arg("u", &inputs), arg("vf", &vf)],
+        doc:
+            " The generalized forces Q of (19) and (46): inputs, friction and disturbance channels."
+                .into(),
+        args: vec![
+            arg("q", &q),
+            arg("qd", &qd),
+            arg("u", &inputs),
+            arg("vf", &vf),
+        ],
         program: Program::default(),
         output: Output::Vector(eq.forces()),
         domain: no_domain.clone(),
-    });
-    let (p_acc, acc) = eq.accelerations();
-    specs.push(FunctionSpec {
+    },
+    FunctionSpec {
         name: "accelerations",
         doc: " The explicit accelerations q'' = D^-1 (Q - C q' - G) of (19) (Appendix A), by LDL^T\n elimination of D specialized to its structure.".into(),
         args: vec![arg("q", &q), arg("qd", &qd), arg("u", &inputs), arg("vf", &vf)],
         program: p_acc,
         output: Output::Vector(acc),
         domain: domain.clone(),
-    });
-    let (p_h, h) = eq.h_blocks();
-    specs.push(FunctionSpec {
+    },
+    FunctionSpec {
         name: "h_blocks",
         doc: " The blocks of (21) (Appendix B, corrected by ERRATA items 1 and 9): `q''_a = H11 u + H12`,\n `q''_u = H21 u + H22`. Returns `(H11, H12, H21, H22)`.".into(),
         args: vec![arg("q", &q), arg("qd", &qd), arg("vf", &vf)],
@@ -114,36 +131,33 @@ pub fn generate(eq: &Equations, source: &str) -> Result<Generated, DeriveError> 
             Output::Vector(h.h22),
         ]),
         domain: domain.clone(),
-    });
-    let (p_in, u_for) = eq.input_for(&v_exprs);
-    specs.push(FunctionSpec {
+    },
+    FunctionSpec {
         name: "input_for",
         doc: " The inputs that make the actuated coordinates accelerate as `v`: the partial feedback\n linearization (23), `u = H11^-1 (v - H12)`, computed from the actuated rows of (18) as\n `u = D_aa v + D_au q''_u + b_a - Q0_a`.".into(),
         args: vec![arg("q", &q), arg("qd", &qd), arg("v", &v), arg("vf", &vf)],
         program: p_in,
         output: Output::Vector(u_for),
         domain: domain.clone(),
-    });
-    let (p_s, s, [jz, jx, jv]) = eq.internal_jacobians(&v);
-    let (p_s_only, s_only) = eq.internal_dynamics(&v_exprs);
-    specs.push(FunctionSpec {
+    },
+    FunctionSpec {
         name: "internal_dynamics",
         doc: " The internal dynamics `zeta' = s(zeta, xi, v)` of (7) and (24)-(26): the unactuated\n coordinates with `q''_a = v` imposed, `q''_u = -D_uu^-1 (D_ua v + b_u - Q_u)`.".into(),
         args: vec![arg("zeta", &zeta), arg("xi", &xi), arg("v", &v), arg("vf", &vf)],
         program: p_s_only,
         output: Output::Vector(s_only),
         domain: domain.clone(),
-    });
-    let _ = s;
-    specs.push(FunctionSpec {
+    },
+    FunctionSpec {
         name: "internal_jacobian",
         doc: " The Jacobians `(ds/dzeta, ds/dxi, ds/dv)` of the internal dynamics, everywhere; at the\n equilibrium `ds/dzeta` is A_zeta of (27).".into(),
         args: vec![arg("zeta", &zeta), arg("xi", &xi), arg("v", &v), arg("vf", &vf)],
         program: p_s,
         output: Output::Tuple(vec![Output::Matrix(jz), Output::Matrix(jx), Output::Matrix(jv)]),
         domain: domain.clone(),
-    });
+    },
 
+    ];
     let error_path = quote!(EvalError);
     let mut fns = TokenStream::new();
     let mut stats = Vec::new();
@@ -158,7 +172,11 @@ pub fn generate(eq: &Equations, source: &str) -> Result<Generated, DeriveError> 
     let trait_impl = trait_tokens(n, k, nu);
     let in_domain = in_domain_tokens(eq, &q);
     let mod_name = ident(&model.name);
-    let doc = doc_attrs(&if model.doc.is_empty() { format!("The `{}` model.", model.name) } else { model.doc.clone() });
+    let doc = doc_attrs(&if model.doc.is_empty() {
+        format!("The `{}` model.", model.name)
+    } else {
+        model.doc.clone()
+    });
     let n_lit = Literal::usize_unsuffixed(n);
     let k_lit = Literal::usize_unsuffixed(k);
     let u_lit = Literal::usize_unsuffixed(nu);
@@ -191,8 +209,15 @@ pub fn generate(eq: &Equations, source: &str) -> Result<Generated, DeriveError> 
         "// @generated by upright-codegen {} from {source}.\n// Do not edit: edit the model file and run `cargo build`; `cargo test` refreshes the readable copy.\n\n",
         env!("CARGO_PKG_VERSION")
     );
-    let code = format!("{header}{}", separate_items(&prettyplease::unparse(&syntax)));
-    Ok(Generated { name: model.name.clone(), code, stats })
+    let code = format!(
+        "{header}{}",
+        separate_items(&prettyplease::unparse(&syntax))
+    );
+    Ok(Generated {
+        name: model.name.clone(),
+        code,
+        stats,
+    })
 }
 
 /// Puts a blank line between items, which the formatter does not: a line that opens an item (its
@@ -202,9 +227,17 @@ fn separate_items(code: &str) -> String {
     let mut prev = "";
     for line in code.lines() {
         let t = line.trim_start();
-        let opens = t.starts_with("///") || t.starts_with("#[") || t.starts_with("pub ") || t.starts_with("impl ") || t.starts_with("fn ");
+        let opens = t.starts_with("///")
+            || t.starts_with("#[")
+            || t.starts_with("pub ")
+            || t.starts_with("impl ")
+            || t.starts_with("fn ");
         let prev_t = prev.trim();
-        let closed = prev_t == "}" || prev_t == "};" || (prev_t.ends_with(';') && !prev_t.starts_with("let ") && prev.starts_with("    pub"));
+        let closed = prev_t == "}"
+            || prev_t == "};"
+            || (prev_t.ends_with(';')
+                && !prev_t.starts_with("let ")
+                && prev.starts_with("    pub"));
         if opens && closed && !prev_t.is_empty() {
             out.push('\n');
         }
@@ -321,10 +354,18 @@ fn in_domain_tokens(eq: &Equations, q: &[Symbol]) -> TokenStream {
     let spec = FunctionSpec {
         name: "check_domain",
         doc: " Checks that `q` satisfies every domain constraint of the model.".into(),
-        args: vec![Arg { name: "q", symbols: q.to_vec() }],
+        args: vec![Arg {
+            name: "q",
+            symbols: q.to_vec(),
+        }],
         program: Program::default(),
         output: Output::Tuple(vec![]),
-        domain: eq.model.domain.iter().map(|&d| (d, format!("{d} > 0"))).collect(),
+        domain: eq
+            .model
+            .domain
+            .iter()
+            .map(|&d| (d, format!("{d} > 0")))
+            .collect(),
     };
     function(&spec, &quote!(EvalError)).0
 }

@@ -33,7 +33,9 @@ pub enum Error {
 /// generated header calls it (a path relative to the repository root, so the output does not depend
 /// on where the repository is checked out).
 pub fn generate_from_file(path: &std::path::Path, display_path: &str) -> Result<Generated, Error> {
-    let source = std::fs::read_to_string(path).map_err(|e| model_dsl::ModelError::plain(format!("cannot read {}: {e}", path.display())))?;
+    let source = std::fs::read_to_string(path).map_err(|e| {
+        model_dsl::ModelError::plain(format!("cannot read {}: {e}", path.display()))
+    })?;
     let model = model_dsl::parse_model(&source, display_path)?;
     let eq = Equations::derive(&model)?;
     Ok(generate(&eq, display_path)?)

@@ -55,7 +55,10 @@ impl Program {
     /// An empty program whose temporaries are named `{prefix}...`; the prefix keeps them apart from
     /// the model's own names.
     pub fn new(prefix: &str) -> Program {
-        Program { prefix: prefix.to_string(), ..Program::default() }
+        Program {
+            prefix: prefix.to_string(),
+            ..Program::default()
+        }
     }
 
     /// Binds `value` to a temporary named `{prefix}{name}` unless it is simple, and returns what to
@@ -64,7 +67,9 @@ impl Program {
         if is_simple(value) {
             // Kept inline so that it folds (a pivot `m` makes the multiplier `m / m` exactly 1);
             // its positivity is still checked, up front.
-            let positive_constant = value.as_num().is_some_and(|r| !r.is_negative() && !r.is_zero());
+            let positive_constant = value
+                .as_num()
+                .is_some_and(|r| !r.is_negative() && !r.is_zero());
             if must_be_positive && !positive_constant && !self.checks.contains(&value) {
                 self.checks.push(value);
             }
@@ -72,7 +77,11 @@ impl Program {
         }
         let symbol = Symbol::free(&format!("{}{}", self.prefix, name));
         self.index.insert(symbol, self.temps.len());
-        self.temps.push(Temp { symbol, value, must_be_positive });
+        self.temps.push(Temp {
+            symbol,
+            value,
+            must_be_positive,
+        });
         symbol.expr()
     }
 
@@ -156,7 +165,9 @@ impl Program {
     ) -> Result<Vec<f64>, symbolic::EvalError> {
         let mut temps: FxHashMap<Symbol, f64> = FxHashMap::default();
         for t in &self.temps {
-            let v = symbolic::eval_many(&[t.value], &|s| temps.get(&s).copied().or_else(|| value(s)))?[0];
+            let v =
+                symbolic::eval_many(&[t.value], &|s| temps.get(&s).copied().or_else(|| value(s)))?
+                    [0];
             temps.insert(t.symbol, v);
         }
         symbolic::eval_many(outputs, &|s| temps.get(&s).copied().or_else(|| value(s)))
@@ -168,7 +179,11 @@ impl Program {
         }
         let value = self.temps[self.index[&temp]].value;
         let d = self.derivative(value, var);
-        let name = format!("{}_d{}", temp.name().trim_start_matches(&self.prefix), rust_name(var));
+        let name = format!(
+            "{}_d{}",
+            temp.name().trim_start_matches(&self.prefix),
+            rust_name(var)
+        );
         let d = self.bind(&name, d, false);
         self.derivatives.insert((temp, var), d);
         d

@@ -48,7 +48,11 @@ fn coefficient_gcd(monomials: &[(Rational, Vec<(Expr, Rational)>)]) -> Rational 
         den_lcm = den_lcm / g * c.denom();
     }
     let g = Rational::new(num_gcd.max(1), den_lcm.max(1)).unwrap_or(Rational::ONE);
-    if monomials.iter().all(|(c, _)| c.is_negative()) { g.checked_neg().unwrap_or(g) } else { g }
+    if monomials.iter().all(|(c, _)| c.is_negative()) {
+        g.checked_neg().unwrap_or(g)
+    } else {
+        g
+    }
 }
 
 /// Greedy multivariate Horner form of a sum: pull out the factor shared by the most terms, recurse
@@ -59,7 +63,8 @@ fn horner(terms: &[Expr]) -> Expr {
     if terms.len() < 2 {
         return sum(terms.iter().copied());
     }
-    let monomials: Vec<(Rational, Vec<(Expr, Rational)>)> = terms.iter().map(|&t| monomial(t)).collect();
+    let monomials: Vec<(Rational, Vec<(Expr, Rational)>)> =
+        terms.iter().map(|&t| monomial(t)).collect();
     // For each (base, sign of exponent): how many terms have it, and the smallest |exponent|.
     let mut counts: FxHashMap<(Expr, bool), (usize, Rational)> = FxHashMap::default();
     for (_, fs) in &monomials {
@@ -68,7 +73,11 @@ fn horner(terms: &[Expr]) -> Expr {
                 continue;
             }
             let negative = e.is_negative();
-            let magnitude = if negative { e.checked_neg().unwrap_or(e) } else { e };
+            let magnitude = if negative {
+                e.checked_neg().unwrap_or(e)
+            } else {
+                e
+            };
             let entry = counts.entry((b, negative)).or_insert((0, magnitude));
             entry.0 += 1;
             if magnitude < entry.1 {
@@ -85,7 +94,16 @@ fn horner(terms: &[Expr]) -> Expr {
                 .then_with(|| symbolic::order::cmp_exprs(b.0.0, a.0.0))
                 .then_with(|| b.0.1.cmp(&a.0.1))
         })
-        .map(|(&(b, negative), &(_, magnitude))| (b, if negative { magnitude.checked_neg().unwrap_or(magnitude) } else { magnitude }));
+        .map(|(&(b, negative), &(_, magnitude))| {
+            (
+                b,
+                if negative {
+                    magnitude.checked_neg().unwrap_or(magnitude)
+                } else {
+                    magnitude
+                },
+            )
+        });
     let Some((base, exponent)) = best else {
         let g = coefficient_gcd(&monomials);
         if g.is_one() {
@@ -95,22 +113,32 @@ fn horner(terms: &[Expr]) -> Expr {
         return product([num(g), sum(terms.iter().map(|&t| product([t, inv])))]);
     };
     let has = |fs: &[(Expr, Rational)]| {
-        fs.iter().any(|&(b, e)| b == base && e.is_integer() && e.is_negative() == exponent.is_negative())
+        fs.iter()
+            .any(|&(b, e)| b == base && e.is_integer() && e.is_negative() == exponent.is_negative())
     };
     let (mut group, mut rest) = (Vec::new(), Vec::new());
     for (t, (_, fs)) in terms.iter().zip(&monomials) {
-        if has(fs) { group.push(*t) } else { rest.push(*t) }
+        if has(fs) {
+            group.push(*t)
+        } else {
+            rest.push(*t)
+        }
     }
     let divide = pow(base, num(exponent.checked_neg().unwrap_or(exponent)));
     let inner: Vec<Expr> = group.iter().map(|&t| product([t, divide])).collect();
     let factored = product([pow(base, num(exponent)), horner(&inner)]);
-    if rest.is_empty() { factored } else { sum([factored, horner(&rest)]) }
+    if rest.is_empty() {
+        factored
+    } else {
+        sum([factored, horner(&rest)])
+    }
 }
 
 /// Pulls common factors out of one sum, if that changes anything.
 fn factor_sum(terms: &[Expr]) -> Option<Expr> {
     let h = horner(terms);
-    h.with_node(|n| !matches!(n, Node::Add(ts) if ts.len() == terms.len())).then_some(h)
+    h.with_node(|n| !matches!(n, Node::Add(ts) if ts.len() == terms.len()))
+        .then_some(h)
 }
 
 /// Factors every sum in `e`, innermost first.

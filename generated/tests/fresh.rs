@@ -8,7 +8,8 @@ fn committed_copies_are_fresh() {
     let copies = Path::new(env!("CARGO_MANIFEST_DIR")).join("equations");
     let mut stale = Vec::new();
     for name in generated::MODEL_NAMES {
-        let built = std::fs::read_to_string(out_dir.join(format!("{name}.rs"))).expect("the build script wrote it");
+        let built = std::fs::read_to_string(out_dir.join(format!("{name}.rs")))
+            .expect("the build script wrote it");
         let copy_path = copies.join(format!("{name}.rs"));
         let copy = std::fs::read_to_string(&copy_path).unwrap_or_default();
         if copy != built {
@@ -17,5 +18,8 @@ fn committed_copies_are_fresh() {
             stale.push(copy_path.display().to_string());
         }
     }
-    assert!(stale.is_empty(), "stale generated copies were refreshed; commit them: {stale:?}");
+    assert!(
+        stale.is_empty(),
+        "stale generated copies were refreshed; commit them: {stale:?}"
+    );
 }

@@ -20,8 +20,8 @@
 //! ```
 
 use symbolic::{
-    DiffError, Expr, Rational, Symbol, SymbolKind, free_symbols, polynomial_coefficients, product, sum, symbol_text,
-    time_derivative,
+    DiffError, Expr, Rational, Symbol, SymbolKind, free_symbols, polynomial_coefficients, product,
+    sum, symbol_text, time_derivative,
 };
 
 use crate::error::ModelError;
@@ -35,10 +35,11 @@ pub(crate) const FUNCTIONS: [&str; 8] = ["sin", "cos", "tan", "exp", "ln", "sqrt
 /// Rust's keywords (strict, reserved and weak ones that matter): a model's names become
 /// identifiers in generated code, so none of these may name anything.
 const KEYWORDS: [&str; 52] = [
-    "as", "async", "await", "break", "const", "continue", "crate", "dyn", "else", "enum", "extern", "false", "fn",
-    "for", "if", "impl", "in", "let", "loop", "match", "mod", "move", "mut", "pub", "ref", "return", "self", "Self",
-    "static", "struct", "super", "trait", "true", "type", "unsafe", "use", "where", "while", "abstract", "become",
-    "box", "do", "final", "macro", "override", "priv", "typeof", "unsized", "virtual", "yield", "try", "gen",
+    "as", "async", "await", "break", "const", "continue", "crate", "dyn", "else", "enum", "extern",
+    "false", "fn", "for", "if", "impl", "in", "let", "loop", "match", "mod", "move", "mut", "pub",
+    "ref", "return", "self", "Self", "static", "struct", "super", "trait", "true", "type",
+    "unsafe", "use", "where", "while", "abstract", "become", "box", "do", "final", "macro",
+    "override", "priv", "typeof", "unsized", "virtual", "yield", "try", "gen",
 ];
 
 /// Which part of a builder call an error is about, so that the parser can point at its text.
@@ -56,8 +57,10 @@ pub(crate) enum Culprit {
     Variable,
     /// A symbol inside the call's expression(s).
     Symbol(Symbol),
-    /// The n-th component of a vector (a position, gravity).
+    /// The n-th component of a body's position.
     Component(usize),
+    /// A body's position as a whole (its dimension).
+    Position,
     /// Nothing in particular: the model as a whole.
     Model,
     /// The n-th body.
@@ -79,7 +82,10 @@ pub(crate) struct Issue {
 
 impl Issue {
     fn new(culprit: Culprit, message: impl Into<String>) -> Issue {
-        Issue { message: message.into(), culprit }
+        Issue {
+            message: message.into(),
+            culprit,
+        }
     }
 }
 
@@ -120,8 +126,15 @@ impl Allowed {
         time: true,
         var: None,
     };
-    const CONFIGURATION: Allowed = Allowed { coords: true, ..Allowed::CONSTANT };
-    const STATE: Allowed = Allowed { coords: true, velocities: true, ..Allowed::CONSTANT };
+    const CONFIGURATION: Allowed = Allowed {
+        coords: true,
+        ..Allowed::CONSTANT
+    };
+    const STATE: Allowed = Allowed {
+        coords: true,
+        velocities: true,
+        ..Allowed::CONSTANT
+    };
 }
 
 /// How a symbol is named in a message: "the velocity `der(x)`".
@@ -214,7 +227,13 @@ impl ModelBuilder {
     }
 
     /// Declares a parameter with its default value, unit (free text) and description.
-    pub fn param(&mut self, name: &str, default: Rational, unit: &str, description: &str) -> Result<Symbol, ModelError> {
+    pub fn param(
+        &mut self,
+        name: &str,
+        default: Rational,
+        unit: &str,
+        description: &str,
+    ) -> Result<Symbol, ModelError> {
         Ok(self.try_param(name, default, unit, description)?)
     }
 
@@ -255,7 +274,12 @@ impl ModelBuilder {
     }
 
     /// Adds a point mass at `position` (form (b)).
-    pub fn point_body(&mut self, name: &str, mass: Expr, position: &[Expr]) -> Result<(), ModelError> {
+    pub fn point_body(
+        &mut self,
+        name: &str,
+        mass: Expr,
+        position: &[Expr],
+    ) -> Result<(), ModelError> {
         Ok(self.try_point_body(name, mass, position)?)
     }
 
@@ -321,19 +345,34 @@ impl ModelBuilder {
 
     fn check_name(&self, name: &str) -> Result<(), Issue> {
         if !is_identifier(name) {
-            return Err(Issue::new(Culprit::Name, format!("`{name}` is not a valid name (letters, digits and `_`)")));
+            return Err(Issue::new(
+                Culprit::Name,
+                format!("`{name}` is not a valid name (letters, digits and `_`)"),
+            ));
         }
         if KEYWORDS.contains(&name) {
-            return Err(Issue::new(Culprit::Name, format!("`{name}` is a Rust keyword and cannot be a name")));
+            return Err(Issue::new(
+                Culprit::Name,
+                format!("`{name}` is a Rust keyword and cannot be a name"),
+            ));
         }
         if FUNCTIONS.contains(&name) {
-            return Err(Issue::new(Culprit::Name, format!("`{name}` is the name of a function and cannot name anything else")));
+            return Err(Issue::new(
+                Culprit::Name,
+                format!("`{name}` is the name of a function and cannot name anything else"),
+            ));
         }
         if name == TIME {
-            return Err(Issue::new(Culprit::Name, "`t` is time and cannot be declared"));
+            return Err(Issue::new(
+                Culprit::Name,
+                "`t` is time and cannot be declared",
+            ));
         }
         if let Some(b) = self.scope.get(name) {
-            return Err(Issue::new(Culprit::Duplicate, format!("`{name}` is already declared as {}", b.describe())));
+            return Err(Issue::new(
+                Culprit::Duplicate,
+                format!("`{name}` is already declared as {}", b.describe()),
+            ));
         }
         Ok(())
     }
@@ -381,7 +420,10 @@ impl ModelBuilder {
             if !self.is_declared(s) && s.kind() != SymbolKind::Time {
                 return Err(Issue::new(
                     Culprit::Symbol(s),
-                    format!("{what} uses {}, which is not declared in this model", describe_symbol(s)),
+                    format!(
+                        "{what} uses {}, which is not declared in this model",
+                        describe_symbol(s)
+                    ),
                 ));
             }
             let ok = match s.kind() {
@@ -404,7 +446,13 @@ impl ModelBuilder {
         Ok(())
     }
 
-    pub(crate) fn try_param(&mut self, name: &str, default: Rational, unit: &str, description: &str) -> Result<Symbol, Issue> {
+    pub(crate) fn try_param(
+        &mut self,
+        name: &str,
+        default: Rational,
+        unit: &str,
+        description: &str,
+    ) -> Result<Symbol, Issue> {
         self.check_name(name)?;
         let symbol = Symbol::parameter(name);
         self.scope.insert(name, Binding::Parameter(symbol));
@@ -422,7 +470,10 @@ impl ModelBuilder {
         self.check_name(name)?;
         let symbol = Symbol::coordinate(name);
         self.scope.insert(name, Binding::Coordinate(symbol));
-        self.coords.push(Coordinate { symbol, name: name.to_string() });
+        self.coords.push(Coordinate {
+            symbol,
+            name: name.to_string(),
+        });
         Ok(symbol)
     }
 
@@ -432,19 +483,29 @@ impl ModelBuilder {
         if let Some(other) = self.inputs.iter().find(|i| i.coordinate == coordinate) {
             return Err(Issue::new(
                 Culprit::Target,
-                format!("`{coord}` is already driven by input `{}`; each coordinate takes at most one input", other.name),
+                format!(
+                    "`{coord}` is already driven by input `{}`; each coordinate takes at most one input",
+                    other.name
+                ),
             ));
         }
         let symbol = Symbol::input(name);
         self.scope.insert(name, Binding::Input(symbol));
-        self.inputs.push(Input { symbol, name: name.to_string(), coordinate });
+        self.inputs.push(Input {
+            symbol,
+            name: name.to_string(),
+            coordinate,
+        });
         Ok(symbol)
     }
 
     pub(crate) fn try_output(&mut self, coord: &str) -> Result<(), Issue> {
         let i = self.target(coord, "an output must be a coordinate")?;
         if self.outputs.contains(&i) {
-            return Err(Issue::new(Culprit::Target, format!("`{coord}` is already an output")));
+            return Err(Issue::new(
+                Culprit::Target,
+                format!("`{coord}` is already an output"),
+            ));
         }
         self.outputs.push(i);
         Ok(())
@@ -452,7 +513,12 @@ impl ModelBuilder {
 
     pub(crate) fn try_define(&mut self, name: &str, value: Expr) -> Result<Expr, Issue> {
         self.check_name(name)?;
-        self.check(value, &format!("the definition of `{name}`"), Allowed::ANYTHING, "")?;
+        self.check(
+            value,
+            &format!("the definition of `{name}`"),
+            Allowed::ANYTHING,
+            "",
+        )?;
         self.scope.insert(name, Binding::Definition(value));
         self.definitions.push((name.to_string(), value));
         Ok(value)
@@ -471,7 +537,10 @@ impl ModelBuilder {
 
     pub(crate) fn try_kinetic(&mut self, t: Expr) -> Result<(), Issue> {
         if self.kinetic.is_some() {
-            return Err(Issue::new(Culprit::Item, "the kinetic energy is given twice"));
+            return Err(Issue::new(
+                Culprit::Item,
+                "the kinetic energy is given twice",
+            ));
         }
         if let Some(b) = self.bodies.first() {
             return Err(Issue::new(
@@ -495,7 +564,10 @@ impl ModelBuilder {
 
     pub(crate) fn try_potential(&mut self, v: Expr) -> Result<(), Issue> {
         if self.potential.is_some() {
-            return Err(Issue::new(Culprit::Item, "the potential energy is given twice"));
+            return Err(Issue::new(
+                Culprit::Item,
+                "the potential energy is given twice",
+            ));
         }
         self.check(
             v,
@@ -509,10 +581,16 @@ impl ModelBuilder {
 
     fn check_new_body(&self, name: &str, position: &[Expr]) -> Result<(), Issue> {
         if !is_identifier(name) || KEYWORDS.contains(&name) {
-            return Err(Issue::new(Culprit::Name, format!("`{name}` is not a valid body name")));
+            return Err(Issue::new(
+                Culprit::Name,
+                format!("`{name}` is not a valid body name"),
+            ));
         }
         if self.bodies.iter().any(|b| b.name() == name) {
-            return Err(Issue::new(Culprit::Duplicate, format!("there is already a body called `{name}`")));
+            return Err(Issue::new(
+                Culprit::Duplicate,
+                format!("there is already a body called `{name}`"),
+            ));
         }
         if self.kinetic.is_some() {
             return Err(Issue::new(
@@ -525,15 +603,18 @@ impl ModelBuilder {
         }
         if !(1..=3).contains(&position.len()) {
             return Err(Issue::new(
-                Culprit::Item,
-                format!("the position of body `{name}` has {} components; it must have 1, 2 or 3", position.len()),
+                Culprit::Position,
+                format!(
+                    "the position of body `{name}` has {} components; it must have 1, 2 or 3",
+                    position.len()
+                ),
             ));
         }
         if let Some(other) = self.bodies.first()
             && other.position().len() != position.len()
         {
             return Err(Issue::new(
-                Culprit::Item,
+                Culprit::Position,
                 format!(
                     "the position of body `{name}` is {}-dimensional, but that of body `{}` is {}-dimensional",
                     position.len(),
@@ -546,7 +627,7 @@ impl ModelBuilder {
             && g.len() != position.len()
         {
             return Err(Issue::new(
-                Culprit::Item,
+                Culprit::Position,
                 format!(
                     "the position of body `{name}` is {}-dimensional, but gravity is {}-dimensional",
                     position.len(),
@@ -557,9 +638,19 @@ impl ModelBuilder {
         Ok(())
     }
 
-    pub(crate) fn try_point_body(&mut self, name: &str, mass: Expr, position: &[Expr]) -> Result<(), Issue> {
+    pub(crate) fn try_point_body(
+        &mut self,
+        name: &str,
+        mass: Expr,
+        position: &[Expr],
+    ) -> Result<(), Issue> {
         self.check_new_body(name, position)?;
-        self.check(mass, &format!("the mass of body `{name}`"), Allowed::CONSTANT, "a mass is a function of the parameters only")?;
+        self.check(
+            mass,
+            &format!("the mass of body `{name}`"),
+            Allowed::CONSTANT,
+            "a mass is a function of the parameters only",
+        )?;
         for &r in position {
             self.check(
                 r,
@@ -568,7 +659,11 @@ impl ModelBuilder {
                 "a position is a function of the parameters and coordinates only",
             )?;
         }
-        self.bodies.push(Body::Point { name: name.to_string(), mass, position: position.to_vec() });
+        self.bodies.push(Body::Point {
+            name: name.to_string(),
+            mass,
+            position: position.to_vec(),
+        });
         Ok(())
     }
 
@@ -586,16 +681,28 @@ impl ModelBuilder {
         if var.kind() != SymbolKind::Free {
             return Err(Issue::new(
                 Culprit::Variable,
-                format!("the variable of body `{name}` must be a free symbol (`Symbol::free`), not {}", describe_symbol(var)),
+                format!(
+                    "the variable of body `{name}` must be a free symbol (`Symbol::free`), not {}",
+                    describe_symbol(var)
+                ),
             ));
         }
         if let Some(b) = self.scope.get(&v) {
             return Err(Issue::new(
                 Culprit::Variable,
-                format!("the variable `{v}` of body `{name}` would hide {} of the same name; pick another", b.describe()),
+                format!(
+                    "the variable `{v}` of body `{name}` would hide {} of the same name; pick another",
+                    b.describe()
+                ),
             ));
         }
         for (bound, which) in [(lower, "lower"), (upper, "upper")] {
+            if symbolic::depends_on(bound, var) {
+                return Err(Issue::new(
+                    Culprit::Symbol(var),
+                    format!("the {which} end of body `{name}` depends on its own variable `{v}`"),
+                ));
+            }
             self.check(
                 bound,
                 &format!("the {which} end of body `{name}`"),
@@ -603,7 +710,10 @@ impl ModelBuilder {
                 "the ends of a line body are functions of the parameters only",
             )?;
         }
-        let on_var = Allowed { var: Some(var), ..Allowed::CONSTANT };
+        let on_var = Allowed {
+            var: Some(var),
+            ..Allowed::CONSTANT
+        };
         self.check(
             density,
             &format!("the density of body `{name}`"),
@@ -613,16 +723,23 @@ impl ModelBuilder {
         if let Err(e) = polynomial_coefficients(density, var) {
             return Err(Issue::new(
                 Culprit::Item,
-                format!("the density of body `{name}` must be a polynomial in `{v}` so that it integrates exactly: {e}"),
+                format!(
+                    "the density of body `{name}` must be a polynomial in `{v}` so that it integrates exactly: {e}"
+                ),
             ));
         }
-        let on_var = Allowed { var: Some(var), ..Allowed::CONFIGURATION };
+        let on_var = Allowed {
+            var: Some(var),
+            ..Allowed::CONFIGURATION
+        };
         for (i, &r) in position.iter().enumerate() {
             self.check(
                 r,
                 &format!("the position of body `{name}`"),
                 on_var,
-                &format!("a position is a function of the parameters, the coordinates and `{v}` only"),
+                &format!(
+                    "a position is a function of the parameters, the coordinates and `{v}` only"
+                ),
             )?;
             if let Err(e) = polynomial_coefficients(r, var) {
                 return Err(Issue::new(
@@ -635,7 +752,14 @@ impl ModelBuilder {
                 ));
             }
         }
-        self.bodies.push(Body::Line { name: name.to_string(), var, lower, upper, density, position: position.to_vec() });
+        self.bodies.push(Body::Line {
+            name: name.to_string(),
+            var,
+            lower,
+            upper,
+            density,
+            position: position.to_vec(),
+        });
         Ok(())
     }
 
@@ -657,10 +781,18 @@ impl ModelBuilder {
             ));
         }
         if !(1..=3).contains(&g.len()) {
-            return Err(Issue::new(Culprit::Item, format!("gravity has {} components; it must have 1, 2 or 3", g.len())));
+            return Err(Issue::new(
+                Culprit::Item,
+                format!("gravity has {} components; it must have 1, 2 or 3", g.len()),
+            ));
         }
         for &c in g {
-            self.check(c, "gravity", Allowed::CONSTANT, "gravity is a function of the parameters only")?;
+            self.check(
+                c,
+                "gravity",
+                Allowed::CONSTANT,
+                "gravity is a function of the parameters only",
+            )?;
         }
         self.gravity = Some(g.to_vec());
         Ok(())
@@ -669,7 +801,10 @@ impl ModelBuilder {
     pub(crate) fn try_friction(&mut self, coord: &str, c: Expr) -> Result<(), Issue> {
         let i = self.target(coord, "friction acts on a coordinate")?;
         if self.friction_on.contains(&i) {
-            return Err(Issue::new(Culprit::Target, format!("the friction on `{coord}` is given twice")));
+            return Err(Issue::new(
+                Culprit::Target,
+                format!("the friction on `{coord}` is given twice"),
+            ));
         }
         self.check(
             c,
@@ -679,13 +814,17 @@ impl ModelBuilder {
         )?;
         self.friction_on.push(i);
         let v = self.coords[i].velocity().expr();
-        self.rayleigh.push(product([Rational::HALF.into(), c, v.powi(2)]));
+        self.rayleigh
+            .push(product([Rational::HALF.into(), c, v.powi(2)]));
         Ok(())
     }
 
     pub(crate) fn try_rayleigh(&mut self, r: Expr) -> Result<(), Issue> {
         if self.rayleigh_given {
-            return Err(Issue::new(Culprit::Item, "the Rayleigh function is given twice"));
+            return Err(Issue::new(
+                Culprit::Item,
+                "the Rayleigh function is given twice",
+            ));
         }
         self.check(
             r,
@@ -701,9 +840,16 @@ impl ModelBuilder {
     pub(crate) fn try_force(&mut self, coord: &str, f: Expr) -> Result<(), Issue> {
         let i = self.target(coord, "a generalized force acts on a coordinate")?;
         if self.forces.iter().any(|&(j, _)| j == i) {
-            return Err(Issue::new(Culprit::Target, format!("the force on `{coord}` is given twice")));
+            return Err(Issue::new(
+                Culprit::Target,
+                format!("the force on `{coord}` is given twice"),
+            ));
         }
-        let allowed = Allowed { time: true, inputs: true, ..Allowed::STATE };
+        let allowed = Allowed {
+            time: true,
+            inputs: true,
+            ..Allowed::STATE
+        };
         self.check(
             f,
             &format!("the force on `{coord}`"),
@@ -715,22 +861,44 @@ impl ModelBuilder {
         Ok(())
     }
 
-    pub(crate) fn try_disturbance(&mut self, name: Option<&str>, coord: &str) -> Result<Symbol, Issue> {
+    pub(crate) fn try_disturbance(
+        &mut self,
+        name: Option<&str>,
+        coord: &str,
+    ) -> Result<Symbol, Issue> {
         let i = self.target(coord, "a disturbance channel acts on a coordinate")?;
         if self.disturbances.iter().any(|d| d.coordinate == i) {
-            return Err(Issue::new(Culprit::Target, format!("`{coord}` already has a disturbance channel")));
+            return Err(Issue::new(
+                Culprit::Target,
+                format!("`{coord}` already has a disturbance channel"),
+            ));
         }
         let name = name.map_or_else(|| format!("v_{coord}"), str::to_string);
         self.check_name(&name)?;
         let symbol = Symbol::disturbance(&name);
         self.scope.insert(&name, Binding::Disturbance(symbol));
-        self.disturbances.push(Disturbance { symbol, coordinate: i });
+        self.disturbances.push(Disturbance {
+            symbol,
+            coordinate: i,
+        });
         Ok(symbol)
     }
 
     pub(crate) fn try_build(self) -> Result<Model, Issue> {
+        if !is_identifier(&self.name) || KEYWORDS.contains(&self.name.as_str()) {
+            return Err(Issue::new(
+                Culprit::Model,
+                format!(
+                    "`{}` is not a valid model name: it names the generated module",
+                    self.name
+                ),
+            ));
+        }
         if self.coords.is_empty() {
-            return Err(Issue::new(Culprit::Model, "the model has no coordinates: add a `coords { ... }` section"));
+            return Err(Issue::new(
+                Culprit::Model,
+                "the model has no coordinates: add a `coords { ... }` section",
+            ));
         }
         let energy = if self.bodies.is_empty() {
             if self.gravity.is_some() {
@@ -773,10 +941,16 @@ impl ModelBuilder {
                 };
                 return Err(Issue::new(
                     Culprit::Body(0),
-                    format!("the bodies need a gravity vector: add `gravity {example};` (all zeros for none)"),
+                    format!(
+                        "the bodies need a gravity vector: add `gravity {example};` (all zeros for none)"
+                    ),
                 ));
             };
-            Energy::Bodies { bodies: self.bodies, gravity, extra_potential: self.potential }
+            Energy::Bodies {
+                bodies: self.bodies,
+                gravity,
+                extra_potential: self.potential,
+            }
         };
         let rayleigh = (!self.rayleigh.is_empty()).then(|| sum(self.rayleigh));
         Ok(Model {
@@ -794,20 +968,19 @@ impl ModelBuilder {
             disturbances: self.disturbances,
         })
     }
-
-    /// How many bodies were added so far (the parser numbers them to find their spans).
-    pub(crate) fn body_count(&self) -> usize {
-        self.bodies.len()
-    }
 }
 
 /// `der(e)`, refusing the derivative of what does not change in time; see [`ModelBuilder::der`].
 pub(crate) fn der_checked(e: Expr) -> Result<Expr, Issue> {
     if let Some(s) = e.as_symbol() {
         let why = match s.kind() {
-            SymbolKind::Parameter => Some("it is a parameter, constant in time, so its derivative is always 0"),
+            SymbolKind::Parameter => {
+                Some("it is a parameter, constant in time, so its derivative is always 0")
+            }
             SymbolKind::Input => Some("it is an input, whose derivative is not part of the model"),
-            SymbolKind::Disturbance => Some("it is a disturbance channel, whose derivative is not part of the model"),
+            SymbolKind::Disturbance => {
+                Some("it is a disturbance channel, whose derivative is not part of the model")
+            }
             SymbolKind::Time => Some("the derivative of time is 1"),
             SymbolKind::Free => Some("it does not change in time"),
             SymbolKind::Coordinate { order: 2 } => {
@@ -816,15 +989,22 @@ pub(crate) fn der_checked(e: Expr) -> Result<Expr, Issue> {
             SymbolKind::Coordinate { .. } => None,
         };
         if let Some(why) = why {
-            return Err(Issue::new(Culprit::Item, format!("cannot take `der({})`: {why}", symbol_text(s))));
+            return Err(Issue::new(
+                Culprit::Item,
+                format!("cannot take `der({})`: {why}", symbol_text(s)),
+            ));
         }
     }
     let symbols = free_symbols(e);
-    let varies = symbols.iter().any(|s| matches!(s.kind(), SymbolKind::Coordinate { .. } | SymbolKind::Time));
+    let varies = symbols
+        .iter()
+        .any(|s| matches!(s.kind(), SymbolKind::Coordinate { .. } | SymbolKind::Time));
     if !varies {
         return Err(Issue::new(
             Culprit::Item,
-            format!("cannot take `der({e})`: it does not change in time (it depends on no coordinate), so its derivative is always 0"),
+            format!(
+                "cannot take `der({e})`: it does not change in time (it depends on no coordinate), so its derivative is always 0"
+            ),
         ));
     }
     time_derivative(e).map_err(|err| {

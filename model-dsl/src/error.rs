@@ -29,12 +29,18 @@ pub struct ModelError {
 impl ModelError {
     /// An error with no location (a model built from code).
     pub fn plain(message: impl Into<String>) -> ModelError {
-        ModelError { message: message.into(), location: None }
+        ModelError {
+            message: message.into(),
+            location: None,
+        }
     }
 
     /// An error at a place in a model file.
     pub fn at(message: impl Into<String>, location: Location) -> ModelError {
-        ModelError { message: message.into(), location: Some(location) }
+        ModelError {
+            message: message.into(),
+            location: Some(location),
+        }
     }
 
     /// The 1-based (line, column), when the error has a location.
@@ -63,10 +69,17 @@ impl fmt::Display for ModelError {
             .take(l.column.saturating_sub(1))
             .map(|c| if c == '\t' { '\t' } else { ' ' })
             .collect();
-        let available = line.chars().count().saturating_sub(l.column.saturating_sub(1));
+        let available = line
+            .chars()
+            .count()
+            .saturating_sub(l.column.saturating_sub(1));
         let first_line_of_text = l.text.lines().next().unwrap_or("");
         let width = first_line_of_text.chars().count().min(available).max(1);
-        write!(f, "\n{gutter} |\n{number} | {line}\n{gutter} | {prefix}{}", "^".repeat(width))
+        write!(
+            f,
+            "\n{gutter} |\n{number} | {line}\n{gutter} | {prefix}{}",
+            "^".repeat(width)
+        )
     }
 }
 

@@ -5,7 +5,10 @@
 use crate::syntax::Sp;
 
 fn point(line: usize, col: usize) -> Sp {
-    Sp { lo: (line, col), hi: (line, col + 1) }
+    Sp {
+        lo: (line, col),
+        hi: (line, col + 1),
+    }
 }
 
 /// The first lexical problem in `text`, with its place, if the scan can name one.
@@ -39,7 +42,10 @@ pub(crate) fn diagnose(text: &str) -> Option<(Sp, String)> {
                 let mut depth = 0usize;
                 loop {
                     if i >= chars.len() {
-                        return Some((point(l0, c0), "this block comment `/*` is never closed with `*/`".into()));
+                        return Some((
+                            point(l0, c0),
+                            "this block comment `/*` is never closed with `*/`".into(),
+                        ));
                     }
                     if chars[i] == '/' && chars.get(i + 1) == Some(&'*') {
                         depth += 1;
@@ -61,7 +67,12 @@ pub(crate) fn diagnose(text: &str) -> Option<(Sp, String)> {
                 step(&mut i, &mut line, &mut col);
                 loop {
                     match chars.get(i) {
-                        None => return Some((point(l0, c0), "this string is never closed with `\"`".into())),
+                        None => {
+                            return Some((
+                                point(l0, c0),
+                                "this string is never closed with `\"`".into(),
+                            ));
+                        }
                         Some('\\') => {
                             step(&mut i, &mut line, &mut col);
                             if i < chars.len() {
@@ -89,7 +100,10 @@ pub(crate) fn diagnose(text: &str) -> Option<(Sp, String)> {
                     Some((o, l, k)) if o != expected => {
                         return Some((
                             point(l, k),
-                            format!("this `{o}` is not closed: the `{c}` on line {line}, column {} comes first", col + 1),
+                            format!(
+                                "this `{o}` is not closed: the `{c}` on line {line}, column {} comes first",
+                                col + 1
+                            ),
                         ));
                     }
                     Some(_) => {}
@@ -103,12 +117,16 @@ pub(crate) fn diagnose(text: &str) -> Option<(Sp, String)> {
                     '\u{00d7}' | '\u{22c5}' | '\u{00b7}' => " (write the product as `*`)",
                     _ => "",
                 };
-                return Some((point(line, col), format!("the character `{other}` is not allowed here{hint}")));
+                return Some((
+                    point(line, col),
+                    format!("the character `{other}` is not allowed here{hint}"),
+                ));
             }
         }
         step(&mut i, &mut line, &mut col);
     }
-    open.pop().map(|(o, l, k)| (point(l, k), format!("this `{o}` is never closed")))
+    open.pop()
+        .map(|(o, l, k)| (point(l, k), format!("this `{o}` is never closed")))
 }
 
 #[cfg(test)]

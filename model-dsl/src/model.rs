@@ -162,7 +162,11 @@ impl Model {
     pub fn energies(&self) -> Result<(Expr, Expr), ModelError> {
         match &self.energy {
             Energy::Direct { kinetic, potential } => Ok((*kinetic, *potential)),
-            Energy::Bodies { bodies, gravity, extra_potential } => {
+            Energy::Bodies {
+                bodies,
+                gravity,
+                extra_potential,
+            } => {
                 let mut t_terms = Vec::with_capacity(bodies.len());
                 let mut v_terms = Vec::with_capacity(bodies.len() + 1);
                 for body in bodies {
@@ -189,7 +193,14 @@ impl Model {
                             t_terms.push(product([half.into(), *mass, speed2]));
                             v_terms.push(-(*mass * g_dot_r));
                         }
-                        Body::Line { var, lower, upper, density, name, .. } => {
+                        Body::Line {
+                            var,
+                            lower,
+                            upper,
+                            density,
+                            name,
+                            ..
+                        } => {
                             let integrate = |f: Expr| {
                                 integrate_polynomial(f, *var, *lower, *upper).map_err(|e| {
                                     ModelError::plain(format!(

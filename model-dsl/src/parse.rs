@@ -24,11 +24,20 @@ struct Source<'a> {
 
 impl<'a> Source<'a> {
     fn new(text: &'a str, file: &'a str) -> Source<'a> {
-        Source { file, lines: text.split('\n').map(|l| l.strip_suffix('\r').unwrap_or(l)).collect() }
+        Source {
+            file,
+            lines: text
+                .split('\n')
+                .map(|l| l.strip_suffix('\r').unwrap_or(l))
+                .collect(),
+        }
     }
 
     fn line(&self, line: usize) -> &'a str {
-        line.checked_sub(1).and_then(|i| self.lines.get(i)).copied().unwrap_or("")
+        line.checked_sub(1)
+            .and_then(|i| self.lines.get(i))
+            .copied()
+            .unwrap_or("")
     }
 
     /// The text from (line, column) to (line, column), columns in characters.
@@ -112,7 +121,13 @@ impl Env<'_> {
 
 const SUPPORTED: &str = "sin, cos, tan, exp, ln, sqrt, atan2 and der";
 
-fn literal(src: &Source, digits: &str, integer: bool, suffix: &str, sp: Sp) -> Result<Rational, ModelError> {
+fn literal(
+    src: &Source,
+    digits: &str,
+    integer: bool,
+    suffix: &str,
+    sp: Sp,
+) -> Result<Rational, ModelError> {
     if !suffix.is_empty() && suffix != "f64" && suffix != "f32" {
         return Err(src.error(
             sp,
@@ -131,7 +146,12 @@ fn literal(src: &Source, digits: &str, integer: bool, suffix: &str, sp: Sp) -> R
 
 fn lower(src: &Source, env: &Env, ast: &Ast, uses: &mut Uses) -> Result<Expr, ModelError> {
     Ok(match ast {
-        Ast::Num { digits, integer, suffix, sp } => symbolic::num(literal(src, digits, *integer, suffix, *sp)?),
+        Ast::Num {
+            digits,
+            integer,
+            suffix,
+            sp,
+        } => symbolic::num(literal(src, digits, *integer, suffix, *sp)?),
         Ast::Name(n) => {
             let Some(b) = env.lookup(&n.text) else {
                 return Err(unknown_name(src, env, n));
@@ -171,7 +191,10 @@ fn lower(src: &Source, env: &Env, ast: &Ast, uses: &mut Uses) -> Result<Expr, Mo
                     1 => "1 was given".to_string(),
                     n => format!("{n} were given"),
                 };
-                return Err(src.error(*sp, format!("`{}` takes {arity} {plural}, but {given}", func.text)));
+                return Err(src.error(
+                    *sp,
+                    format!("`{}` takes {arity} {plural}, but {given}", func.text),
+                ));
             }
             let mut values = Vec::with_capacity(args.len());
             for a in args {
@@ -198,7 +221,10 @@ fn lower(src: &Source, env: &Env, ast: &Ast, uses: &mut Uses) -> Result<Expr, Mo
 
 fn unknown_name(src: &Source, env: &Env, n: &Name) -> ModelError {
     if FUNCTIONS.contains(&n.text.as_str()) {
-        return src.error(n.sp, format!("`{0}` is a function: call it as `{0}(...)`", n.text));
+        return src.error(
+            n.sp,
+            format!("`{0}` is a function: call it as `{0}(...)`", n.text),
+        );
     }
     if let Some(sp) = env.later.and_then(|l| l.get(&n.text)) {
         return src.error(
@@ -213,20 +239,42 @@ fn unknown_name(src: &Source, env: &Env, n: &Name) -> ModelError {
     if let Some((local, _)) = env.local {
         known.push(local);
     }
-    src.error(n.sp, format!("unknown name `{}`{}", n.text, did_you_mean(&n.text, known)))
+    src.error(
+        n.sp,
+        format!("unknown name `{}`{}", n.text, did_you_mean(&n.text, known)),
+    )
 }
 
 fn unknown_function(src: &Source, env: &Env, func: &Name, name: &str) -> ModelError {
     if let Some(b) = env.lookup(name) {
-        return src.error(func.sp, format!("`{name}` is {}, not a function", b.describe()));
+        return src.error(
+            func.sp,
+            format!("`{name}` is {}, not a function", b.describe()),
+        );
     }
     let hint = match name {
         "log" => "; did you mean `ln`?".to_string(),
         "pow" => "; write powers as `a^b`".to_string(),
-        "abs" | "sign" | "min" | "max" => " (it is not smooth, and equations of motion need derivatives)".to_string(),
+        "abs" | "sign" | "min" | "max" => {
+            " (it is not smooth, and equations of motion need derivatives)".to_string()
+        }
         _ => did_you_mean(name, FUNCTIONS),
     };
-    src.error(func.sp, format!("unsupported function `{name}`: the functions are {SUPPORTED}{hint}"))
+    src.error(
+        func.sp,
+        format!("unsupported function `{name}`: the functions are {SUPPORTED}{hint}"),
+    )
+}
+
+/// Whether an expression refers to any name (function names aside).
+fn mentions_a_name(ast: &Ast) -> bool {
+    match ast {
+        Ast::Num { .. } => false,
+        Ast::Name(_) => true,
+        Ast::Call { args, .. } => args.iter().any(mentions_a_name),
+        Ast::Neg { inner, .. } | Ast::Paren { inner, .. } => mentions_a_name(inner),
+        Ast::Bin { lhs, rhs, .. } => mentions_a_name(lhs) || mentions_a_name(rhs),
+    }
 }
 
 /// Lowers a model's syntax tree through the builder, attaching spans to the builder's errors.
@@ -245,15 +293,34 @@ struct Lowering<'a> {
 }
 
 impl<'a> Lowering<'a> {
-    fn expr(&self, ast: &Ast, local: Option<(&str, Symbol)>, uses: &mut Uses) -> Result<Expr, ModelError> {
-        let env = Env { scope: self.b.scope(), local, later: Some(&self.later) };
+    fn expr(
+        &self,
+        ast: &Ast,
+        local: Option<(&str, Symbol)>,
+        uses: &mut Uses,
+    ) -> Result<Expr, ModelError> {
+        let env = Env {
+            scope: self.b.scope(),
+            local,
+            later: Some(&self.later),
+        };
         lower(self.src, &env, ast, uses)
     }
 
     /// Places a builder error: `name` is the declared name (if any), `target` the coordinate the
     /// item refers to, `item` the fallback.
-    fn place(&self, issue: Issue, item: Sp, name: Option<&Name>, target: Option<&Name>, uses: &Uses) -> ModelError {
-        let Issue { mut message, culprit } = issue;
+    fn place(
+        &self,
+        issue: Issue,
+        item: Sp,
+        name: Option<&Name>,
+        target: Option<&Name>,
+        uses: &Uses,
+    ) -> ModelError {
+        let Issue {
+            mut message,
+            culprit,
+        } = issue;
         let sp = match culprit {
             Culprit::Name => name.map_or(item, |n| n.sp),
             Culprit::Duplicate => {
@@ -271,7 +338,7 @@ impl<'a> Lowering<'a> {
             Culprit::Gravity => self.gravity_sp.unwrap_or(self.model_sp),
             Culprit::Kinetic => self.kinetic_sp.unwrap_or(self.model_sp),
             Culprit::Potential => self.potential_sp.unwrap_or(self.model_sp),
-            Culprit::Item | Culprit::Variable | Culprit::Component(_) => item,
+            Culprit::Item | Culprit::Variable | Culprit::Component(_) | Culprit::Position => item,
         };
         self.src.error(sp, message)
     }
@@ -282,21 +349,28 @@ impl<'a> Lowering<'a> {
 
     fn param(&mut self, p: &ParamAst) -> Result<(), ModelError> {
         let empty = Scope::new();
-        let env = Env { scope: &empty, local: None, later: None };
-        let value = lower(self.src, &env, &p.default, &mut Uses::default()).map_err(|e| {
-            if e.message.starts_with("unknown name") {
-                self.src.error(
-                    p.default.sp(),
-                    format!("the default value of `{}` must be a number, not an expression of other names", p.name.text),
-                )
-            } else {
-                e
-            }
-        })?;
+        let env = Env {
+            scope: &empty,
+            local: None,
+            later: None,
+        };
+        if mentions_a_name(&p.default) {
+            return Err(self.src.error(
+                p.default.sp(),
+                format!(
+                    "the default value of `{}` must be a number, not an expression of other names",
+                    p.name.text
+                ),
+            ));
+        }
+        let value = lower(self.src, &env, &p.default, &mut Uses::default())?;
         let Some(default) = value.as_num() else {
             return Err(self.src.error(
                 p.default.sp(),
-                format!("the default value of `{}` must be an exact number, but `{value}` is not", p.name.text),
+                format!(
+                    "the default value of `{}` must be an exact number, but `{value}` is not",
+                    p.name.text
+                ),
             ));
         };
         let unit = p.unit.map_or(String::new(), |sp| {
@@ -304,7 +378,10 @@ impl<'a> Lowering<'a> {
             let inner = text.trim().trim_start_matches('[').trim_end_matches(']');
             inner.split_whitespace().collect::<Vec<_>>().join(" ")
         });
-        let description = p.description.clone().unwrap_or_else(|| p.doc.trim().to_string());
+        let description = p
+            .description
+            .clone()
+            .unwrap_or_else(|| p.doc.trim().to_string());
         let item = p.name.sp;
         self.b
             .try_param(&p.name.text, default, &unit, &description)
@@ -313,30 +390,32 @@ impl<'a> Lowering<'a> {
         Ok(())
     }
 
-    fn declarations(&mut self, items: &[(Sp, Item)]) -> Result<(), ModelError> {
+    fn declarations(&mut self, items: &[Item]) -> Result<(), ModelError> {
         let none = Uses::default();
-        if !items.iter().any(|(_, i)| matches!(i, Item::Coords(_))) {
+        if !items.iter().any(|i| matches!(i, Item::Coords(_))) {
             return Err(self.src.error(
                 self.model_sp,
                 "missing section `coords`: declare the generalized coordinates, as in `coords { x, theta }`",
             ));
         }
-        for (_, item) in items {
+        for item in items {
             if let Item::Params(ps) = item {
                 for p in ps {
                     self.param(p)?;
                 }
             }
         }
-        for (_, item) in items {
+        for item in items {
             if let Item::Coords(cs) = item {
                 for c in cs {
-                    self.b.try_coord(&c.text).map_err(|i| self.place(i, c.sp, Some(c), None, &none))?;
+                    self.b
+                        .try_coord(&c.text)
+                        .map_err(|i| self.place(i, c.sp, Some(c), None, &none))?;
                     self.declare(c);
                 }
             }
         }
-        for (_, item) in items {
+        for item in items {
             if let Item::Inputs(is) = item {
                 for (name, target) in is {
                     self.b
@@ -346,7 +425,7 @@ impl<'a> Lowering<'a> {
                 }
             }
         }
-        for (_, item) in items {
+        for item in items {
             if let Item::Disturbances(ds) = item {
                 for (name, target) in ds {
                     let at = name.as_ref().unwrap_or(target);
@@ -374,12 +453,21 @@ impl<'a> Lowering<'a> {
                 Clause::At { kw, .. } => (kw, at.replace(clause).is_some()),
             };
             if slot_taken {
-                return Err(self.src.error(kw.sp, format!("`{}` is given twice in body `{}`", kw.text, name.text)));
+                return Err(self.src.error(
+                    kw.sp,
+                    format!("`{}` is given twice in body `{}`", kw.text, name.text),
+                ));
             }
         }
         let is_point = body.kw.text == "point";
         if let (Some(Clause::Line { kw, .. }), true) = (line, is_point) {
-            return Err(self.src.error(kw.sp, format!("point `{}` cannot have a `line`: use `body` for a line body", name.text)));
+            return Err(self.src.error(
+                kw.sp,
+                format!(
+                    "point `{}` cannot have a `line`: use `body` for a line body",
+                    name.text
+                ),
+            ));
         }
         if let (Some(Clause::Mass { kw, .. }), Some(_)) = (mass, line) {
             return Err(self.src.error(
@@ -393,13 +481,24 @@ impl<'a> Lowering<'a> {
         if let (Some(Clause::Density { kw, .. }), None) = (density, line) {
             return Err(self.src.error(
                 kw.sp,
-                format!("`density` belongs to line bodies: body `{}` has no `line s in a .. b`", name.text),
+                format!(
+                    "`density` belongs to line bodies: body `{}` has no `line s in a .. b`",
+                    name.text
+                ),
             ));
         }
-        let Some(Clause::At { components, sp: at_sp, .. }) = at else {
+        let Some(Clause::At {
+            components,
+            sp: at_sp,
+            ..
+        }) = at
+        else {
             return Err(self.src.error(
                 name.sp,
-                format!("body `{}` has no position: add `at [...];` with where its points are", name.text),
+                format!(
+                    "body `{}` has no position: add `at [...];` with where its points are",
+                    name.text
+                ),
             ));
         };
         let mut uses = Uses::default();
@@ -412,7 +511,12 @@ impl<'a> Lowering<'a> {
                 }
                 self.b.try_point_body(&name.text, m, &r)
             }
-            (None, Some(Clause::Line { var, lower, upper, .. })) => {
+            (
+                None,
+                Some(Clause::Line {
+                    var, lower, upper, ..
+                }),
+            ) => {
                 if let Some(b) = self.b.scope().get(&var.text) {
                     return Err(self.src.error(
                         var.sp,
@@ -448,7 +552,9 @@ impl<'a> Lowering<'a> {
                 } else {
                     "either `mass ...;` (a point mass) or `line s in a .. b; density ...;` (a line body)".to_string()
                 };
-                return Err(self.src.error(name.sp, format!("{what} `{}` needs {need}", name.text)));
+                return Err(self
+                    .src
+                    .error(name.sp, format!("{what} `{}` needs {need}", name.text)));
             }
         };
         result.map_err(|i| {
@@ -458,13 +564,12 @@ impl<'a> Lowering<'a> {
                     Some(Clause::Line { var, .. }) => var.sp,
                     _ => header,
                 },
-                Culprit::Item if i.message.contains("dimensional") || i.message.contains("components") => *at_sp,
+                Culprit::Position => *at_sp,
                 _ => header,
             };
             self.place(i, item, Some(name), None, &uses)
         })?;
         self.body_sps.push(header);
-        debug_assert_eq!(self.body_sps.len(), self.b.body_count());
         Ok(())
     }
 
@@ -473,34 +578,49 @@ impl<'a> Lowering<'a> {
             Item::Params(_) | Item::Coords(_) | Item::Inputs(_) | Item::Disturbances(_) => {}
             Item::Outputs(os) => {
                 for o in os {
-                    self.b.try_output(&o.text).map_err(|i| self.place(i, o.sp, None, Some(o), &Uses::default()))?;
+                    self.b
+                        .try_output(&o.text)
+                        .map_err(|i| self.place(i, o.sp, None, Some(o), &Uses::default()))?;
                 }
             }
             Item::Let { name, value } => {
                 self.later.remove(&name.text);
                 let mut uses = Uses::default();
                 let e = self.expr(value, None, &mut uses)?;
-                self.b.try_define(&name.text, e).map_err(|i| self.place(i, value.sp(), Some(name), None, &uses))?;
+                self.b
+                    .try_define(&name.text, e)
+                    .map_err(|i| self.place(i, value.sp(), Some(name), None, &uses))?;
                 self.declare(name);
             }
             Item::Domain(conditions) => {
                 for c in conditions {
                     let mut uses = Uses::default();
-                    let (l, r) = (self.expr(&c.lhs, None, &mut uses)?, self.expr(&c.rhs, None, &mut uses)?);
+                    let (l, r) = (
+                        self.expr(&c.lhs, None, &mut uses)?,
+                        self.expr(&c.rhs, None, &mut uses)?,
+                    );
                     let positive = if c.greater { l - r } else { r - l };
                     let whole = c.lhs.sp().to(c.rhs.sp());
-                    self.b.try_domain(positive).map_err(|i| self.place(i, whole, None, None, &uses))?;
+                    self.b
+                        .try_domain(positive)
+                        .map_err(|i| self.place(i, whole, None, None, &uses))?;
                 }
             }
             Item::Body(body) => self.body(body)?,
-            Item::Gravity { kw, components, sp: vsp } => {
+            Item::Gravity {
+                kw,
+                components,
+                sp: vsp,
+            } => {
                 let mut uses = Uses::default();
                 let mut g = Vec::with_capacity(components.len());
                 for c in components {
                     g.push(self.expr(c, None, &mut uses)?);
                 }
                 let whole = kw.sp.to(*vsp);
-                self.b.try_gravity(&g).map_err(|i| self.place(i, whole, None, None, &uses))?;
+                self.b
+                    .try_gravity(&g)
+                    .map_err(|i| self.place(i, whole, None, None, &uses))?;
                 self.gravity_sp = Some(whole);
             }
             Item::Function { which, kw, value } => {
@@ -513,7 +633,11 @@ impl<'a> Lowering<'a> {
                     Function::Rayleigh => self.b.try_rayleigh(e),
                 };
                 result.map_err(|i| {
-                    let item = if i.culprit == Culprit::Item { kw.sp } else { whole };
+                    let item = if i.culprit == Culprit::Item {
+                        kw.sp
+                    } else {
+                        whole
+                    };
                     self.place(i, item, None, None, &uses)
                 })?;
                 match which {
@@ -527,8 +651,11 @@ impl<'a> Lowering<'a> {
                 for (coord, value) in entries {
                     let mut uses = Uses::default();
                     let e = self.expr(value, None, &mut uses)?;
-                    let result =
-                        if friction { self.b.try_friction(&coord.text, e) } else { self.b.try_force(&coord.text, e) };
+                    let result = if friction {
+                        self.b.try_friction(&coord.text, e)
+                    } else {
+                        self.b.try_force(&coord.text, e)
+                    };
                     result.map_err(|i| self.place(i, value.sp(), None, Some(coord), &uses))?;
                 }
             }
@@ -546,7 +673,7 @@ fn tokens(src: &Source, text: &str) -> Result<TokenStream, ModelError> {
 
 fn lower_model(src: &Source, ast: &ModelAst) -> Result<Model, ModelError> {
     let mut later = FxHashMap::default();
-    for (_, item) in &ast.items {
+    for item in &ast.items {
         if let Item::Let { name, .. } = item {
             later.entry(name.text.clone()).or_insert(name.sp);
         }
@@ -567,11 +694,12 @@ fn lower_model(src: &Source, ast: &ModelAst) -> Result<Model, ModelError> {
     // Declarations first, wherever they stand, so that sections can come in any order; then
     // everything else in file order (definitions may use only earlier definitions).
     l.declarations(&ast.items)?;
-    for (_, item) in &ast.items {
+    for item in &ast.items {
         l.item(item)?;
     }
     let b = std::mem::replace(&mut l.b, ModelBuilder::new(""));
-    b.try_build().map_err(|i| l.place(i, ast.name.sp, None, None, &Uses::default()))
+    b.try_build()
+        .map_err(|i| l.place(i, ast.name.sp, None, None, &Uses::default()))
 }
 
 /// Parses a model file's text. `file_name` is used in error locations only.
@@ -588,8 +716,9 @@ pub fn parse_model(source: &str, file_name: &str) -> Result<Model, ModelError> {
 /// Reads and parses a model file.
 pub fn load_model(path: impl AsRef<Path>) -> Result<Model, ModelError> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| ModelError::plain(format!("cannot read model file `{}`: {e}", path.display())))?;
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        ModelError::plain(format!("cannot read model file `{}`: {e}", path.display()))
+    })?;
     parse_model(&text, &path.display().to_string())
 }
 
@@ -599,7 +728,13 @@ pub fn load_model(path: impl AsRef<Path>) -> Result<Model, ModelError> {
 pub fn parse_expr(text: &str, scope: &Scope) -> Result<Expr, ModelError> {
     let src = Source::new(text, "<expression>");
     let ts = tokens(&src, text)?;
-    let ast = syntax::whole_expr.parse2(ts).map_err(|e| src.syn_error(&e))?;
-    let env = Env { scope, local: None, later: None };
+    let ast = syntax::whole_expr
+        .parse2(ts)
+        .map_err(|e| src.syn_error(&e))?;
+    let env = Env {
+        scope,
+        local: None,
+        later: None,
+    };
     lower(&src, &env, &ast, &mut Uses::default())
 }

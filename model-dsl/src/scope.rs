@@ -85,7 +85,10 @@ pub const TIME: &str = "t";
 impl Scope {
     /// A scope that knows only `t`.
     pub fn new() -> Scope {
-        let mut s = Scope { names: FxHashMap::default(), order: Vec::new() };
+        let mut s = Scope {
+            names: FxHashMap::default(),
+            order: Vec::new(),
+        };
         s.insert(TIME, Binding::Time(Symbol::time()));
         s
     }

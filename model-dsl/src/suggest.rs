@@ -9,7 +9,9 @@ fn distance(a: &str, b: &str) -> usize {
         row[0] = i + 1;
         for (j, &cb) in b.iter().enumerate() {
             let above = row[j + 1];
-            row[j + 1] = (above + 1).min(row[j] + 1).min(diagonal + usize::from(ca != cb));
+            row[j + 1] = (above + 1)
+                .min(row[j] + 1)
+                .min(diagonal + usize::from(ca != cb));
             diagonal = above;
         }
     }
@@ -31,7 +33,11 @@ pub(crate) fn closest<'a>(unknown: &str, known: impl IntoIterator<Item = &'a str
         if name == unknown {
             continue;
         }
-        let d = if name.eq_ignore_ascii_case(unknown) { 0 } else { distance(unknown, name) };
+        let d = if name.eq_ignore_ascii_case(unknown) {
+            0
+        } else {
+            distance(unknown, name)
+        };
         if d != 0 && (d >= len || d > limit) {
             continue;
         }

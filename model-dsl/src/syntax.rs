@@ -19,12 +19,18 @@ pub(crate) struct Sp {
 impl Sp {
     pub(crate) fn of(span: Span) -> Sp {
         let (a, b) = (span.start(), span.end());
-        Sp { lo: (a.line, a.column), hi: (b.line, b.column) }
+        Sp {
+            lo: (a.line, a.column),
+            hi: (b.line, b.column),
+        }
     }
 
     /// The smallest span covering both.
     pub(crate) fn to(self, other: Sp) -> Sp {
-        Sp { lo: self.lo.min(other.lo), hi: self.hi.max(other.hi) }
+        Sp {
+            lo: self.lo.min(other.lo),
+            hi: self.hi.max(other.hi),
+        }
     }
 }
 
@@ -38,7 +44,11 @@ pub(crate) struct Name {
 
 impl Name {
     fn of(ident: &Ident) -> Name {
-        Name { text: ident.to_string(), sp: Sp::of(ident.span()), span: ident.span() }
+        Name {
+            text: ident.to_string(),
+            sp: Sp::of(ident.span()),
+            span: ident.span(),
+        }
     }
 }
 
@@ -57,18 +67,40 @@ pub(crate) enum Op {
 pub(crate) enum Ast {
     /// A numeric literal: its digits in base 10 (no suffix), whether it was an integer literal,
     /// and its suffix.
-    Num { digits: String, integer: bool, suffix: String, sp: Sp },
+    Num {
+        digits: String,
+        integer: bool,
+        suffix: String,
+        sp: Sp,
+    },
     Name(Name),
-    Call { func: Name, args: Vec<Ast>, sp: Sp },
-    Neg { inner: Box<Ast>, sp: Sp },
-    Bin { op: Op, lhs: Box<Ast>, rhs: Box<Ast> },
-    Paren { inner: Box<Ast>, sp: Sp },
+    Call {
+        func: Name,
+        args: Vec<Ast>,
+        sp: Sp,
+    },
+    Neg {
+        inner: Box<Ast>,
+        sp: Sp,
+    },
+    Bin {
+        op: Op,
+        lhs: Box<Ast>,
+        rhs: Box<Ast>,
+    },
+    Paren {
+        inner: Box<Ast>,
+        sp: Sp,
+    },
 }
 
 impl Ast {
     pub(crate) fn sp(&self) -> Sp {
         match self {
-            Ast::Num { sp, .. } | Ast::Call { sp, .. } | Ast::Neg { sp, .. } | Ast::Paren { sp, .. } => *sp,
+            Ast::Num { sp, .. }
+            | Ast::Call { sp, .. }
+            | Ast::Neg { sp, .. }
+            | Ast::Paren { sp, .. } => *sp,
             Ast::Name(n) => n.sp,
             Ast::Bin { lhs, rhs, .. } => lhs.sp().to(rhs.sp()),
         }
@@ -98,10 +130,25 @@ pub(crate) struct ConditionAst {
 /// One clause of a body.
 #[derive(Clone, Debug)]
 pub(crate) enum Clause {
-    Mass { kw: Name, value: Ast },
-    Line { kw: Name, var: Name, lower: Ast, upper: Ast },
-    Density { kw: Name, value: Ast },
-    At { kw: Name, components: Vec<Ast>, sp: Sp },
+    Mass {
+        kw: Name,
+        value: Ast,
+    },
+    Line {
+        kw: Name,
+        var: Name,
+        lower: Ast,
+        upper: Ast,
+    },
+    Density {
+        kw: Name,
+        value: Ast,
+    },
+    At {
+        kw: Name,
+        components: Vec<Ast>,
+        sp: Sp,
+    },
 }
 
 /// `body name { ... }` or `point name { ... }`.
@@ -128,11 +175,22 @@ pub(crate) enum Item {
     Inputs(Vec<(Name, Name)>),
     Outputs(Vec<Name>),
     Disturbances(Vec<(Option<Name>, Name)>),
-    Let { name: Name, value: Ast },
+    Let {
+        name: Name,
+        value: Ast,
+    },
     Domain(Vec<ConditionAst>),
     Body(BodyAst),
-    Gravity { kw: Name, components: Vec<Ast>, sp: Sp },
-    Function { which: Function, kw: Name, value: Ast },
+    Gravity {
+        kw: Name,
+        components: Vec<Ast>,
+        sp: Sp,
+    },
+    Function {
+        which: Function,
+        kw: Name,
+        value: Ast,
+    },
     Friction(Vec<(Name, Ast)>),
     Forces(Vec<(Name, Ast)>),
 }
@@ -142,7 +200,7 @@ pub(crate) enum Item {
 pub(crate) struct ModelAst {
     pub(crate) doc: String,
     pub(crate) name: Name,
-    pub(crate) items: Vec<(Sp, Item)>,
+    pub(crate) items: Vec<Item>,
 }
 
 /// The sections a model may have, for messages and suggestions.
@@ -166,24 +224,33 @@ pub(crate) const SECTIONS: [&str; 15] = [
 
 /// How deeply expressions may nest: deep enough for any model, shallow enough that the recursive
 /// parser cannot overflow the stack on hostile input.
-const MAX_DEPTH: usize = 200;
+const MAX_DEPTH: usize = 500;
 
 fn doc_text(attrs: &[Attribute]) -> syn::Result<String> {
     let mut lines = Vec::new();
     for a in attrs {
         if !a.path().is_ident("doc") {
-            return Err(syn::Error::new_spanned(a, "only doc comments (`///`) may stand here"));
+            return Err(syn::Error::new_spanned(
+                a,
+                "only doc comments (`///`) may stand here",
+            ));
         }
         match &a.meta {
             syn::Meta::NameValue(nv) => match &nv.value {
-                syn::Expr::Lit(syn::ExprLit { lit: syn::Lit::Str(s), .. }) => lines.push(s.value()),
+                syn::Expr::Lit(syn::ExprLit {
+                    lit: syn::Lit::Str(s),
+                    ..
+                }) => lines.push(s.value()),
                 _ => return Err(syn::Error::new_spanned(a, "a doc comment must be text")),
             },
             _ => return Err(syn::Error::new_spanned(a, "a doc comment must be text")),
         }
     }
     // `/// text` arrives as " text"; one leading space is the comment's, the rest the author's.
-    let lines: Vec<&str> = lines.iter().map(|l| l.strip_prefix(' ').unwrap_or(l)).collect();
+    let lines: Vec<&str> = lines
+        .iter()
+        .map(|l| l.strip_prefix(' ').unwrap_or(l))
+        .collect();
     Ok(lines.join("\n"))
 }
 
@@ -219,18 +286,29 @@ fn parse_name(input: ParseStream, what: &str) -> syn::Result<Name> {
         return Ok(Name::of(&ident));
     }
     if let Ok(ident) = input.fork().call(<Ident as syn::ext::IdentExt>::parse_any) {
-        return Err(syn::Error::new(ident.span(), format!("`{ident}` is a Rust keyword and cannot be {what}")));
+        return Err(syn::Error::new(
+            ident.span(),
+            format!("`{ident}` is a Rust keyword and cannot be {what}"),
+        ));
     }
     Err(error(input, what))
 }
 
 /// The word that starts an item or clause, keywords included (`let`, `in` are handled by callers).
 fn peek_word(input: ParseStream) -> Option<String> {
-    input.fork().call(<Ident as syn::ext::IdentExt>::parse_any).ok().map(|i| i.to_string())
+    input
+        .fork()
+        .call(<Ident as syn::ext::IdentExt>::parse_any)
+        .ok()
+        .map(|i| i.to_string())
 }
 
 fn expect_end(content: ParseStream, what: &str) -> syn::Result<()> {
-    if content.is_empty() { Ok(()) } else { Err(error(content, what)) }
+    if content.is_empty() {
+        Ok(())
+    } else {
+        Err(error(content, what))
+    }
 }
 
 fn expect_semi(input: ParseStream, after: &str) -> syn::Result<()> {
@@ -244,7 +322,10 @@ fn expect_semi(input: ParseStream, after: &str) -> syn::Result<()> {
 
 /// Entries separated by commas, a trailing comma allowed, each preceded by optional doc comments
 /// (handed to `entry`).
-fn comma_list<T>(content: ParseStream, mut entry: impl FnMut(ParseStream, String) -> syn::Result<T>) -> syn::Result<Vec<T>> {
+fn comma_list<T>(
+    content: ParseStream,
+    mut entry: impl FnMut(ParseStream, String) -> syn::Result<T>,
+) -> syn::Result<Vec<T>> {
     let mut out = Vec::new();
     while !content.is_empty() {
         let doc = doc_text(&content.call(Attribute::parse_outer)?)?;
@@ -279,7 +360,11 @@ pub(crate) fn expr(input: ParseStream, depth: usize) -> syn::Result<Ast> {
             return Ok(lhs);
         };
         let rhs = term(input, depth + 1)?;
-        lhs = Ast::Bin { op, lhs: Box::new(lhs), rhs: Box::new(rhs) };
+        lhs = Ast::Bin {
+            op,
+            lhs: Box::new(lhs),
+            rhs: Box::new(rhs),
+        };
     }
 }
 
@@ -289,7 +374,8 @@ fn term(input: ParseStream, depth: usize) -> syn::Result<Ast> {
         let op = if input.peek(Token![*]) {
             input.parse::<Token![*]>()?;
             if input.peek(Token![*]) {
-                return Err(input.error("`**` is not an operator in a model: write powers with `^` (`x^2`)"));
+                return Err(input
+                    .error("`**` is not an operator in a model: write powers with `^` (`x^2`)"));
             }
             Op::Mul
         } else if input.peek(Token![/]) {
@@ -299,7 +385,11 @@ fn term(input: ParseStream, depth: usize) -> syn::Result<Ast> {
             return Ok(lhs);
         };
         let rhs = unary(input, depth + 1)?;
-        lhs = Ast::Bin { op, lhs: Box::new(lhs), rhs: Box::new(rhs) };
+        lhs = Ast::Bin {
+            op,
+            lhs: Box::new(lhs),
+            rhs: Box::new(rhs),
+        };
     }
 }
 
@@ -311,7 +401,10 @@ fn unary(input: ParseStream, depth: usize) -> syn::Result<Ast> {
         let minus: Token![-] = input.parse()?;
         let inner = unary(input, depth + 1)?;
         let sp = Sp::of(minus.span).to(inner.sp());
-        return Ok(Ast::Neg { inner: Box::new(inner), sp });
+        return Ok(Ast::Neg {
+            inner: Box::new(inner),
+            sp,
+        });
     }
     power(input, depth + 1)
 }
@@ -323,7 +416,11 @@ fn power(input: ParseStream, depth: usize) -> syn::Result<Ast> {
     }
     input.parse::<Token![^]>()?;
     let exponent = exponent(input, depth + 1)?;
-    Ok(Ast::Bin { op: Op::Pow, lhs: Box::new(base), rhs: Box::new(exponent) })
+    Ok(Ast::Bin {
+        op: Op::Pow,
+        lhs: Box::new(base),
+        rhs: Box::new(exponent),
+    })
 }
 
 /// The exponent of `^`: a power again (so `a^b^c` is `a^(b^c)`), possibly negated (`x^-1`).
@@ -335,7 +432,10 @@ fn exponent(input: ParseStream, depth: usize) -> syn::Result<Ast> {
         let minus: Token![-] = input.parse()?;
         let inner = exponent(input, depth + 1)?;
         let sp = Sp::of(minus.span).to(inner.sp());
-        return Ok(Ast::Neg { inner: Box::new(inner), sp });
+        return Ok(Ast::Neg {
+            inner: Box::new(inner),
+            sp,
+        });
     }
     power(input, depth + 1)
 }
@@ -347,12 +447,22 @@ fn atom(input: ParseStream, depth: usize) -> syn::Result<Ast> {
     if input.peek(LitInt) {
         let lit: LitInt = input.parse()?;
         let sp = Sp::of(lit.span());
-        return Ok(Ast::Num { digits: lit.base10_digits().to_string(), integer: true, suffix: lit.suffix().to_string(), sp });
+        return Ok(Ast::Num {
+            digits: lit.base10_digits().to_string(),
+            integer: true,
+            suffix: lit.suffix().to_string(),
+            sp,
+        });
     }
     if input.peek(LitFloat) {
         let lit: LitFloat = input.parse()?;
         let sp = Sp::of(lit.span());
-        return Ok(Ast::Num { digits: lit.base10_digits().to_string(), integer: false, suffix: lit.suffix().to_string(), sp });
+        return Ok(Ast::Num {
+            digits: lit.base10_digits().to_string(),
+            integer: false,
+            suffix: lit.suffix().to_string(),
+            sp,
+        });
     }
     if input.peek(Ident) {
         let name = Name::of(&input.parse::<Ident>()?);
@@ -374,26 +484,41 @@ fn atom(input: ParseStream, depth: usize) -> syn::Result<Ast> {
             }
         }
         let sp = name.sp.to(Sp::of(parens.span.close()));
-        return Ok(Ast::Call { func: name, args, sp });
+        return Ok(Ast::Call {
+            func: name,
+            args,
+            sp,
+        });
     }
     if input.peek(syn::token::Paren) {
         let content;
         let parens = parenthesized!(content in input);
         if content.is_empty() {
-            return Err(syn::Error::new(parens.span.join(), "expected an expression inside `( )`"));
+            return Err(syn::Error::new(
+                parens.span.join(),
+                "expected an expression inside `( )`",
+            ));
         }
         let inner = expr(&content, depth + 1)?;
         expect_end(&content, "an operator or `)`")?;
         let sp = Sp::of(parens.span.open()).to(Sp::of(parens.span.close()));
-        return Ok(Ast::Paren { inner: Box::new(inner), sp });
+        return Ok(Ast::Paren {
+            inner: Box::new(inner),
+            sp,
+        });
     }
     if input.peek(LitStr) {
         return Err(input.error("expected an expression, found a string"));
     }
     if let Some(word) = peek_word(input) {
-        return Err(input.error(format!("expected an expression, found the keyword `{word}`")));
+        return Err(input.error(format!(
+            "expected an expression, found the keyword `{word}`"
+        )));
     }
-    Err(error(input, "an expression (a number, a name, a function call or `(`)"))
+    Err(error(
+        input,
+        "an expression (a number, a name, a function call or `(`)",
+    ))
 }
 
 // Items.
@@ -402,7 +527,10 @@ fn params(content: ParseStream) -> syn::Result<Vec<ParamAst>> {
     comma_list(content, |c, doc| {
         let name = parse_name(c, "a parameter name")?;
         if !c.peek(Token![:]) {
-            return Err(error(c, &format!("`:` and the default value of `{}`", name.text)));
+            return Err(error(
+                c,
+                &format!("`:` and the default value of `{}`", name.text),
+            ));
         }
         c.parse::<Token![:]>()?;
         let default = expr(c, 0)?;
@@ -418,9 +546,18 @@ fn params(content: ParseStream) -> syn::Result<Vec<ParamAst>> {
             description = Some(c.parse::<LitStr>()?.value());
         }
         if !c.is_empty() && !c.peek(Token![,]) {
-            return Err(error(c, "an operator, a unit `[...]`, a description `\"...\"` or `,`"));
+            return Err(error(
+                c,
+                "an operator, a unit `[...]`, a description `\"...\"` or `,`",
+            ));
         }
-        Ok(ParamAst { name, default, unit, description, doc })
+        Ok(ParamAst {
+            name,
+            default,
+            unit,
+            description,
+            doc,
+        })
     })
 }
 
@@ -441,7 +578,10 @@ fn inputs(content: ParseStream) -> syn::Result<Vec<(Name, Name)>> {
                     ),
                 ));
             }
-            return Err(error(c, &format!("`->` and the coordinate `{}` drives", name.text)));
+            return Err(error(
+                c,
+                &format!("`->` and the coordinate `{}` drives", name.text),
+            ));
         }
         c.parse::<Token![->]>()?;
         let target = parse_name(c, "a coordinate")?;
@@ -506,23 +646,38 @@ fn vector(input: ParseStream) -> syn::Result<(Vec<Ast>, Sp)> {
 fn body(input: ParseStream, kw: Name) -> syn::Result<BodyAst> {
     let name = parse_name(input, "the body's name")?;
     if !input.peek(syn::token::Brace) {
-        return Err(error(input, &format!("`{{` after `{} {}`", kw.text, name.text)));
+        return Err(error(
+            input,
+            &format!("`{{` after `{} {}`", kw.text, name.text),
+        ));
     }
     let content;
     braced!(content in input);
     let mut clauses = Vec::new();
     while !content.is_empty() {
         let Some(word) = peek_word(&content) else {
-            return Err(error(&content, "a clause (`mass`, `line`, `density` or `at`)"));
+            return Err(error(
+                &content,
+                "a clause (`mass`, `line`, `density` or `at`)",
+            ));
         };
         let kw = Name::of(&content.call(<Ident as syn::ext::IdentExt>::parse_any)?);
         let clause = match word.as_str() {
-            "mass" => Clause::Mass { kw, value: expr(&content, 0)? },
-            "density" => Clause::Density { kw, value: expr(&content, 0)? },
+            "mass" => Clause::Mass {
+                kw,
+                value: expr(&content, 0)?,
+            },
+            "density" => Clause::Density {
+                kw,
+                value: expr(&content, 0)?,
+            },
             "line" => {
                 let var = parse_name(&content, "the line's variable")?;
                 if !content.peek(Token![in]) {
-                    return Err(error(&content, &format!("`in` and the range of `{}`", var.text)));
+                    return Err(error(
+                        &content,
+                        &format!("`in` and the range of `{}`", var.text),
+                    ));
                 }
                 content.parse::<Token![in]>()?;
                 let lower = expr(&content, 0)?;
@@ -534,7 +689,12 @@ fn body(input: ParseStream, kw: Name) -> syn::Result<BodyAst> {
                 }
                 content.parse::<Token![..]>()?;
                 let upper = expr(&content, 0)?;
-                Clause::Line { kw, var, lower, upper }
+                Clause::Line {
+                    kw,
+                    var,
+                    lower,
+                    upper,
+                }
             }
             "at" => {
                 let (components, sp) = vector(&content)?;
@@ -544,7 +704,9 @@ fn body(input: ParseStream, kw: Name) -> syn::Result<BodyAst> {
                 let hint = crate::suggest::did_you_mean(other, ["mass", "line", "density", "at"]);
                 return Err(syn::Error::new(
                     kw.span,
-                    format!("unknown clause `{other}` in a body: expected `mass`, `line`, `density` or `at`{hint}"),
+                    format!(
+                        "unknown clause `{other}` in a body: expected `mass`, `line`, `density` or `at`{hint}"
+                    ),
                 ));
             }
         };
@@ -563,9 +725,9 @@ fn body(input: ParseStream, kw: Name) -> syn::Result<BodyAst> {
     Ok(BodyAst { kw, name, clauses })
 }
 
-fn item(input: ParseStream) -> syn::Result<(Sp, Item)> {
+fn item(input: ParseStream) -> syn::Result<Item> {
     if input.peek(Token![let]) {
-        let kw: Token![let] = input.parse()?;
+        input.parse::<Token![let]>()?;
         let name = parse_name(input, "the name of the definition")?;
         if !input.peek(Token![=]) {
             return Err(error(input, &format!("`=` after `let {}`", name.text)));
@@ -573,13 +735,15 @@ fn item(input: ParseStream) -> syn::Result<(Sp, Item)> {
         input.parse::<Token![=]>()?;
         let value = expr(input, 0)?;
         expect_semi(input, &format!("the definition of `{}`", name.text))?;
-        return Ok((Sp::of(kw.span).to(name.sp), Item::Let { name, value }));
+        return Ok(Item::Let { name, value });
     }
     let Some(word) = peek_word(input) else {
-        return Err(error(input, "a section (`params`, `coords`, `inputs`, ...) or `let`"));
+        return Err(error(
+            input,
+            "a section (`params`, `coords`, `inputs`, ...) or `let`",
+        ));
     };
     let kw = Name::of(&input.call(<Ident as syn::ext::IdentExt>::parse_any)?);
-    let sp = kw.sp;
     let braced_section = |input: ParseStream, kw: &Name| -> syn::Result<()> {
         if input.peek(syn::token::Brace) {
             Ok(())
@@ -588,7 +752,8 @@ fn item(input: ParseStream) -> syn::Result<(Sp, Item)> {
         }
     };
     let item = match word.as_str() {
-        "params" | "coords" | "inputs" | "outputs" | "disturbances" | "domain" | "friction" | "forces" => {
+        "params" | "coords" | "inputs" | "outputs" | "disturbances" | "domain" | "friction"
+        | "forces" => {
             braced_section(input, &kw)?;
             let content;
             braced!(content in input);
@@ -611,7 +776,11 @@ fn item(input: ParseStream) -> syn::Result<(Sp, Item)> {
             }
             let (components, vsp) = vector(input)?;
             expect_semi(input, "the gravity vector")?;
-            Item::Gravity { kw, components, sp: vsp }
+            Item::Gravity {
+                kw,
+                components,
+                sp: vsp,
+            }
         }
         "kinetic" | "potential" | "rayleigh" => {
             let which = match word.as_str() {
@@ -639,7 +808,7 @@ fn item(input: ParseStream) -> syn::Result<(Sp, Item)> {
             ));
         }
     };
-    Ok((sp, item))
+    Ok(item)
 }
 
 /// Parses a model file: `/// docs`, then `model name { items }`, and nothing after.

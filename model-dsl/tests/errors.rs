@@ -39,8 +39,15 @@ fn error_of(text: &str) -> ModelError {
 fn check(from: &str, to: &str, line: usize, column: usize, text: &str, message: &str) {
     assert!(BASE.contains(from), "BASE has no `{from}`");
     let e = error_of(&BASE.replacen(from, to, 1));
-    let loc = e.location.as_ref().unwrap_or_else(|| panic!("no location: {e}"));
-    assert!(e.message.contains(message), "message `{}` lacks `{message}`", e.message);
+    let loc = e
+        .location
+        .as_ref()
+        .unwrap_or_else(|| panic!("no location: {e}"));
+    assert!(
+        e.message.contains(message),
+        "message `{}` lacks `{message}`",
+        e.message
+    );
     assert_eq!((loc.line, loc.column), (line, column), "{e}");
     assert_eq!(loc.text, text, "{e}");
     assert_eq!(loc.file, "cart_pole.model");
@@ -53,7 +60,14 @@ fn the_base_model_is_valid() {
 
 #[test]
 fn unknown_name_with_a_suggestion() {
-    check("s * cos(theta)]", "s * cos(thetta)]", 15, 41, "thetta", "unknown name `thetta`; did you mean `theta`?");
+    check(
+        "s * cos(theta)]",
+        "s * cos(thetta)]",
+        15,
+        41,
+        "thetta",
+        "unknown name `thetta`; did you mean `theta`?",
+    );
 }
 
 #[test]
@@ -65,27 +79,62 @@ fn unknown_name_without_a_suggestion() {
 
 #[test]
 fn duplicate_name() {
-    check("coords { x, theta }", "coords { x, theta, l }", 9, 24, "l", "`l` is already declared as a parameter (on line 6)");
+    check(
+        "coords { x, theta }",
+        "coords { x, theta, l }",
+        9,
+        24,
+        "l",
+        "`l` is already declared as a parameter (on line 6)",
+    );
 }
 
 #[test]
 fn parameter_differentiated() {
-    check("density m / (2 * l)", "density der(m) / (2 * l)", 14, 39, "der(m)", "cannot take `der(m)`: it is a parameter");
+    check(
+        "density m / (2 * l)",
+        "density der(m) / (2 * l)",
+        14,
+        39,
+        "der(m)",
+        "cannot take `der(m)`: it is a parameter",
+    );
 }
 
 #[test]
 fn input_on_no_coordinate() {
-    check("inputs { F -> x }", "inputs { F }", 10, 14, "F", "input `F` acts on no coordinate");
+    check(
+        "inputs { F -> x }",
+        "inputs { F }",
+        10,
+        14,
+        "F",
+        "input `F` acts on no coordinate",
+    );
 }
 
 #[test]
 fn input_on_an_unknown_coordinate() {
-    check("inputs { F -> x }", "inputs { F -> y }", 10, 19, "y", "input `F` must act on a coordinate, but `y` is not a declared coordinate");
+    check(
+        "inputs { F -> x }",
+        "inputs { F -> y }",
+        10,
+        19,
+        "y",
+        "input `F` must act on a coordinate, but `y` is not a declared coordinate",
+    );
 }
 
 #[test]
 fn output_that_is_not_a_coordinate() {
-    check("outputs { x }", "outputs { x, g }", 11, 18, "g", "an output must be a coordinate, but `g` is a parameter");
+    check(
+        "outputs { x }",
+        "outputs { x, g }",
+        11,
+        18,
+        "g",
+        "an output must be a coordinate, but `g` is a parameter",
+    );
 }
 
 #[test]
@@ -102,22 +151,38 @@ fn energy_missing() {
 
 #[test]
 fn energy_given_twice() {
-    check("gravity [0, -g];", "gravity [0, -g];\n    kinetic = M * der(x)^2 / 2;", 18, 5, "kinetic", "the energy is given twice");
+    check(
+        "gravity [0, -g];",
+        "gravity [0, -g];\n    kinetic = M * der(x)^2 / 2;",
+        18,
+        5,
+        "kinetic",
+        "the energy is given twice",
+    );
 }
 
 #[test]
 fn kinetic_energy_given_twice() {
-    let text = "model a { coords { x } kinetic = der(x)^2; potential = x^2;\n  kinetic = der(x)^2; }";
+    let text =
+        "model a { coords { x } kinetic = der(x)^2; potential = x^2;\n  kinetic = der(x)^2; }";
     let e = error_of(text);
-    assert!(e.message.contains("the kinetic energy is given twice"), "{e}");
+    assert!(
+        e.message.contains("the kinetic energy is given twice"),
+        "{e}"
+    );
     assert_eq!(e.line_column(), Some((2, 3)));
 }
 
 #[test]
 fn potential_depending_on_a_velocity() {
-    let text = "model a {\n  coords { x }\n  kinetic = der(x)^2;\n  potential = x^2 + x * der(x);\n}";
+    let text =
+        "model a {\n  coords { x }\n  kinetic = der(x)^2;\n  potential = x^2 + x * der(x);\n}";
     let e = error_of(text);
-    assert!(e.message.contains("the potential energy depends on the velocity `der(x)`"), "{e}");
+    assert!(
+        e.message
+            .contains("the potential energy depends on the velocity `der(x)`"),
+        "{e}"
+    );
     assert_eq!(e.line_column(), Some((4, 25)), "{e}");
     assert_eq!(e.location.unwrap().text, "der(x)");
 }
@@ -126,38 +191,84 @@ fn potential_depending_on_a_velocity() {
 fn kinetic_energy_depending_on_an_input() {
     let text = "model a {\n  coords { x }\n  inputs { F -> x }\n  kinetic = der(x)^2 * F;\n  potential = 0;\n}";
     let e = error_of(text);
-    assert!(e.message.contains("the kinetic energy depends on the input `F`"), "{e}");
+    assert!(
+        e.message
+            .contains("the kinetic energy depends on the input `F`"),
+        "{e}"
+    );
     assert_eq!(e.line_column(), Some((4, 24)), "{e}");
 }
 
 #[test]
 fn unsupported_function() {
-    check("s * sin(theta)", "s * sinh(theta)", 15, 21, "sinh", "unsupported function `sinh`");
+    check(
+        "s * sin(theta)",
+        "s * sinh(theta)",
+        15,
+        21,
+        "sinh",
+        "unsupported function `sinh`",
+    );
 }
 
 #[test]
 fn wrong_arity() {
-    check("s * sin(theta)", "s * sin(theta, x)", 15, 21, "sin(theta, x)", "`sin` takes 1 argument, but 2 were given");
+    check(
+        "s * sin(theta)",
+        "s * sin(theta, x)",
+        15,
+        21,
+        "sin(theta, x)",
+        "`sin` takes 1 argument, but 2 were given",
+    );
 }
 
 #[test]
 fn malformed_expression() {
-    check("density m / (2 * l)", "density m / (2 l)", 14, 46, "l", "expected an operator or `)`, found `l`");
+    check(
+        "density m / (2 * l)",
+        "density m / (2 l)",
+        14,
+        46,
+        "l",
+        "expected an operator or `)`, found `l`",
+    );
 }
 
 #[test]
 fn missing_operand() {
-    check("at [x, 0]", "at [x *, 0]", 12, 33, ",", "expected an expression");
+    check(
+        "at [x, 0]",
+        "at [x *, 0]",
+        12,
+        33,
+        ",",
+        "expected an expression",
+    );
 }
 
 #[test]
 fn bad_literal() {
-    check("m: 0.1 [kg]", "m: 0.1kg [kg]", 5, 12, "0.1kg", "bad number `0.1kg`");
+    check(
+        "m: 0.1 [kg]",
+        "m: 0.1kg [kg]",
+        5,
+        12,
+        "0.1kg",
+        "bad number `0.1kg`",
+    );
 }
 
 #[test]
 fn default_is_not_a_number() {
-    check("l: 0.5 [m]", "l: 0.5 * M [m]", 6, 12, "0.5 * M", "the default value of `l` must be a number");
+    check(
+        "l: 0.5 [m]",
+        "l: 0.5 * M [m]",
+        6,
+        12,
+        "0.5 * M",
+        "the default value of `l` must be a number",
+    );
 }
 
 #[test]
@@ -169,14 +280,28 @@ fn missing_section() {
 
 #[test]
 fn unknown_section_with_a_suggestion() {
-    check("outputs { x }", "output { x }", 11, 5, "output", "unknown section `output`");
+    check(
+        "outputs { x }",
+        "output { x }",
+        11,
+        5,
+        "output",
+        "unknown section `output`",
+    );
     let e = error_of(&BASE.replacen("outputs { x }", "output { x }", 1));
     assert!(e.message.contains("did you mean `outputs`?"), "{e}");
 }
 
 #[test]
 fn gravity_dimension_mismatch() {
-    check("gravity [0, -g];", "gravity [0, 0, -g];", 17, 5, "gravity [0, 0, -g]", "gravity is 3-dimensional, but the position of body `cart` is 2-dimensional");
+    check(
+        "gravity [0, -g];",
+        "gravity [0, 0, -g];",
+        17,
+        5,
+        "gravity [0, 0, -g]",
+        "gravity is 3-dimensional, but the position of body `cart` is 2-dimensional",
+    );
 }
 
 #[test]
@@ -194,44 +319,97 @@ fn body_dimension_mismatch() {
 
 #[test]
 fn gravity_missing() {
-    check("    gravity [0, -g];\n", "", 12, 5, "point cart", "the bodies need a gravity vector");
+    check(
+        "    gravity [0, -g];\n",
+        "",
+        12,
+        5,
+        "point cart",
+        "the bodies need a gravity vector",
+    );
 }
 
 #[test]
 fn position_not_polynomial_in_the_variable() {
-    check("at [x + s * sin(theta)", "at [x + sin(s * theta)", 15, 13, "x + sin(s * theta)", "must be a polynomial in `s`");
+    check(
+        "at [x + s * sin(theta)",
+        "at [x + sin(s * theta)",
+        15,
+        13,
+        "x + sin(s * theta)",
+        "must be a polynomial in `s`",
+    );
 }
 
 #[test]
 fn position_depending_on_a_velocity() {
-    check("at [x, 0]", "at [x + der(theta), 0]", 12, 34, "der(theta)", "depends on the velocity `der(theta)`");
+    check(
+        "at [x, 0]",
+        "at [x + der(theta), 0]",
+        12,
+        34,
+        "der(theta)",
+        "depends on the velocity `der(theta)`",
+    );
 }
 
 #[test]
 fn definition_used_before_it_is_defined() {
-    check("    gravity [0, -g];\n", "    gravity [0, -gg];\n    let gg = g;\n", 17, 18, "gg", "`gg` is used before its definition on line 18");
+    check(
+        "    gravity [0, -g];\n",
+        "    gravity [0, -gg];\n    let gg = g;\n",
+        17,
+        18,
+        "gg",
+        "`gg` is used before its definition on line 18",
+    );
 }
 
 #[test]
 fn unclosed_delimiter() {
-    check("density m / (2 * l);", "density m / (2 * l;", 14, 43, "(", "this `(` is not closed");
+    check(
+        "density m / (2 * l);",
+        "density m / (2 * l;",
+        14,
+        43,
+        "(",
+        "this `(` is not closed",
+    );
 }
 
 #[test]
 fn friction_on_a_non_coordinate() {
-    check("friction { x: 0.1,", "friction { F: 0.1,", 18, 16, "F", "friction acts on a coordinate, but `F` is an input");
+    check(
+        "friction { x: 0.1,",
+        "friction { F: 0.1,",
+        18,
+        16,
+        "F",
+        "friction acts on a coordinate, but `F` is an input",
+    );
 }
 
 #[test]
 fn keyword_as_a_name() {
-    check("coords { x, theta }", "coords { x, type }", 9, 17, "type", "`type` is a Rust keyword");
+    check(
+        "coords { x, theta }",
+        "coords { x, type }",
+        9,
+        17,
+        "type",
+        "`type` is a Rust keyword",
+    );
 }
 
 #[test]
 fn acceleration_in_a_force() {
     let text = "model a {\n  coords { x }\n  kinetic = der(x)^2; potential = 0;\n  forces { x: -der(der(x)) }\n}";
     let e = error_of(text);
-    assert!(e.message.contains("the force on `x` depends on the acceleration `der(der(x))`"), "{e}");
+    assert!(
+        e.message
+            .contains("the force on `x` depends on the acceleration `der(der(x))`"),
+        "{e}"
+    );
     assert_eq!(e.line_column(), Some((4, 16)), "{e}");
 }
 

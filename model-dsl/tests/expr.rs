@@ -53,7 +53,10 @@ fn literals_are_exact() {
     assert_eq!(p("2f64"), Expr::from(2));
     assert_eq!(p("0x10"), Expr::from(16));
     assert_eq!(p("3/2"), Expr::from(Rational::new(3, 2).unwrap()));
-    assert_eq!(p("170141183460469231731687303715884105727"), Expr::from(Rational::int(i128::MAX)));
+    assert_eq!(
+        p("170141183460469231731687303715884105727"),
+        Expr::from(Rational::int(i128::MAX))
+    );
 }
 
 #[test]
@@ -65,7 +68,10 @@ fn functions_and_derivatives() {
     assert_eq!(p("sqrt(a)"), a.sqrt());
     assert_eq!(p("atan2(a, b)"), atan2(a, b));
     assert_eq!(p("der(x)"), x.derivative().unwrap().expr());
-    assert_eq!(p("der(der(x))"), x.derivative().unwrap().derivative().unwrap().expr());
+    assert_eq!(
+        p("der(der(x))"),
+        x.derivative().unwrap().derivative().unwrap().expr()
+    );
     assert_eq!(p("der(x^2)"), 2 * x.expr() * x.derivative().unwrap().expr());
     assert_eq!(p("t"), Symbol::time().expr());
     assert_eq!(p("der(sin(t))"), Symbol::time().expr().cos());
@@ -84,7 +90,11 @@ fn errors_in_expressions() {
     assert!(err("log(a)").message.contains("did you mean `ln`"));
     assert!(err("sin(a, b)").message.contains("takes 1 argument"));
     assert!(err("atan2(a)").message.contains("takes 2 arguments"));
-    assert!(err("a(b)").message.contains("`a` is a parameter, not a function"));
+    assert!(
+        err("a(b)")
+            .message
+            .contains("`a` is a parameter, not a function")
+    );
     assert!(err("sin").message.contains("is a function"));
     assert!(err("a ** 2").message.contains("`^`"));
     assert!(err("1e999").message.contains("bad number"));
@@ -95,8 +105,30 @@ fn errors_in_expressions() {
     assert!(err("a \u{2212} b").message.contains("minus"));
     assert!(err("A").message.contains("did you mean `a`"));
     assert!(err(&"(".repeat(500)).message.contains("never closed"));
+    // A hundred levels of parentheses are fine (far more than any model needs); hostile depth is
+    // refused rather than overflowing the stack.
+    let fine = format!("{}a{}", "(".repeat(99), ")".repeat(99));
+    assert_eq!(parse_expr(&fine, &s).unwrap(), sym("a"));
+    let fine = format!("{}a", "-".repeat(240));
+    assert_eq!(parse_expr(&fine, &s).unwrap(), sym("a"));
     let deep = format!("{}a{}", "(".repeat(400), ")".repeat(400));
     assert!(err(&deep).message.contains("nested too deeply"));
-    let deep = format!("{}a", "-".repeat(400));
+    let deep = format!("{}a", "-".repeat(600));
     assert!(err(&deep).message.contains("nested too deeply"));
+}
+
+#[test]
+fn a_models_scope_knows_its_names() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/models/spherical_pendulum.model"
+    );
+    let model = model_dsl::load_model(path).unwrap();
+    let scope = model_dsl::Scope::of_model(&model);
+    let v = parse_expr("m * g * h", &scope).unwrap();
+    assert_eq!(v, model.energies().unwrap().1);
+    assert_eq!(
+        parse_expr("Fx + v_X", &scope).unwrap(),
+        Symbol::input("Fx") + Symbol::disturbance("v_X")
+    );
 }

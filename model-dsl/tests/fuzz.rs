@@ -12,9 +12,46 @@ const MODELS: [&str; 3] = [
 
 /// Fragments that are likely to break something interesting.
 const PIECES: [&str; 40] = [
-    "(", ")", "{", "}", "[", "]", ",", ";", ":", "^", "-", "->", "..", "..=", "*", "**", "/", "+", "=", ">", "<", "der(",
-    "der(der(", "\"", "/*", "//", "0", "1e999", "2L", "x", "s", "let", "model", "body", "'", "#", "\u{e9}", "\u{2212}",
-    "\n", "170141183460469231731687303715884105727",
+    "(",
+    ")",
+    "{",
+    "}",
+    "[",
+    "]",
+    ",",
+    ";",
+    ":",
+    "^",
+    "-",
+    "->",
+    "..",
+    "..=",
+    "*",
+    "**",
+    "/",
+    "+",
+    "=",
+    ">",
+    "<",
+    "der(",
+    "der(der(",
+    "\"",
+    "/*",
+    "//",
+    "0",
+    "1e999",
+    "2L",
+    "x",
+    "s",
+    "let",
+    "model",
+    "body",
+    "'",
+    "#",
+    "\u{e9}",
+    "\u{2212}",
+    "\n",
+    "170141183460469231731687303715884105727",
 ];
 
 #[derive(Clone, Debug)]
@@ -77,7 +114,13 @@ fn parse_checked(text: &str) -> Result<(), TestCaseError> {
         prop_assert!(!shown.is_empty());
         if let Some(l) = &e.location {
             let lines = text.split('\n').count();
-            prop_assert!(l.line >= 1 && l.line <= lines, "line {} of {}: {}", l.line, lines, shown);
+            prop_assert!(
+                l.line >= 1 && l.line <= lines,
+                "line {} of {}: {}",
+                l.line,
+                lines,
+                shown
+            );
             prop_assert!(l.column >= 1);
         }
     }

@@ -84,7 +84,9 @@ fn build(g: &Gen, leaves: &[Symbol]) -> Expr {
 }
 
 fn divides_by_zero(e: Expr) -> bool {
-    symbolic::post_order(&[e]).into_iter().any(|n| matches!(n.node(), Node::Pow(b, _) if b.is_zero()))
+    symbolic::post_order(&[e])
+        .into_iter()
+        .any(|n| matches!(n.node(), Node::Pow(b, _) if b.is_zero()))
 }
 
 /// Whether `e` holds a power of numbers big enough that exact folding overflowed `i128` on the
@@ -94,14 +96,16 @@ fn divides_by_zero(e: Expr) -> bool {
 /// arithmetic, not of the syntax, so such cases are left out.
 fn near_overflow(e: Expr) -> bool {
     let big = |r: Rational| r.numer().unsigned_abs() > 1 << 100 || r.denom() > 1 << 100;
-    symbolic::post_order(&[e]).into_iter().any(|n| match n.node() {
-        Node::Num(r) => big(r),
-        Node::Pow(b, x) => match (b.as_num(), x.as_num()) {
-            (Some(b), Some(x)) => b.to_f64().abs().ln().abs() * x.to_f64().abs() > 60.0,
+    symbolic::post_order(&[e])
+        .into_iter()
+        .any(|n| match n.node() {
+            Node::Num(r) => big(r),
+            Node::Pow(b, x) => match (b.as_num(), x.as_num()) {
+                (Some(b), Some(x)) => b.to_f64().abs().ln().abs() * x.to_f64().abs() > 60.0,
+                _ => false,
+            },
             _ => false,
-        },
-        _ => false,
-    })
+        })
 }
 
 fn gen_strategy() -> impl Strategy<Value = Gen> {

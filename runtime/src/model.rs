@@ -113,7 +113,14 @@ pub trait MechanicalModel: Send + Sync {
     fn mass_matrix(&self, q: &[f64], out: &mut [f64]) -> Result<(), EvalError>;
     /// The explicit accelerations q'' = D^-1 (Q - C q' - G) of (19), with inputs `u` and
     /// disturbance channels `vf` (one per coordinate; zeros for none).
-    fn accelerations(&self, q: &[f64], qd: &[f64], u: &[f64], vf: &[f64], out: &mut [f64]) -> Result<(), EvalError>;
+    fn accelerations(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        u: &[f64],
+        vf: &[f64],
+        out: &mut [f64],
+    ) -> Result<(), EvalError>;
     /// The blocks of (21): `q''_a = H11 u + H12`, `q''_u = H21 u + H22` (row-major; H11 k x k,
     /// H12 k, H21 (n-k) x k, H22 n-k).
     #[allow(clippy::too_many_arguments)]
@@ -129,9 +136,23 @@ pub trait MechanicalModel: Send + Sync {
     ) -> Result<(), EvalError>;
     /// The inputs that realize the actuated accelerations `v` (the partial feedback linearization
     /// (23), `u = H11^-1 (v - H12)`).
-    fn input_for(&self, q: &[f64], qd: &[f64], v: &[f64], vf: &[f64], out: &mut [f64]) -> Result<(), EvalError>;
+    fn input_for(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        v: &[f64],
+        vf: &[f64],
+        out: &mut [f64],
+    ) -> Result<(), EvalError>;
     /// The internal dynamics `zeta' = s(zeta, xi, v)` of (7), (24)-(26) (2(n-k) entries).
-    fn internal_dynamics(&self, zeta: &[f64], xi: &[f64], v: &[f64], vf: &[f64], out: &mut [f64]) -> Result<(), EvalError>;
+    fn internal_dynamics(
+        &self,
+        zeta: &[f64],
+        xi: &[f64],
+        v: &[f64],
+        vf: &[f64],
+        out: &mut [f64],
+    ) -> Result<(), EvalError>;
     /// The Jacobians of the internal dynamics with respect to `zeta`, `xi` and `v`, row-major
     /// (`d_zeta`: 2(n-k) x 2(n-k), `d_xi`: 2(n-k) x 2k, `d_v`: 2(n-k) x k).
     #[allow(clippy::too_many_arguments)]
@@ -152,14 +173,29 @@ pub mod glue {
     use super::EvalError;
 
     /// Borrows a slice as a fixed-size array, or reports its length.
-    pub fn array<'a, const N: usize>(s: &'a [f64], argument: &'static str) -> Result<&'a [f64; N], EvalError> {
-        s.try_into().map_err(|_| EvalError::Dimension { argument, expected: N, got: s.len() })
+    pub fn array<'a, const N: usize>(
+        s: &'a [f64],
+        argument: &'static str,
+    ) -> Result<&'a [f64; N], EvalError> {
+        s.try_into().map_err(|_| EvalError::Dimension {
+            argument,
+            expected: N,
+            got: s.len(),
+        })
     }
 
     /// Copies a vector into `out`, checking its length.
-    pub fn write_vector<const N: usize>(v: &[f64; N], out: &mut [f64], argument: &'static str) -> Result<(), EvalError> {
+    pub fn write_vector<const N: usize>(
+        v: &[f64; N],
+        out: &mut [f64],
+        argument: &'static str,
+    ) -> Result<(), EvalError> {
         if out.len() != N {
-            return Err(EvalError::Dimension { argument, expected: N, got: out.len() });
+            return Err(EvalError::Dimension {
+                argument,
+                expected: N,
+                got: out.len(),
+            });
         }
         out.copy_from_slice(v);
         Ok(())
@@ -172,7 +208,11 @@ pub mod glue {
         argument: &'static str,
     ) -> Result<(), EvalError> {
         if out.len() != R * C {
-            return Err(EvalError::Dimension { argument, expected: R * C, got: out.len() });
+            return Err(EvalError::Dimension {
+                argument,
+                expected: R * C,
+                got: out.len(),
+            });
         }
         for (dst, row) in out.chunks_exact_mut(C.max(1)).zip(m) {
             dst.copy_from_slice(row);

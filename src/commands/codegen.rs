@@ -23,9 +23,15 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         print!("{}", generated.code);
         return Ok(());
     }
-    println!("{:<20} {:>10} {:>10} {:>8} {:>6}", "function", "ops(tree)", "ops(CSE)", "nodes", "lets");
+    println!(
+        "{:<20} {:>10} {:>10} {:>8} {:>6}",
+        "function", "ops(tree)", "ops(CSE)", "nodes", "lets"
+    );
     for s in &generated.stats {
-        println!("{:<20} {:>10} {:>10} {:>8} {:>6}", s.function, s.ops_tree, s.ops_emitted, s.nodes, s.lets);
+        println!(
+            "{:<20} {:>10} {:>10} {:>8} {:>6}",
+            s.function, s.ops_tree, s.ops_emitted, s.nodes, s.lets
+        );
     }
     Ok(())
 }

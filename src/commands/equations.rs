@@ -14,7 +14,9 @@ pub struct Args {
 
 impl Default for Args {
     fn default() -> Self {
-        Args { model: "spherical_pendulum".into() }
+        Args {
+            model: "spherical_pendulum".into(),
+        }
     }
 }
 
@@ -23,7 +25,8 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     let path = model_path(&args.model)?;
     let source = std::fs::read_to_string(&path)
         .map_err(|e| CliError::Usage(format!("cannot read {}: {e}", path.display())))?;
-    let model = model_dsl::parse_model(&source, &path.display().to_string()).map_err(codegen::Error::from)?;
+    let model = model_dsl::parse_model(&source, &path.display().to_string())
+        .map_err(codegen::Error::from)?;
     let eq = Equations::derive(&model).map_err(codegen::Error::from)?;
     let coords: Vec<&str> = model.coords.iter().map(|c| c.name.as_str()).collect();
     println!("Model `{}` from {}", model.name, path.display());
@@ -52,8 +55,16 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     println!();
     println!(
         "Actuated: {}; unactuated: {}. `upright codegen {}` prints the generated Rust.",
-        eq.actuated.iter().map(|&i| coords[i]).collect::<Vec<_>>().join(", "),
-        eq.unactuated.iter().map(|&i| coords[i]).collect::<Vec<_>>().join(", "),
+        eq.actuated
+            .iter()
+            .map(|&i| coords[i])
+            .collect::<Vec<_>>()
+            .join(", "),
+        eq.unactuated
+            .iter()
+            .map(|&i| coords[i])
+            .collect::<Vec<_>>()
+            .join(", "),
         args.model
     );
     Ok(())

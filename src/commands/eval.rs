@@ -31,12 +31,21 @@ pub struct Args {
 
 fn parse_list(flag: &str, text: &str, expected: usize) -> Result<Vec<f64>, CliError> {
     let values: Result<Vec<f64>, _> = text.split(',').map(|s| s.trim().parse::<f64>()).collect();
-    let values = values.map_err(|e| CliError::Usage(format!("--{flag} `{text}`: {e}; give {expected} comma-separated numbers")))?;
+    let values = values.map_err(|e| {
+        CliError::Usage(format!(
+            "--{flag} `{text}`: {e}; give {expected} comma-separated numbers"
+        ))
+    })?;
     if values.len() != expected {
-        return Err(CliError::Usage(format!("--{flag} has {} values; this model needs {expected}", values.len())));
+        return Err(CliError::Usage(format!(
+            "--{flag} has {} values; this model needs {expected}",
+            values.len()
+        )));
     }
     if let Some(bad) = values.iter().find(|v| !v.is_finite()) {
-        return Err(CliError::Usage(format!("--{flag} contains {bad}, which is not a finite number")));
+        return Err(CliError::Usage(format!(
+            "--{flag} contains {bad}, which is not a finite number"
+        )));
     }
     Ok(values)
 }
@@ -48,17 +57,22 @@ fn matrix(data: &[f64], cols: usize) -> Value {
 /// Evaluates every generated function of the model at the point and prints one JSON object.
 pub fn run(args: &Args) -> Result<(), CliError> {
     let mut model = generated::by_name(&args.model).ok_or_else(|| {
-        CliError::Usage(format!("no generated model `{}` (models: {})", args.model, generated::MODEL_NAMES.join(", ")))
+        CliError::Usage(format!(
+            "no generated model `{}` (models: {})",
+            args.model,
+            generated::MODEL_NAMES.join(", ")
+        ))
     })?;
     for s in &args.set {
         let (name, value) = s
             .split_once('=')
             .ok_or_else(|| CliError::Usage(format!("--set `{s}`: expected NAME=VALUE")))?;
-        let value: f64 = value
-            .trim()
-            .parse()
-            .map_err(|e| CliError::Usage(format!("--set `{s}`: the value is not a number ({e})")))?;
-        model.set_parameter(name.trim(), value).map_err(|e| CliError::Usage(e.to_string()))?;
+        let value: f64 = value.trim().parse().map_err(|e| {
+            CliError::Usage(format!("--set `{s}`: the value is not a number ({e})"))
+        })?;
+        model
+            .set_parameter(name.trim(), value)
+            .map_err(|e| CliError::Usage(e.to_string()))?;
     }
     let info = model.info();
     let (n, k, u) = (info.n(), info.k(), info.u());
@@ -77,13 +91,26 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     model.accelerations(&q, &qd, &inputs, &vf, &mut qdd)?;
     let mut d = vec![0.0; n * n];
     model.mass_matrix(&q, &mut d)?;
-    let (mut h11, mut h12, mut h21, mut h22) = (vec![0.0; k * k], vec![0.0; k], vec![0.0; u * k], vec![0.0; u]);
+    let (mut h11, mut h12, mut h21, mut h22) = (
+        vec![0.0; k * k],
+        vec![0.0; k],
+        vec![0.0; u * k],
+        vec![0.0; u],
+    );
     model.h_blocks(&q, &qd, &vf, &mut h11, &mut h12, &mut h21, &mut h22)?;
-    let zeta: Vec<f64> = info.unactuated.iter().flat_map(|&i| [q[i], qd[i]]).collect();
+    let zeta: Vec<f64> = info
+        .unactuated
+        .iter()
+        .flat_map(|&i| [q[i], qd[i]])
+        .collect();
     let xi: Vec<f64> = info.actuated.iter().flat_map(|&i| [q[i], qd[i]]).collect();
     let mut s = vec![0.0; 2 * u];
     model.internal_dynamics(&zeta, &xi, &v, &vf, &mut s)?;
-    let (mut jz, mut jx, mut jv) = (vec![0.0; 4 * u * u], vec![0.0; 4 * u * k], vec![0.0; 2 * u * k]);
+    let (mut jz, mut jx, mut jv) = (
+        vec![0.0; 4 * u * u],
+        vec![0.0; 4 * u * k],
+        vec![0.0; 2 * u * k],
+    );
     model.internal_jacobian(&zeta, &xi, &v, &vf, &mut jz, &mut jx, &mut jv)?;
     let (t, pot) = model.energy(&q, &qd)?;
     let out = json!({

@@ -27,7 +27,9 @@ pub fn model_path(model: &str) -> Result<PathBuf, CliError> {
     if direct.is_file() {
         return Ok(direct);
     }
-    let by_name = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("model-dsl/models").join(format!("{model}.model"));
+    let by_name = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("model-dsl/models")
+        .join(format!("{model}.model"));
     if by_name.is_file() {
         return Ok(by_name);
     }

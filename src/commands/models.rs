@@ -5,7 +5,9 @@ use super::CliError;
 /// Lists every generated model with its coordinates, inputs, outputs and parameters.
 pub fn run() -> Result<(), CliError> {
     for name in generated::MODEL_NAMES {
-        let Some(model) = generated::by_name(name) else { continue };
+        let Some(model) = generated::by_name(name) else {
+            continue;
+        };
         let info = model.info();
         println!("{name}  ({})", info.source);
         if let Some(first) = info.doc.lines().next() {
@@ -23,7 +25,10 @@ pub fn run() -> Result<(), CliError> {
         println!("  outputs:     {}", outputs.join(", "));
         println!("  parameters:");
         for p in info.parameters {
-            println!("    {:<8} = {:<10} [{}]  {}", p.name, p.default, p.unit, p.description);
+            println!(
+                "    {:<8} = {:<10} [{}]  {}",
+                p.name, p.default, p.unit, p.description
+            );
         }
         if !info.domain.is_empty() {
             println!("  domain:      {}", info.domain.join(", "));

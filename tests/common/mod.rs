@@ -47,7 +47,11 @@ pub struct Pendulum {
 impl Pendulum {
     /// Table 1.
     pub fn table1() -> Pendulum {
-        Pendulum { m: 0.35, L: 0.3, g: 9.8 }
+        Pendulum {
+            m: 0.35,
+            L: 0.3,
+            g: 9.8,
+        }
     }
 
     /// The bracketed "input-free" force terms of Appendix A for X and Y, with gravity
@@ -83,7 +87,11 @@ impl Pendulum {
 
     /// Appendix B, corrected (ERRATA item 1: H12 and H22 include gravity): (H11, H12, H21, H22).
     #[allow(clippy::type_complexity)]
-    pub fn appendix_b(&self, q: [f64; 4], qd: [f64; 4]) -> ([[f64; 2]; 2], [f64; 2], [[f64; 2]; 2], [f64; 2]) {
+    pub fn appendix_b(
+        &self,
+        q: [f64; 4],
+        qd: [f64; 4],
+    ) -> ([[f64; 2]; 2], [f64; 2], [[f64; 2]; 2], [f64; 2]) {
         let Pendulum { m, L, .. } = *self;
         let [_, _, X, Y] = q;
         let [_, _, Xd, Yd] = qd;
@@ -92,7 +100,10 @@ impl Pendulum {
         let a = L * L - X * X + 3.0 * Y * Y;
         let b = L * L + 3.0 * X * X - Y * Y;
         let c = 12.0 * X * Y;
-        let h11 = [[4.0 * (L * L + 3.0 * Y * Y) / den, -c / den], [-c / den, 4.0 * (L * L + 3.0 * X * X) / den]];
+        let h11 = [
+            [4.0 * (L * L + 3.0 * Y * Y) / den, -c / den],
+            [-c / den, 4.0 * (L * L + 3.0 * X * X) / den],
+        ];
         let h21 = [[-3.0 * a / den, c / den], [c / den, -3.0 * b / den]];
         let h12 = [(c * gy - 3.0 * a * gx) / den, (c * gx - 3.0 * b * gy) / den];
         let h22 = [(3.0 * a * gx - c * gy) / den, (3.0 * b * gy - c * gx) / den];
@@ -104,11 +115,15 @@ impl Pendulum {
         let Pendulum { L, g, .. } = *self;
         let [z5, z6, z7, z8] = z;
         let h2 = L * L - z5 * z5 - z7 * z7;
-        let fterm = -4.0 * (L * L * (z6 * z6 + z8 * z8) - (z6 * z7 - z8 * z5).powi(2)) / (3.0 * h2 * h2) + g / h2.sqrt();
+        let fterm = -4.0 * (L * L * (z6 * z6 + z8 * z8) - (z6 * z7 - z8 * z5).powi(2))
+            / (3.0 * h2 * h2)
+            + g / h2.sqrt();
         let l2 = 4.0 * L * L;
         [
-            3.0 * (L * L - z5 * z5) / l2 * (z5 * fterm - v[0]) - 3.0 * z5 * z7 / l2 * (z7 * fterm - v[1]),
-            3.0 * (L * L - z7 * z7) / l2 * (z7 * fterm - v[1]) - 3.0 * z5 * z7 / l2 * (z5 * fterm - v[0]),
+            3.0 * (L * L - z5 * z5) / l2 * (z5 * fterm - v[0])
+                - 3.0 * z5 * z7 / l2 * (z7 * fterm - v[1]),
+            3.0 * (L * L - z7 * z7) / l2 * (z7 * fterm - v[1])
+                - 3.0 * z5 * z7 / l2 * (z5 * fterm - v[0]),
         ]
     }
 }

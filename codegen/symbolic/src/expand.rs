@@ -19,7 +19,21 @@ pub enum PolyError {
         /// The variable.
         var: String,
     },
+    /// A term's degree exceeds [`MAX_POLYNOMIAL_DEGREE`] (a dense list of its coefficients would
+    /// not fit in memory, and no mechanical model needs one).
+    #[error("`{term}` has degree {degree} in `{var}`, past the limit of {limit}", limit = MAX_POLYNOMIAL_DEGREE)]
+    DegreeTooHigh {
+        /// The offending term, printed.
+        term: String,
+        /// The variable.
+        var: String,
+        /// The term's degree.
+        degree: u128,
+    },
 }
+
+/// The highest degree [`polynomial_coefficients`] accepts.
+pub const MAX_POLYNOMIAL_DEGREE: usize = 4096;
 
 /// Fully expands `e`: products of sums are multiplied out and positive integer powers of sums are
 /// expanded (up to the 16th power, past which the expression is left as it is). Arguments of
@@ -134,7 +148,13 @@ pub fn polynomial_coefficients(e: Expr, var: Symbol) -> Result<Vec<Expr>, PolyEr
                 })
             };
             match power {
-                Some(k) if k >= 0 => degree += k as usize,
+                Some(k) if k >= 0 => {
+                    let total = u128::try_from(k).unwrap_or(0).saturating_add(degree as u128);
+                    if total > MAX_POLYNOMIAL_DEGREE as u128 {
+                        return Err(PolyError::DegreeTooHigh { term: term.to_string(), var: var.name(), degree: total });
+                    }
+                    degree = total as usize;
+                }
                 _ if !depends_on(f, var) => rest.push(f),
                 _ => return Err(PolyError::NotPolynomial { term: term.to_string(), var: var.name() }),
             }

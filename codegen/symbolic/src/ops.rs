@@ -310,6 +310,10 @@ fn split_fractional_power(base: Expr, e: Rational) -> Option<Expr> {
     Some(product([whole, Expr::intern(Node::Pow(base, num(f)))]))
 }
 
+/// `b^e` for numbers, in the normal form of a numeric radical: a rational coefficient times
+/// powers `c^g` of integers `c` that are not perfect powers, with `0 < g < 1`. The form is unique,
+/// which the canonical product relies on: `(1/4)^(1/4)` squared is the rational `1/2`, so that
+/// radical must be spelled `2^(1/2) / 2` for `x * x * x` and `x^3` to agree.
 fn pow_numbers(b: Rational, e: Rational) -> Option<Expr> {
     if b.is_zero() && e.is_negative() {
         // Division by zero has one canonical form, `0^-1`, whatever the exponent: otherwise
@@ -320,22 +324,55 @@ fn pow_numbers(b: Rational, e: Rational) -> Option<Expr> {
         return b.checked_powi(n).map(num);
     }
     if b.is_zero() {
-        return (!e.is_negative()).then(zero);
+        return Some(zero());
     }
-    // b^(n + f) = b^n * b^f with 0 < f < 1, so that the irrational part is always a proper root
-    // (of a negative base too: its value is not real, but its form must still be canonical).
+    // b^(n + f) = b^n * b^f with 0 < f < 1.
     let n = e.numer().div_euclid(e.denom());
-    let f = e.checked_add(Rational::int(-n))?;
-    let q = u32::try_from(f.denom()).ok()?;
-    let root_part = match b.exact_root(q) {
-        Some(r) => num(r.checked_powi(f.numer())?),
-        None => Expr::intern(Node::Pow(num(b), num(f))),
-    };
-    if n == 0 {
-        Some(root_part)
+    let f = e.checked_add(Rational::int(n.checked_neg()?))?;
+    let mut coeff = b.checked_powi(n)?;
+    let mut radicals: Vec<Expr> = Vec::new();
+    if b.is_negative() {
+        // Not a real number: kept as it is, canonical up to the integer part of the exponent.
+        radicals.push(Expr::intern(Node::Pow(num(b), num(f))));
     } else {
-        Some(product([num(b.checked_powi(n)?), root_part]))
+        // (p/q)^f = p^f * q^(1 - f) / q, each integer raised to a proper fraction.
+        let mut parts = vec![(b.numer(), f)];
+        if b.denom() != 1 {
+            coeff = coeff.checked_mul(Rational::new(1, b.denom())?)?;
+            parts.push((b.denom(), Rational::ONE.checked_add(f.checked_neg()?)?));
+        }
+        for (m, g) in parts {
+            // m^g = c^(k g) for m = c^k with the smallest root c.
+            let (c, k) = perfect_power(m);
+            let kg = g.checked_mul(Rational::int(k as i128))?;
+            let whole = kg.numer().div_euclid(kg.denom());
+            let frac = kg.checked_add(Rational::int(whole.checked_neg()?))?;
+            coeff = coeff.checked_mul(Rational::int(c).checked_powi(whole)?)?;
+            if !frac.is_zero() {
+                radicals.push(Expr::intern(Node::Pow(int_expr(c), num(frac))));
+            }
+        }
     }
+    match radicals.len() {
+        0 => Some(num(coeff)),
+        // Returned as is: the product below calls back here for each of its radicals, which must
+        // end in this case.
+        1 if coeff.is_one() => Some(radicals[0]),
+        _ => Some(product(std::iter::once(num(coeff)).chain(radicals))),
+    }
+}
+
+fn int_expr(n: i128) -> Expr {
+    num(Rational::int(n))
+}
+
+/// `(c, k)` with `m = c^k` and `k` as large as possible (`(m, 1)` when `m` is no perfect power).
+fn perfect_power(m: i128) -> (i128, u32) {
+    if m < 4 {
+        return (m, 1);
+    }
+    let bits = 127 - m.leading_zeros();
+    (2..=bits).rev().find_map(|k| Rational::int(m).exact_root(k).map(|c| (c.numer(), k))).unwrap_or((m, 1))
 }
 
 /// `base ^ n` for an integer `n`.

@@ -195,15 +195,22 @@ impl Rational {
     }
 }
 
+/// The exact integer `q`-th root of `n >= 0`, if it has one: a binary search on integers, since
+/// an `f64` estimate is off by more than one past 2^53.
 fn int_root(n: i128, q: u32) -> Option<i128> {
-    if n < 2 {
+    if n < 2 || q == 1 {
         return Some(n);
     }
-    if q == 1 {
-        return Some(n);
+    let bits = 128 - n.leading_zeros();
+    let (mut lo, mut hi) = (1i128, 1i128 << (bits / q + 1).min(126));
+    while lo < hi {
+        let mid = lo + (hi - lo + 1) / 2;
+        match mid.checked_pow(q) {
+            Some(p) if p <= n => lo = mid,
+            _ => hi = mid - 1,
+        }
     }
-    let guess = (n as f64).powf(1.0 / q as f64).round() as i128;
-    (guess.saturating_sub(1)..=guess.saturating_add(1)).find(|&r| r.checked_pow(q) == Some(n))
+    (lo.checked_pow(q) == Some(n)).then_some(lo)
 }
 
 impl Ord for Rational {
@@ -285,6 +292,11 @@ mod tests {
         assert_eq!(min.checked_add(min), None);
         assert_eq!(Rational::int(i128::MAX).exact_root(1), Some(Rational::int(i128::MAX)));
         assert_eq!(Rational::int(i128::MAX).exact_root(2), None);
+        let big = 10_000_000_000_000_000_019i128;
+        assert_eq!(Rational::int(big * big).exact_root(2), Some(Rational::int(big)));
+        assert_eq!(Rational::int(big * big - 1).exact_root(2), None);
+        assert_eq!(Rational::int(1 << 126).exact_root(126), Some(Rational::int(2)));
+        assert_eq!(Rational::int(3i128.pow(80)).exact_root(80), Some(Rational::int(3)));
         assert_eq!(Rational::from_decimal_str("1e-2147483648"), None);
         assert_eq!(Rational::from_decimal_str("1e2147483647"), None);
     }

@@ -36,7 +36,13 @@ pub struct Values(pub HashMap<Symbol, f64>);
 
 impl Values {
     pub fn defaults(model: &Model) -> Values {
-        Values(model.params.iter().map(|p| (p.symbol, p.default.to_f64())).collect())
+        Values(
+            model
+                .params
+                .iter()
+                .map(|p| (p.symbol, p.default.to_f64()))
+                .collect(),
+        )
     }
 
     pub fn param(&mut self, name: &str, v: f64) {
@@ -49,7 +55,8 @@ impl Values {
 
     pub fn coord(&mut self, name: &str, q: f64, qd: f64) {
         self.0.insert(Symbol::coordinate(name), q);
-        self.0.insert(Symbol::new(name, SymbolKind::Coordinate { order: 1 }), qd);
+        self.0
+            .insert(Symbol::new(name, SymbolKind::Coordinate { order: 1 }), qd);
     }
 
     pub fn eval(&self, roots: &[Expr]) -> Vec<f64> {

@@ -1,0 +1,56 @@
+//! Time to parse, derive and emit everything for the spherical pendulum, as the build script does
+//! it: each iteration in a fresh thread, so that the expression arena starts empty every time.
+
+use std::time::{Duration, Instant};
+
+use criterion::{Criterion, criterion_group, criterion_main};
+
+fn pipeline(c: &mut Criterion) {
+    let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../model-dsl/models/spherical_pendulum.model");
+    let source = std::fs::read_to_string(&path).expect("the model file");
+    let mut group = c.benchmark_group("spherical_pendulum");
+    group.bench_function("parse+derive+emit (fresh arena)", |b| {
+        b.iter_custom(|iters| {
+            let mut total = Duration::ZERO;
+            for _ in 0..iters {
+                let src = source.clone();
+                total += std::thread::spawn(move || {
+                    let start = Instant::now();
+                    let model =
+                        model_dsl::parse_model(&src, "spherical_pendulum.model").expect("parses");
+                    let eq = codegen::Equations::derive(&model).expect("derives");
+                    let g = codegen::generate(&eq, "spherical_pendulum.model").expect("emits");
+                    std::hint::black_box(g.code.len());
+                    start.elapsed()
+                })
+                .join()
+                .expect("bench thread");
+            }
+            total
+        })
+    });
+    group.bench_function("parse+derive (fresh arena)", |b| {
+        b.iter_custom(|iters| {
+            let mut total = Duration::ZERO;
+            for _ in 0..iters {
+                let src = source.clone();
+                total += std::thread::spawn(move || {
+                    let start = Instant::now();
+                    let model =
+                        model_dsl::parse_model(&src, "spherical_pendulum.model").expect("parses");
+                    let eq = codegen::Equations::derive(&model).expect("derives");
+                    std::hint::black_box(eq.mass_matrix.len());
+                    start.elapsed()
+                })
+                .join()
+                .expect("bench thread");
+            }
+            total
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, pipeline);
+criterion_main!(benches);
