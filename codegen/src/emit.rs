@@ -418,6 +418,25 @@ fn coefficient(t: Expr) -> Rational {
     }
 }
 
+/// The nodes below `root` (and `root`) not yet in `visited`, children first; marks them visited.
+fn unvisited_post_order(root: Expr, visited: &mut FxHashSet<Expr>) -> Vec<Expr> {
+    let mut out = Vec::new();
+    let mut stack = vec![(root, false)];
+    while let Some((e, expanded)) = stack.pop() {
+        if expanded {
+            out.push(e);
+        } else if visited.insert(e) {
+            stack.push((e, true));
+            for c in children(e).into_iter().rev() {
+                if !visited.contains(&c) {
+                    stack.push((c, false));
+                }
+            }
+        }
+    }
+    out
+}
+
 /// Counts how often each node is referenced (by parents in the DAG, and by roots).
 fn use_counts(roots: &[Expr]) -> FxHashMap<Expr, usize> {
     let mut counts: FxHashMap<Expr, usize> = FxHashMap::default();
@@ -480,9 +499,11 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (TokenStream, 
     stats.ops_emitted = all_nodes.iter().map(|&e| node_ops(e)).sum();
     stats.ops_tree = tree_ops(&roots);
 
-    // Shared subexpressions of a root are bound just before the root needs them.
+    // Shared subexpressions of a root are bound just before the root needs them. A node is visited
+    // once for the whole function: if a later root needs it, it was shared, hence already bound.
+    let mut visited: FxHashSet<Expr> = FxHashSet::default();
     let mut bind_shared = |root: Expr, em: &mut Emitter, body: &mut TokenStream| {
-        for e in post_order(&[root]) {
+        for e in unvisited_post_order(root, &mut visited) {
             if e != root
                 && counts.get(&e).copied().unwrap_or(0) >= 2
                 && worth_binding(e)

@@ -7,7 +7,17 @@ use symbolic::{Expr, Node, Rational, expand, num, pow, product, rewrite, sum};
 
 /// The form in which an expression is emitted: expanded, then factored.
 pub fn for_emission(e: Expr) -> Expr {
-    factor(expand(e))
+    // The functions of one model share most of their expressions (the same pivots, the same
+    // forces), so the result is cached for the thread, like the arena it refers to.
+    thread_local! {
+        static CACHE: std::cell::RefCell<FxHashMap<Expr, Expr>> = std::cell::RefCell::new(FxHashMap::default());
+    }
+    if let Some(r) = CACHE.with(|c| c.borrow().get(&e).copied()) {
+        return r;
+    }
+    let r = factor(expand(e));
+    CACHE.with(|c| c.borrow_mut().insert(e, r));
+    r
 }
 
 /// A term as its coefficient and its factors' exponents.
