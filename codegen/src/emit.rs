@@ -326,11 +326,17 @@ impl Emitter {
             return quote!(#bt.powi(#n));
         }
         if r.denom() == 2 {
-            if r.numer() == 1 {
+            // Through the square root's own node, so that `h^3` and `1 / h` share one `sqrt`.
+            let root = symbolic::sqrt(b);
+            if r.numer() == 1 && !self.names.contains_key(&root) {
                 return quote!(#bt.sqrt());
             }
+            let rt = self.at(root, POSTFIX);
+            if r.numer() == 1 {
+                return rt;
+            }
             let n = Literal::i32_unsuffixed(r.numer() as i32);
-            return quote!(#bt.sqrt().powi(#n));
+            return quote!(#rt.powi(#n));
         }
         let x = float(r);
         quote!(#bt.powf(#x))
@@ -366,13 +372,13 @@ impl Emitter {
         } else {
             coeff
         };
-        if c.numer() != 1 {
+        // A fractional coefficient is one constant factor `(4.0 / 3.0)`, which the compiler folds,
+        // rather than a division at run time.
+        if c.denom() != 1 {
+            up.insert(0, float(c));
+        } else if c.numer() != 1 {
             let n = Literal::f64_unsuffixed(c.numer() as f64);
             up.insert(0, quote!(#n));
-        }
-        if c.denom() != 1 {
-            let d = Literal::f64_unsuffixed(c.denom() as f64);
-            down.insert(0, quote!(#d));
         }
         let num = if up.is_empty() {
             quote!(1.0)
@@ -418,6 +424,19 @@ fn coefficient(t: Expr) -> Rational {
     }
 }
 
+/// The operands of a node as the emitted code uses them: a half-integer power `b^(k/2)` is computed
+/// from the node `sqrt(b)`, so that all powers of one square root share it.
+fn emit_children(e: Expr) -> Vec<Expr> {
+    let half_power = e.with_node(|n| match n {
+        Node::Pow(b, x) => x.as_num().filter(|r| r.denom() == 2 && *r != Rational::HALF).map(|_| *b),
+        _ => None,
+    });
+    match half_power {
+        Some(b) => vec![symbolic::sqrt(b)],
+        None => children(e),
+    }
+}
+
 /// The nodes below `root` (and `root`) not yet in `visited`, children first; marks them visited.
 fn unvisited_post_order(root: Expr, visited: &mut FxHashSet<Expr>) -> Vec<Expr> {
     let mut out = Vec::new();
@@ -427,7 +446,7 @@ fn unvisited_post_order(root: Expr, visited: &mut FxHashSet<Expr>) -> Vec<Expr> 
             out.push(e);
         } else if visited.insert(e) {
             stack.push((e, true));
-            for c in children(e).into_iter().rev() {
+            for c in emit_children(e).into_iter().rev() {
                 if !visited.contains(&c) {
                     stack.push((c, false));
                 }
@@ -440,8 +459,10 @@ fn unvisited_post_order(root: Expr, visited: &mut FxHashSet<Expr>) -> Vec<Expr> 
 /// Counts how often each node is referenced (by parents in the DAG, and by roots).
 fn use_counts(roots: &[Expr]) -> FxHashMap<Expr, usize> {
     let mut counts: FxHashMap<Expr, usize> = FxHashMap::default();
-    for e in post_order(roots) {
-        for c in children(e) {
+    let mut visited = FxHashSet::default();
+    let all: Vec<Expr> = roots.iter().flat_map(|&r| unvisited_post_order(r, &mut visited)).collect();
+    for e in all {
+        for c in emit_children(e) {
             *counts.entry(c).or_default() += 1;
         }
     }
@@ -496,15 +517,17 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (TokenStream, 
     };
     let all_nodes = post_order(&roots);
     stats.nodes = all_nodes.len();
-    stats.ops_emitted = all_nodes.iter().map(|&e| node_ops(e)).sum();
+
     stats.ops_tree = tree_ops(&roots);
 
     // Shared subexpressions of a root are bound just before the root needs them. A node is visited
     // once for the whole function: if a later root needs it, it was shared, hence already bound.
     let mut visited: FxHashSet<Expr> = FxHashSet::default();
-    let mut bind_shared = |root: Expr, em: &mut Emitter, body: &mut TokenStream| {
+    // A check's own expression is bound too when something else needs it (the domain's `sqrt(h2)`
+    // is also the `sqrt` of every `1 / h`).
+    let mut bind_shared = |root: Expr, include_root: bool, em: &mut Emitter, body: &mut TokenStream| {
         for e in unvisited_post_order(root, &mut visited) {
-            if e != root
+            if (e != root || include_root)
                 && counts.get(&e).copied().unwrap_or(0) >= 2
                 && worth_binding(e)
                 && emitted.insert(e)
@@ -519,7 +542,7 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (TokenStream, 
     };
 
     for (e, text) in &spec.domain {
-        bind_shared(*e, &mut em, &mut body);
+        bind_shared(*e, true, &mut em, &mut body);
         let v = em.at(*e, POSTFIX);
         body.extend(quote! {
             if !(#v > 0.0) {
@@ -528,7 +551,7 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (TokenStream, 
         });
     }
     for &c in &spec.program.checks {
-        bind_shared(c, &mut em, &mut body);
+        bind_shared(c, true, &mut em, &mut body);
         let v = em.at(c, POSTFIX);
         let text = c.to_string();
         body.extend(quote! {
@@ -538,7 +561,7 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (TokenStream, 
         });
     }
     for t in &temps {
-        bind_shared(t.value, &mut em, &mut body);
+        bind_shared(t.value, false, &mut em, &mut body);
         let name = em.symbol(t.symbol);
         let v = em.expr(t.value);
         body.extend(quote!(let #name = #v;));
@@ -552,7 +575,7 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (TokenStream, 
         }
     }
     for &o in &outputs {
-        bind_shared(o, &mut em, &mut body);
+        bind_shared(o, false, &mut em, &mut body);
     }
     let value = output.value(&em);
     stats.lets = em.names.len() + temps.len();
@@ -596,6 +619,7 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (TokenStream, 
             unpack.extend(quote!(let [#(#pats),*] = *#an;));
         }
     }
+    stats.ops_emitted = count_ops(&body) + count_ops(&value);
     let name = ident(spec.name);
     let ty = output.ty();
     let doc = doc_attrs(&spec.doc);
@@ -628,6 +652,43 @@ fn live_temps<'a>(program: &'a Program, outputs: &[Expr]) -> Vec<&'a crate::prog
         .zip(keep)
         .filter_map(|(t, k)| k.then_some(t))
         .collect()
+}
+
+/// The floating-point operations in emitted code: binary and unary arithmetic, comparisons, and
+/// method calls (`powi(n)` as its multiplications); a division of two literals is folded by the
+/// compiler and not counted.
+fn count_ops(tokens: &TokenStream) -> u64 {
+    use proc_macro2::TokenTree;
+    let trees: Vec<TokenTree> = tokens.clone().into_iter().collect();
+    let mut ops = 0u64;
+    for (i, t) in trees.iter().enumerate() {
+        match t {
+            TokenTree::Group(g) => ops += count_ops(&g.stream()),
+            TokenTree::Punct(p) => {
+                let literal_division = p.as_char() == '/'
+                    && matches!(trees.get(i.wrapping_sub(1)), Some(TokenTree::Literal(_)))
+                    && matches!(trees.get(i + 1), Some(TokenTree::Literal(_)));
+                if matches!(p.as_char(), '+' | '-' | '*' | '/' | '>') && !literal_division {
+                    ops += 1;
+                }
+            }
+            TokenTree::Ident(id) => {
+                let name = id.to_string();
+                let after_dot = matches!(trees.get(i.wrapping_sub(1)), Some(TokenTree::Punct(p)) if p.as_char() == '.');
+                if after_dot && name == "powi" {
+                    let n: u32 = match trees.get(i + 1) {
+                        Some(TokenTree::Group(g)) => g.stream().to_string().trim().parse().unwrap_or(2),
+                        _ => 2,
+                    };
+                    ops += u64::from(32 - n.leading_zeros() - 1 + n.count_ones().saturating_sub(1));
+                } else if after_dot {
+                    ops += 1;
+                }
+            }
+            TokenTree::Literal(_) => {}
+        }
+    }
+    ops
 }
 
 /// Operation count of the roots written out as trees (no sharing), saturating.

@@ -15,9 +15,67 @@ pub fn for_emission(e: Expr) -> Expr {
     if let Some(r) = CACHE.with(|c| c.borrow().get(&e).copied()) {
         return r;
     }
-    let r = factor(expand(e));
+    let expanded = expand(e);
+    let plain = factor(expanded);
+    let r = match together(expanded) {
+        Some(t) => {
+            let t = factor(t);
+            if op_count(t) < op_count(plain) { t } else { plain }
+        }
+        None => plain,
+    };
     CACHE.with(|c| c.borrow_mut().insert(e, r));
     r
+}
+
+/// The expanded sum brought over a common denominator in each sum-valued base that appears with
+/// negative integer powers: `a / h^2 + b / h^4 = (a h^2 + b) / h^4` with `h^2` multiplied out, so
+/// that numerators can cancel (the Coriolis terms of Appendix A collapse this way). `None` when
+/// there is no such base.
+fn together(e: Expr) -> Option<Expr> {
+    let terms = match e.node() {
+        Node::Add(ts) => ts.to_vec(),
+        _ => return None,
+    };
+    let mut denominators: FxHashMap<Expr, i128> = FxHashMap::default();
+    for &t in &terms {
+        for (b, x) in monomial(t).1 {
+            let is_sum = b.with_node(|n| matches!(n, Node::Add(_)));
+            if let (true, Some(k)) = (is_sum, x.as_integer()) {
+                if k < 0 {
+                    let entry = denominators.entry(b).or_insert(0);
+                    *entry = (*entry).max(-k);
+                }
+            }
+        }
+    }
+    if denominators.is_empty() {
+        return None;
+    }
+    let mut bases: Vec<(Expr, i128)> = denominators.into_iter().collect();
+    bases.sort_by(|a, b| symbolic::order::cmp_exprs(a.0, b.0));
+    let numerators: Vec<Expr> = terms
+        .iter()
+        .map(|&t| {
+            let scale = bases.iter().map(|&(b, k)| pow(b, num(Rational::int(k))));
+            expand(product(std::iter::once(t).chain(scale)))
+        })
+        .collect();
+    let denominator = bases.iter().map(|&(b, k)| pow(b, num(Rational::int(-k))));
+    Some(product(denominator.chain([sum(numerators)])))
+}
+
+/// Arithmetic operations of `e` with sharing (what the emitted code costs).
+fn op_count(e: Expr) -> usize {
+    symbolic::post_order(&[e])
+        .into_iter()
+        .map(|x| match x.node() {
+            Node::Add(ts) => ts.len() - 1,
+            Node::Mul(fs) => fs.len() - 1,
+            Node::Pow(..) | Node::Call(..) | Node::Atan2(..) => 1,
+            Node::Num(_) | Node::Sym(_) => 0,
+        })
+        .sum()
 }
 
 /// A term as its coefficient and its factors' exponents.

@@ -146,12 +146,12 @@ pub mod cart_pole {
         let s1 = x_dot.powi(2);
         let s2 = theta.cos();
         Ok(
-            M * s1 / 2.0
+            (1.0 / 2.0) * M * s1
                 + m
-                    * (s1 / 2.0
+                    * ((1.0 / 2.0) * s1
                         + l * theta_dot
-                            * (2.0 * l * theta_dot * (theta.sin().powi(2) + s2.powi(2))
-                                / 3.0 + x_dot * s2)),
+                            * ((2.0 / 3.0) * l * theta_dot
+                                * (theta.sin().powi(2) + s2.powi(2)) + x_dot * s2)),
         )
     }
 
@@ -169,7 +169,10 @@ pub mod cart_pole {
         let s1 = theta.cos();
         Ok([
             [M + m, l * m * s1],
-            [l * m * s1, 4.0 * m * l.powi(2) * (theta.sin().powi(2) + s1.powi(2)) / 3.0],
+            [
+                l * m * s1,
+                (4.0 / 3.0) * m * l.powi(2) * (theta.sin().powi(2) + s1.powi(2)),
+            ],
         ])
     }
 
@@ -231,7 +234,7 @@ pub mod cart_pole {
         let s2 = theta.cos();
         let m_l21 = l * m * s1 * s2;
         let s3 = theta.sin();
-        let m_d2 = 4.0 * m * l.powi(2) * (s3.powi(2) + s2.powi(2)) / 3.0
+        let m_d2 = (4.0 / 3.0) * m * l.powi(2) * (s3.powi(2) + s2.powi(2))
             - m_d1 * m_l21.powi(2);
         if !(m_d2 > 0.0) {
             return Err(EvalError::Singular {
@@ -267,7 +270,7 @@ pub mod cart_pole {
         let s2 = theta.cos();
         let m_l21 = l * m * s1 * s2;
         let s3 = theta.sin();
-        let m_d2 = 4.0 * m * l.powi(2) * (s3.powi(2) + s2.powi(2)) / 3.0
+        let m_d2 = (4.0 / 3.0) * m * l.powi(2) * (s3.powi(2) + s2.powi(2))
             - m_d1 * m_l21.powi(2);
         if !(m_d2 > 0.0) {
             return Err(EvalError::Singular {
@@ -301,7 +304,7 @@ pub mod cart_pole {
         let [v_x, v_theta] = *vf;
         let s1 = theta.sin();
         let s2 = theta.cos();
-        let u_d1 = 4.0 * m * l.powi(2) * (s1.powi(2) + s2.powi(2)) / 3.0;
+        let u_d1 = (4.0 / 3.0) * m * l.powi(2) * (s1.powi(2) + s2.powi(2));
         if !(u_d1 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_d1",
@@ -330,7 +333,7 @@ pub mod cart_pole {
         let [_, v_theta] = *vf;
         let s1 = theta.sin();
         let s2 = theta.cos();
-        let u_d1 = 4.0 * m * l.powi(2) * (s1.powi(2) + s2.powi(2)) / 3.0;
+        let u_d1 = (4.0 / 3.0) * m * l.powi(2) * (s1.powi(2) + s2.powi(2));
         if !(u_d1 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_d1",
@@ -355,7 +358,7 @@ pub mod cart_pole {
         let [v_x_] = *v;
         let s1 = theta.sin();
         let s2 = theta.cos();
-        let u_d1 = 4.0 * m * l.powi(2) * (s1.powi(2) + s2.powi(2)) / 3.0;
+        let u_d1 = (4.0 / 3.0) * m * l.powi(2) * (s1.powi(2) + s2.powi(2));
         if !(u_d1 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_d1",

@@ -176,10 +176,10 @@ pub mod spherical_pendulum {
         Ok(
             m
                 * (X_dot
-                    * (2.0 * X * s3 * (X * X_dot + 2.0 * Y * Y_dot) / 3.0
-                        + (2.0 * X_dot + 3.0 * x_dot) / 3.0)
-                    + Y_dot * (y_dot + 2.0 * Y_dot * (1.0 + s1 * s3) / 3.0)
-                    + (x_dot.powi(2) + y_dot.powi(2)) / 2.0),
+                    * ((2.0 / 3.0) * X * s3 * (X * X_dot + 2.0 * Y * Y_dot)
+                        + (1.0 / 3.0) * (2.0 * X_dot + 3.0 * x_dot))
+                    + Y_dot * (y_dot + (2.0 / 3.0) * Y_dot * (1.0 + s1 * s3))
+                    + (1.0 / 2.0) * (x_dot.powi(2) + y_dot.powi(2))),
         )
     }
 
@@ -187,12 +187,12 @@ pub mod spherical_pendulum {
     pub fn potential_energy(p: &Params, q: &[f64; 4]) -> Result<f64, EvalError> {
         let Params { L, g, m, .. } = *p;
         let [_, _, X, Y] = *q;
-        if !((L.powi(2) - X.powi(2) - Y.powi(2)).sqrt() > 0.0) {
+        let s1 = (L.powi(2) - X.powi(2) - Y.powi(2)).sqrt();
+        if !(s1 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
         }
-        let s1 = (L.powi(2) - X.powi(2) - Y.powi(2)).sqrt();
         Ok(g * m * s1)
     }
 
@@ -212,8 +212,8 @@ pub mod spherical_pendulum {
         Ok([
             [m, 0.0, m, 0.0],
             [0.0, m, 0.0, m],
-            [m, 0.0, 4.0 * m * (1.0 + s1 * s4) / 3.0, 4.0 * m * X * Y * s4 / 3.0],
-            [0.0, m, 4.0 * m * X * Y * s4 / 3.0, 4.0 * m * (1.0 + s2 * s4) / 3.0],
+            [m, 0.0, (4.0 / 3.0) * m * (1.0 + s1 * s4), (4.0 / 3.0) * m * X * Y * s4],
+            [0.0, m, (4.0 / 3.0) * m * X * Y * s4, (4.0 / 3.0) * m * (1.0 + s2 * s4)],
         ])
     }
 
@@ -221,13 +221,13 @@ pub mod spherical_pendulum {
     pub fn gravity(p: &Params, q: &[f64; 4]) -> Result<[f64; 4], EvalError> {
         let Params { L, g, m, .. } = *p;
         let [_, _, X, Y] = *q;
-        let s1 = L.powi(2) - X.powi(2) - Y.powi(2);
-        if !(s1.sqrt() > 0.0) {
+        let s1 = (L.powi(2) - X.powi(2) - Y.powi(2)).sqrt();
+        if !(s1 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
         }
-        let s2 = 1.0 / s1.sqrt();
+        let s2 = 1.0 / s1;
         Ok([0.0, 0.0, -(g * m * X * s2), -(g * m * Y * s2)])
     }
 
@@ -240,18 +240,19 @@ pub mod spherical_pendulum {
         let Params { L, m, .. } = *p;
         let [_, _, X, Y] = *q;
         let [_, _, X_dot, Y_dot] = *qd;
-        let s1 = Y.powi(2);
-        let s2 = L.powi(2) - X.powi(2) - s1;
-        if !(s2.sqrt() > 0.0) {
+        let s1 = L.powi(2);
+        let s2 = -(X.powi(2));
+        let s3 = -(Y.powi(2));
+        let s4 = s1 + s2 + s3;
+        if !(s4.sqrt() > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
         }
-        let s3 = 1.0 / s2;
-        let s4 = X_dot
-            * (4.0 * X_dot / 3.0 + 4.0 * X * s3 * (X * X_dot + 2.0 * Y * Y_dot) / 3.0)
-            + 4.0 * Y_dot.powi(2) * (1.0 + s1 * s3) / 3.0;
-        Ok([0.0, 0.0, m * X * s3 * s4, m * Y * s3 * s4])
+        let s5 = 1.0 / s4.powi(2);
+        let s6 = X_dot * ((8.0 / 3.0) * X * Y * Y_dot + (4.0 / 3.0) * X_dot * (s1 + s3))
+            + (4.0 / 3.0) * Y_dot.powi(2) * (s1 + s2);
+        Ok([0.0, 0.0, m * X * s5 * s6, m * Y * s5 * s6])
     }
 
     /// The generalized forces Q of (19) and (46): inputs, friction and disturbance channels.
@@ -291,7 +292,8 @@ pub mod spherical_pendulum {
         let s1 = X.powi(2);
         let s2 = Y.powi(2);
         let s3 = L.powi(2) - s1 - s2;
-        if !(s3.sqrt() > 0.0) {
+        let s4 = s3.sqrt();
+        if !(s4 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
@@ -299,16 +301,16 @@ pub mod spherical_pendulum {
         if !(m > 0.0) {
             return Err(EvalError::Singular { pivot: "m" });
         }
-        let s4 = 1.0 / s3;
-        let m_d3 = m * (1.0 + 4.0 * s1 * s4) / 3.0;
+        let s5 = 1.0 / s3;
+        let m_d3 = (1.0 / 3.0) * m * (1.0 + 4.0 * s1 * s5);
         if !(m_d3 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_d3",
             });
         }
-        let s5 = 1.0 / m_d3;
-        let m_l43 = 4.0 * m * X * Y * s5 * s4 / 3.0;
-        let m_d4 = m * (1.0 + 4.0 * s2 * s4) / 3.0 - m_d3 * m_l43.powi(2);
+        let s6 = 1.0 / m_d3;
+        let m_l43 = (4.0 / 3.0) * m * X * Y * s6 * s5;
+        let m_d4 = (1.0 / 3.0) * m * (1.0 + 4.0 * s2 * s5) - m_d3 * m_l43.powi(2);
         if !(m_d4 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_d4",
@@ -316,19 +318,19 @@ pub mod spherical_pendulum {
         }
         let m_y1_1 = Fx + v_x - Cx * x_dot;
         let m_y1_2 = Fy + v_y - Cy * y_dot;
-        let s6 = g / s3.sqrt()
-            + s4
+        let s7 = g / s4
+            + s5
                 * (X_dot
-                    * (-(4.0 * X_dot / 3.0)
-                        - 4.0 * X * s4 * (X * X_dot + 2.0 * Y * Y_dot) / 3.0)
-                    - 4.0 * Y_dot.powi(2) * (1.0 + s2 * s4) / 3.0);
-        let m_y1_3 = v_X - m_y1_1 - CX * X_dot + m * X * s6;
-        let m_y1_4 = v_Y - m_y1_2 - CY * Y_dot + m * Y * s6 - m_l43 * m_y1_3;
+                    * (-((4.0 / 3.0) * X_dot)
+                        - (4.0 / 3.0) * X * s5 * (X * X_dot + 2.0 * Y * Y_dot))
+                    - (4.0 / 3.0) * Y_dot.powi(2) * (1.0 + s2 * s5));
+        let m_y1_3 = v_X - m_y1_1 - CX * X_dot + m * X * s7;
+        let m_y1_4 = v_Y - m_y1_2 - CY * Y_dot + m * Y * s7 - m_l43 * m_y1_3;
         let m_x1_4 = m_y1_4 / m_d4;
-        let m_x1_3 = -(m_l43 * m_x1_4) + m_y1_3 * s5;
-        let s7 = 1.0 / m;
-        let m_x1_2 = -(m_x1_4) + m_y1_2 * s7;
-        let m_x1_1 = -(m_x1_3) + m_y1_1 * s7;
+        let m_x1_3 = -(m_l43 * m_x1_4) + m_y1_3 * s6;
+        let s8 = 1.0 / m;
+        let m_x1_2 = -(m_x1_4) + m_y1_2 * s8;
+        let m_x1_1 = -(m_x1_3) + m_y1_1 * s8;
         Ok([m_x1_1, m_x1_2, m_x1_3, m_x1_4])
     }
 
@@ -347,7 +349,8 @@ pub mod spherical_pendulum {
         let s1 = X.powi(2);
         let s2 = Y.powi(2);
         let s3 = L.powi(2) - s1 - s2;
-        if !(s3.sqrt() > 0.0) {
+        let s4 = s3.sqrt();
+        if !(s4 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
@@ -355,43 +358,43 @@ pub mod spherical_pendulum {
         if !(m > 0.0) {
             return Err(EvalError::Singular { pivot: "m" });
         }
-        let s4 = 1.0 / s3;
-        let m_d3 = m * (1.0 + 4.0 * s1 * s4) / 3.0;
+        let s5 = 1.0 / s3;
+        let m_d3 = (1.0 / 3.0) * m * (1.0 + 4.0 * s1 * s5);
         if !(m_d3 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_d3",
             });
         }
-        let s5 = 1.0 / m_d3;
-        let m_l43 = 4.0 * m * X * Y * s5 * s4 / 3.0;
-        let m_d4 = m * (1.0 + 4.0 * s2 * s4) / 3.0 - m_d3 * m_l43.powi(2);
+        let s6 = 1.0 / m_d3;
+        let m_l43 = (4.0 / 3.0) * m * X * Y * s6 * s5;
+        let m_d4 = (1.0 / 3.0) * m * (1.0 + 4.0 * s2 * s5) - m_d3 * m_l43.powi(2);
         if !(m_d4 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_d4",
             });
         }
-        let s6 = 1.0 / m_d4;
-        let m_x1_4 = m_l43 * s6;
-        let m_x1_3 = -((s5 + m_l43 * m_x1_4));
-        let s7 = 1.0 / m;
-        let m_x1_1 = -(m_x1_3) + s7;
-        let m_x2_4 = -(s6);
+        let s7 = 1.0 / m_d4;
+        let m_x1_4 = m_l43 * s7;
+        let m_x1_3 = -((s6 + m_l43 * m_x1_4));
+        let s8 = 1.0 / m;
+        let m_x1_1 = -(m_x1_3) + s8;
+        let m_x2_4 = -(s7);
         let m_x2_3 = -(m_l43 * m_x2_4);
-        let m_x2_2 = -(m_x2_4) + s7;
+        let m_x2_2 = -(m_x2_4) + s8;
         let m_y3_1 = v_x - Cx * x_dot;
         let m_y3_2 = v_y - Cy * y_dot;
-        let s8 = g / s3.sqrt()
-            + s4
+        let s9 = g / s4
+            + s5
                 * (X_dot
-                    * (-(4.0 * X_dot / 3.0)
-                        - 4.0 * X * s4 * (X * X_dot + 2.0 * Y * Y_dot) / 3.0)
-                    - 4.0 * Y_dot.powi(2) * (1.0 + s2 * s4) / 3.0);
-        let m_y3_3 = v_X - m_y3_1 - CX * X_dot + m * X * s8;
-        let m_y3_4 = v_Y - m_y3_2 - CY * Y_dot + m * Y * s8 - m_l43 * m_y3_3;
-        let m_x3_4 = m_y3_4 * s6;
-        let m_x3_3 = -(m_l43 * m_x3_4) + m_y3_3 * s5;
-        let m_x3_2 = -(m_x3_4) + m_y3_2 * s7;
-        let m_x3_1 = -(m_x3_3) + m_y3_1 * s7;
+                    * (-((4.0 / 3.0) * X_dot)
+                        - (4.0 / 3.0) * X * s5 * (X * X_dot + 2.0 * Y * Y_dot))
+                    - (4.0 / 3.0) * Y_dot.powi(2) * (1.0 + s2 * s5));
+        let m_y3_3 = v_X - m_y3_1 - CX * X_dot + m * X * s9;
+        let m_y3_4 = v_Y - m_y3_2 - CY * Y_dot + m * Y * s9 - m_l43 * m_y3_3;
+        let m_x3_4 = m_y3_4 * s7;
+        let m_x3_3 = -(m_l43 * m_x3_4) + m_y3_3 * s6;
+        let m_x3_2 = -(m_x3_4) + m_y3_2 * s8;
+        let m_x3_1 = -(m_x3_3) + m_y3_1 * s8;
         Ok((
             [[m_x1_1, -(m_x2_3)], [-(m_x1_4), m_x2_2]],
             [m_x3_1, m_x3_2],
@@ -418,37 +421,38 @@ pub mod spherical_pendulum {
         let s1 = X.powi(2);
         let s2 = Y.powi(2);
         let s3 = L.powi(2) - s1 - s2;
-        if !(s3.sqrt() > 0.0) {
+        let s4 = s3.sqrt();
+        if !(s4 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
         }
-        let s4 = 1.0 / s3;
-        let u_d1 = 4.0 * m * (1.0 + s1 * s4) / 3.0;
+        let s5 = 1.0 / s3;
+        let u_d1 = (4.0 / 3.0) * m * (1.0 + s1 * s5);
         if !(u_d1 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_d1",
             });
         }
-        let s5 = 1.0 / u_d1;
-        let u_l21 = 4.0 * m * X * Y * s5 * s4 / 3.0;
-        let s6 = 1.0 + s2 * s4;
-        let u_d2 = 4.0 * m * s6 / 3.0 - u_d1 * u_l21.powi(2);
+        let s6 = 1.0 / u_d1;
+        let u_l21 = (4.0 / 3.0) * m * X * Y * s6 * s5;
+        let s7 = 1.0 + s2 * s5;
+        let u_d2 = (4.0 / 3.0) * m * s7 - u_d1 * u_l21.powi(2);
         if !(u_d2 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_d2",
             });
         }
-        let s7 = g / s3.sqrt()
-            + s4
+        let s8 = g / s4
+            + s5
                 * (X_dot
-                    * (-(4.0 * X_dot / 3.0)
-                        - 4.0 * X * s4 * (X * X_dot + 2.0 * Y * Y_dot) / 3.0)
-                    - 4.0 * Y_dot.powi(2) * s6 / 3.0);
-        let u_y1_1 = v_X - CX * X_dot + m * (-(v_x_) + X * s7);
-        let u_y1_2 = v_Y - CY * Y_dot + m * (-(v_y_) + Y * s7) - u_l21 * u_y1_1;
+                    * (-((4.0 / 3.0) * X_dot)
+                        - (4.0 / 3.0) * X * s5 * (X * X_dot + 2.0 * Y * Y_dot))
+                    - (4.0 / 3.0) * Y_dot.powi(2) * s7);
+        let u_y1_1 = v_X - CX * X_dot + m * (-(v_x_) + X * s8);
+        let u_y1_2 = v_Y - CY * Y_dot + m * (-(v_y_) + Y * s8) - u_l21 * u_y1_1;
         let u_x1_2 = u_y1_2 / u_d2;
-        let u_x1_1 = -(u_l21 * u_x1_2) + u_y1_1 * s5;
+        let u_x1_1 = -(u_l21 * u_x1_2) + u_y1_1 * s6;
         Ok([
             -(v_x) + Cx * x_dot + m * (u_x1_1 + v_x_),
             -(v_y) + Cy * y_dot + m * (u_x1_2 + v_y_),
@@ -471,37 +475,38 @@ pub mod spherical_pendulum {
         let s1 = X.powi(2);
         let s2 = Y.powi(2);
         let s3 = L.powi(2) - s1 - s2;
-        if !(s3.sqrt() > 0.0) {
+        let s4 = s3.sqrt();
+        if !(s4 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
         }
-        let s4 = 1.0 / s3;
-        let u_d1 = 4.0 * m * (1.0 + s1 * s4) / 3.0;
+        let s5 = 1.0 / s3;
+        let u_d1 = (4.0 / 3.0) * m * (1.0 + s1 * s5);
         if !(u_d1 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_d1",
             });
         }
-        let s5 = 1.0 / u_d1;
-        let u_l21 = 4.0 * m * X * Y * s5 * s4 / 3.0;
-        let s6 = 1.0 + s2 * s4;
-        let u_d2 = 4.0 * m * s6 / 3.0 - u_d1 * u_l21.powi(2);
+        let s6 = 1.0 / u_d1;
+        let u_l21 = (4.0 / 3.0) * m * X * Y * s6 * s5;
+        let s7 = 1.0 + s2 * s5;
+        let u_d2 = (4.0 / 3.0) * m * s7 - u_d1 * u_l21.powi(2);
         if !(u_d2 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_d2",
             });
         }
-        let s7 = g / s3.sqrt()
-            + s4
+        let s8 = g / s4
+            + s5
                 * (X_dot
-                    * (-(4.0 * X_dot / 3.0)
-                        - 4.0 * X * s4 * (X * X_dot + 2.0 * Y * Y_dot) / 3.0)
-                    - 4.0 * Y_dot.powi(2) * s6 / 3.0);
-        let u_y1_1 = v_X - CX * X_dot + m * (-(v_x_) + X * s7);
-        let u_y1_2 = v_Y - CY * Y_dot + m * (-(v_y_) + Y * s7) - u_l21 * u_y1_1;
+                    * (-((4.0 / 3.0) * X_dot)
+                        - (4.0 / 3.0) * X * s5 * (X * X_dot + 2.0 * Y * Y_dot))
+                    - (4.0 / 3.0) * Y_dot.powi(2) * s7);
+        let u_y1_1 = v_X - CX * X_dot + m * (-(v_x_) + X * s8);
+        let u_y1_2 = v_Y - CY * Y_dot + m * (-(v_y_) + Y * s8) - u_l21 * u_y1_1;
         let u_x1_2 = u_y1_2 / u_d2;
-        let u_x1_1 = -(u_l21 * u_x1_2) + u_y1_1 * s5;
+        let u_x1_1 = -(u_l21 * u_x1_2) + u_y1_1 * s6;
         Ok([X_dot, u_x1_1, Y_dot, u_x1_2])
     }
 
@@ -518,106 +523,116 @@ pub mod spherical_pendulum {
         let [X, X_dot, Y, Y_dot] = *zeta;
         let [v_x_, v_y_] = *v;
         let [_, _, v_X, v_Y] = *vf;
-        let s1 = X.powi(2);
-        let s2 = Y.powi(2);
-        let s3 = L.powi(2) - s1 - s2;
-        if !(s3.sqrt() > 0.0) {
+        let s1 = L.powi(2);
+        let s2 = X.powi(2);
+        let s3 = -(s2);
+        let s4 = Y.powi(2);
+        let s5 = -(s4);
+        let s6 = s1 + s3 + s5;
+        let s7 = s6.sqrt();
+        if !(s7 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
         }
-        let s4 = 1.0 / s3;
-        let s5 = 1.0 + s1 * s4;
-        let u_d1 = 4.0 * m * s5 / 3.0;
+        let s8 = 1.0 / s6;
+        let u_d1 = (4.0 / 3.0) * m * (1.0 + s2 * s8);
         if !(u_d1 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_d1",
             });
         }
-        let s6 = 1.0 / u_d1;
-        let u_l21 = 4.0 * m * X * Y * s6 * s4 / 3.0;
-        let s7 = 1.0 + s2 * s4;
-        let u_d2 = 4.0 * m * s7 / 3.0 - u_d1 * u_l21.powi(2);
+        let s9 = 1.0 / u_d1;
+        let u_l21 = (4.0 / 3.0) * m * X * Y * s9 * s8;
+        let s10 = 1.0 + s4 * s8;
+        let u_d2 = (4.0 / 3.0) * m * s10 - u_d1 * u_l21.powi(2);
         if !(u_d2 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_d2",
             });
         }
-        let s8 = 1.0 / s3.sqrt();
-        let s9 = X * X_dot;
-        let s10 = s9 + 2.0 * Y * Y_dot;
-        let s11 = Y_dot.powi(2);
-        let s12 = g * s8
-            + s4
-                * (X_dot * (-(4.0 * X_dot / 3.0) - 4.0 * X * s4 * s10 / 3.0)
-                    - 4.0 * s11 * s7 / 3.0);
-        let u_y1_1 = v_X - CX * X_dot + m * (-(v_x_) + X * s12);
-        let u_y1_2 = v_Y - CY * Y_dot + m * (-(v_y_) + Y * s12) - u_l21 * u_y1_1;
-        let s13 = 1.0 / u_d2;
-        let u_x1_2 = u_y1_2 * s13;
-        let u_d1_dX = 8.0 * m * X * s4 * s5 / 3.0;
-        let u_l21_dX = m * Y * s6 * s4
-            * ((4.0 / 3.0) + 4.0 * X * (2.0 * X * s4 - u_d1_dX * s6) / 3.0);
-        let s14 = 1.0 / s3.powi(2);
-        let u_d2_dX = 8.0 * m * X * s2 * s14 / 3.0
+        let s11 = 1.0 / s7;
+        let s12 = X * X_dot;
+        let s13 = s12 + 2.0 * Y * Y_dot;
+        let s14 = Y_dot.powi(2);
+        let s15 = g * s11
+            + s8
+                * (X_dot * (-((4.0 / 3.0) * X_dot) - (4.0 / 3.0) * X * s8 * s13)
+                    - (4.0 / 3.0) * s14 * s10);
+        let u_y1_1 = v_X - CX * X_dot + m * (-(v_x_) + X * s15);
+        let u_y1_2 = v_Y - CY * Y_dot + m * (-(v_y_) + Y * s15) - u_l21 * u_y1_1;
+        let s16 = 1.0 / u_d2;
+        let u_x1_2 = u_y1_2 * s16;
+        let s17 = 1.0 / s6.powi(2);
+        let u_d1_dX = (8.0 / 3.0) * m * X * s17 * (s1 + s5);
+        let u_l21_dX = m * Y * s9 * s8
+            * ((4.0 / 3.0) + (4.0 / 3.0) * X * (2.0 * X * s8 - u_d1_dX * s9));
+        let u_d2_dX = (8.0 / 3.0) * m * X * s4 * s17
             - u_l21 * (2.0 * u_d1 * u_l21_dX + u_d1_dX * u_l21);
-        let s15 = 1.0 / s3.sqrt().powi(3);
-        let s16 = -(16.0 * X * s4 * s10 / 3.0);
-        let s17 = -(8.0 * s11 * (1.0 + 2.0 * s2 * s4) / 3.0);
-        let s18 = X_dot.powi(2);
-        let s19 = -(4.0 * (s18 + s11) / 3.0);
+        let s18 = 1.0 / s7.powi(3);
+        let s19 = -((16.0 / 3.0) * X * s8 * s13);
+        let s20 = -((8.0 / 3.0) * s14 * (1.0 + 2.0 * s4 * s8));
+        let s21 = X_dot.powi(2);
+        let s22 = -((4.0 / 3.0) * (s21 + s14));
         let u_y1_1_dX = m
-            * (g * (s8 + s1 * s15)
-                + s4
-                    * (s4
+            * (g * (s11 + s2 * s18)
+                + s8
+                    * (s8
                         * (X
-                            * (X * (X_dot * (-(20.0 * X_dot / 3.0) + s16) + s17)
-                                - 16.0 * X_dot * Y * Y_dot / 3.0) - 4.0 * s2 * s11 / 3.0)
-                        + s19));
-        let s20 = g * s15;
+                            * (X * (X_dot * (-((20.0 / 3.0) * X_dot) + s19) + s20)
+                                - (16.0 / 3.0) * X_dot * Y * Y_dot)
+                            - (4.0 / 3.0) * s4 * s14) + s22));
         let u_y1_2_dX = m * Y
-            * (X * (s20 + s14 * (X_dot * (-(16.0 * X_dot / 3.0) + s16) + s17))
-                - 8.0 * X_dot * Y * Y_dot * s14 / 3.0)
+            * (X * (g * s18 + s17 * (X_dot * (-((16.0 / 3.0) * X_dot) + s19) + s20))
+                - (8.0 / 3.0) * X_dot * Y * Y_dot * s17)
             - (u_l21 * u_y1_1_dX + u_l21_dX * u_y1_1);
-        let u_x1_2_dX = s13 * (u_y1_2_dX - u_d2_dX * u_y1_2 * s13);
-        let u_x1_1_dX = s6 * (u_y1_1_dX - u_d1_dX * u_y1_1 * s6)
+        let u_x1_2_dX = s16 * (u_y1_2_dX - u_d2_dX * u_y1_2 * s16);
+        let u_x1_1_dX = s9 * (u_y1_1_dX - u_d1_dX * u_y1_1 * s9)
             - (u_l21 * u_x1_2_dX + u_l21_dX * u_x1_2);
-        let s21 = s9 + Y * Y_dot;
-        let s22 = -(8.0 * X_dot / 3.0) - 8.0 * X * s4 * s21 / 3.0;
-        let u_y1_1_dX_dot = -(CX) + m * X * s4 * s22;
-        let u_y1_2_dX_dot = m * Y * s4 * s22 - u_l21 * u_y1_1_dX_dot;
-        let u_x1_2_dX_dot = u_y1_2_dX_dot * s13;
-        let u_x1_1_dX_dot = -(u_l21 * u_x1_2_dX_dot) + u_y1_1_dX_dot * s6;
-        let u_d1_dY = 8.0 * m * Y * s1 * s14 / 3.0;
-        let u_l21_dY = m * X * s6 * s4
-            * ((4.0 / 3.0) + 4.0 * Y * (2.0 * Y * s4 - u_d1_dY * s6) / 3.0);
-        let u_d2_dY = 8.0 * m * Y * s4 * s7 / 3.0
+        let s23 = s12 + Y * Y_dot;
+        let s24 = -((8.0 / 3.0) * X_dot) - (8.0 / 3.0) * X * s8 * s23;
+        let u_y1_1_dX_dot = -(CX) + m * X * s8 * s24;
+        let u_y1_2_dX_dot = m * Y * s8 * s24 - u_l21 * u_y1_1_dX_dot;
+        let u_x1_2_dX_dot = u_y1_2_dX_dot * s16;
+        let u_x1_1_dX_dot = -(u_l21 * u_x1_2_dX_dot) + u_y1_1_dX_dot * s9;
+        let u_d1_dY = (8.0 / 3.0) * m * Y * s2 * s17;
+        let u_l21_dY = m * X * s9 * s8
+            * ((4.0 / 3.0) + (4.0 / 3.0) * Y * (2.0 * Y * s8 - u_d1_dY * s9));
+        let u_d2_dY = (8.0 / 3.0) * m * Y * s8 * s10
             - u_l21 * (2.0 * u_d1 * u_l21_dY + u_d1_dY * u_l21);
-        let s23 = X_dot * (-(8.0 * X_dot / 3.0) + s16);
+        let s25 = -(s1);
+        let s26 = s25 + s2;
         let u_y1_1_dY = m * X
-            * (-(8.0 * X * X_dot * Y_dot * s14 / 3.0)
-                + Y * (s20 + s14 * (s23 - 16.0 * s11 * s7 / 3.0)));
+            * ((8.0 / 3.0) * X * X_dot * Y_dot * s26
+                + Y
+                    * (g * s7.powi(3)
+                        + X_dot
+                            * (-(8.0 * X * Y * Y_dot)
+                                + (8.0 / 3.0) * X_dot * (s25 + s3 + s4))
+                        + (16.0 / 3.0) * s14 * s26)) / s6.powi(3);
         let u_y1_2_dY = m
-            * (g * (s8 + s2 * s15)
-                + s4
-                    * (s4
+            * (g * (s11 + s4 * s18)
+                + s8
+                    * (s8
                         * (Y
-                            * (-(16.0 * X * X_dot * Y_dot / 3.0)
-                                + Y * (s23 - 4.0 * s11 * (5.0 + 4.0 * s2 * s4) / 3.0))
-                            - 4.0 * s1 * s18 / 3.0) + s19))
+                            * (-((16.0 / 3.0) * X * X_dot * Y_dot)
+                                + Y
+                                    * (X_dot * (-((8.0 / 3.0) * X_dot) + s19)
+                                        - (4.0 / 3.0) * s14 * (5.0 + 4.0 * s4 * s8)))
+                            - (4.0 / 3.0) * s2 * s21) + s22))
             - (u_l21 * u_y1_1_dY + u_l21_dY * u_y1_1);
-        let u_x1_2_dY = s13 * (u_y1_2_dY - u_d2_dY * u_y1_2 * s13);
-        let u_x1_1_dY = s6 * (u_y1_1_dY - u_d1_dY * u_y1_1 * s6)
+        let u_x1_2_dY = s16 * (u_y1_2_dY - u_d2_dY * u_y1_2 * s16);
+        let u_x1_1_dY = s9 * (u_y1_1_dY - u_d1_dY * u_y1_1 * s9)
             - (u_l21 * u_x1_2_dY + u_l21_dY * u_x1_2);
-        let s24 = -(8.0 * Y_dot / 3.0) - 8.0 * Y * s4 * s21 / 3.0;
-        let u_y1_1_dY_dot = m * X * s4 * s24;
-        let u_y1_2_dY_dot = m * Y * s4 * s24 - (CY + u_l21 * u_y1_1_dY_dot);
-        let u_x1_2_dY_dot = u_y1_2_dY_dot * s13;
-        let u_x1_1_dY_dot = -(u_l21 * u_x1_2_dY_dot) + u_y1_1_dY_dot * s6;
+        let s27 = -((8.0 / 3.0) * Y_dot) - (8.0 / 3.0) * Y * s8 * s23;
+        let u_y1_1_dY_dot = m * X * s8 * s27;
+        let u_y1_2_dY_dot = m * Y * s8 * s27 - (CY + u_l21 * u_y1_1_dY_dot);
+        let u_x1_2_dY_dot = u_y1_2_dY_dot * s16;
+        let u_x1_1_dY_dot = -(u_l21 * u_x1_2_dY_dot) + u_y1_1_dY_dot * s9;
         let u_y1_2_dv_x = m * u_l21;
-        let u_x1_2_dv_x = u_y1_2_dv_x * s13;
-        let u_x1_1_dv_x = -((m * s6 + u_l21 * u_x1_2_dv_x));
-        let u_x1_2_dv_y = -(m * s13);
+        let u_x1_2_dv_x = u_y1_2_dv_x * s16;
+        let u_x1_1_dv_x = -((m * s9 + u_l21 * u_x1_2_dv_x));
+        let u_x1_2_dv_y = -(m * s16);
         let u_x1_1_dv_y = -(u_l21 * u_x1_2_dv_y);
         Ok((
             [

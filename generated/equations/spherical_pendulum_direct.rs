@@ -173,11 +173,11 @@ pub mod spherical_pendulum_direct {
         }
         Ok(
             m
-                * (x_dot * (2.0 * X_dot + x_dot) / 2.0
-                    + y_dot * (2.0 * Y_dot + y_dot) / 2.0
+                * ((1.0 / 2.0) * x_dot * (2.0 * X_dot + x_dot)
+                    + (1.0 / 2.0) * y_dot * (2.0 * Y_dot + y_dot)
                     + (X_dot
-                        * (4.0 * X * Y * Y_dot / 3.0 + 2.0 * X_dot * (s1 + s3) / 3.0)
-                        + 2.0 * Y_dot.powi(2) * (s1 + s2) / 3.0) / s4),
+                        * ((4.0 / 3.0) * X * Y * Y_dot + (2.0 / 3.0) * X_dot * (s1 + s3))
+                        + (2.0 / 3.0) * Y_dot.powi(2) * (s1 + s2)) / s4),
         )
     }
 
@@ -185,12 +185,12 @@ pub mod spherical_pendulum_direct {
     pub fn potential_energy(p: &Params, q: &[f64; 4]) -> Result<f64, EvalError> {
         let Params { L, g, m, .. } = *p;
         let [_, _, X, Y] = *q;
-        if !((L.powi(2) - X.powi(2) - Y.powi(2)).sqrt() > 0.0) {
+        let s1 = (L.powi(2) - X.powi(2) - Y.powi(2)).sqrt();
+        if !(s1 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
         }
-        let s1 = (L.powi(2) - X.powi(2) - Y.powi(2)).sqrt();
         Ok(g * m * (-(L) + s1))
     }
 
@@ -211,8 +211,8 @@ pub mod spherical_pendulum_direct {
         Ok([
             [m, 0.0, m, 0.0],
             [0.0, m, 0.0, m],
-            [m, 0.0, 4.0 * m * s5 * (s1 + s3) / 3.0, 4.0 * m * X * Y * s5 / 3.0],
-            [0.0, m, 4.0 * m * X * Y * s5 / 3.0, 4.0 * m * s5 * (s1 + s2) / 3.0],
+            [m, 0.0, (4.0 / 3.0) * m * s5 * (s1 + s3), (4.0 / 3.0) * m * X * Y * s5],
+            [0.0, m, (4.0 / 3.0) * m * X * Y * s5, (4.0 / 3.0) * m * s5 * (s1 + s2)],
         ])
     }
 
@@ -220,13 +220,13 @@ pub mod spherical_pendulum_direct {
     pub fn gravity(p: &Params, q: &[f64; 4]) -> Result<[f64; 4], EvalError> {
         let Params { L, g, m, .. } = *p;
         let [_, _, X, Y] = *q;
-        let s1 = L.powi(2) - X.powi(2) - Y.powi(2);
-        if !(s1.sqrt() > 0.0) {
+        let s1 = (L.powi(2) - X.powi(2) - Y.powi(2)).sqrt();
+        if !(s1 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
         }
-        let s2 = 1.0 / s1.sqrt();
+        let s2 = 1.0 / s1;
         Ok([0.0, 0.0, -(g * m * X * s2), -(g * m * Y * s2)])
     }
 
@@ -240,37 +240,18 @@ pub mod spherical_pendulum_direct {
         let [_, _, X, Y] = *q;
         let [_, _, X_dot, Y_dot] = *qd;
         let s1 = L.powi(2);
-        let s2 = X.powi(2);
-        let s3 = -(s2);
-        let s4 = Y.powi(2);
-        let s5 = -(s4);
-        let s6 = s1 + s3 + s5;
-        if !(s6.sqrt() > 0.0) {
+        let s2 = -(X.powi(2));
+        let s3 = -(Y.powi(2));
+        let s4 = s1 + s2 + s3;
+        if !(s4.sqrt() > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
         }
-        let s7 = 1.0 / s6;
-        let s8 = s1 + s5;
-        let s9 = -(s1);
-        let s10 = -(X * Y_dot) + X_dot * Y;
-        Ok([
-            0.0,
-            0.0,
-            m * s7
-                * (4.0 * X * X_dot.powi(2) * s7 * s8 / 3.0
-                    + Y_dot
-                        * (s7
-                            * (4.0 * X * Y_dot * (s9 + s2 + 2.0 * s4) / 3.0
-                                + 8.0 * X_dot * Y * s8 / 3.0)
-                            + 8.0 * (X * Y_dot - X_dot * Y) / 3.0)),
-            m * s7
-                * (X_dot
-                    * (s7
-                        * (X * (8.0 * X * s10 / 3.0 + 8.0 * Y_dot * s1 / 3.0)
-                            + 4.0 * X_dot * Y * (s9 + s4) / 3.0) + 8.0 * s10 / 3.0)
-                    + 4.0 * Y * Y_dot.powi(2) * s7 * (s1 + s3) / 3.0),
-        ])
+        let s5 = 1.0 / s4.powi(2);
+        let s6 = X_dot * ((8.0 / 3.0) * X * Y * Y_dot + (4.0 / 3.0) * X_dot * (s1 + s3))
+            + (4.0 / 3.0) * Y_dot.powi(2) * (s1 + s2);
+        Ok([0.0, 0.0, m * X * s5 * s6, m * Y * s5 * s6])
     }
 
     /// The generalized forces Q of (19) and (46): inputs, friction and disturbance channels.
@@ -313,7 +294,8 @@ pub mod spherical_pendulum_direct {
         let s4 = Y.powi(2);
         let s5 = -(s4);
         let s6 = s1 + s3 + s5;
-        if !(s6.sqrt() > 0.0) {
+        let s7 = s6.sqrt();
+        if !(s7 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
@@ -321,17 +303,17 @@ pub mod spherical_pendulum_direct {
         if !(m > 0.0) {
             return Err(EvalError::Singular { pivot: "m" });
         }
-        let s7 = 1.0 / s6;
-        let s8 = s1 + s5;
-        let m_d3 = m * (-1.0 + 4.0 * s7 * s8 / 3.0);
+        let s8 = 1.0 / s6;
+        let s9 = s1 + s5;
+        let m_d3 = m * (-1.0 + (4.0 / 3.0) * s8 * s9);
         if !(m_d3 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_d3",
             });
         }
-        let s9 = 1.0 / m_d3;
-        let m_l43 = 4.0 * m * X * Y * s9 * s7 / 3.0;
-        let m_d4 = m * (-1.0 + 4.0 * s7 * (s1 + s3) / 3.0) - m_d3 * m_l43.powi(2);
+        let s10 = 1.0 / m_d3;
+        let m_l43 = (4.0 / 3.0) * m * X * Y * s10 * s8;
+        let m_d4 = m * (-1.0 + (4.0 / 3.0) * s8 * (s1 + s3)) - m_d3 * m_l43.powi(2);
         if !(m_d4 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_d4",
@@ -339,35 +321,35 @@ pub mod spherical_pendulum_direct {
         }
         let m_y1_1 = Fx + v_x - Cx * x_dot;
         let m_y1_2 = Fy + v_y - Cy * y_dot;
-        let s10 = 1.0 / s6.sqrt();
-        let s11 = -(s1);
-        let s12 = s11 + s4;
+        let s11 = 1.0 / s7;
+        let s12 = -(s1);
+        let s13 = s12 + s4;
         let m_y1_3 = v_X - m_y1_1 - CX * X_dot
             + m
-                * (g * X * s10
-                    + s7
-                        * (4.0 * X * X_dot.powi(2) * s7 * s12 / 3.0
+                * (g * X * s11
+                    + s8
+                        * ((4.0 / 3.0) * X * X_dot.powi(2) * s8 * s13
                             + Y_dot
-                                * (s7
-                                    * (4.0 * X * Y_dot * (s1 + s3 - 2.0 * s4) / 3.0
-                                        + 8.0 * X_dot * Y * s12 / 3.0)
-                                    + 8.0 * (-(X * Y_dot) + X_dot * Y) / 3.0)));
-        let s13 = X * Y_dot - X_dot * Y;
+                                * (s8
+                                    * ((4.0 / 3.0) * X * Y_dot * (s1 + s3 - 2.0 * s4)
+                                        + (8.0 / 3.0) * X_dot * Y * s13)
+                                    + (8.0 / 3.0) * (-(X * Y_dot) + X_dot * Y))));
+        let s14 = X * Y_dot - X_dot * Y;
         let m_y1_4 = v_Y - m_y1_2 - CY * Y_dot
             + m
-                * (g * Y * s10
-                    + s7
+                * (g * Y * s11
+                    + s8
                         * (X_dot
-                            * (s7
-                                * (X * (8.0 * X * s13 / 3.0 - 8.0 * Y_dot * s1 / 3.0)
-                                    + 4.0 * X_dot * Y * s8 / 3.0) + 8.0 * s13 / 3.0)
-                            + 4.0 * Y * Y_dot.powi(2) * s7 * (s11 + s2) / 3.0))
+                            * (s8
+                                * (X * ((8.0 / 3.0) * X * s14 - (8.0 / 3.0) * Y_dot * s1)
+                                    + (4.0 / 3.0) * X_dot * Y * s9) + (8.0 / 3.0) * s14)
+                            + (4.0 / 3.0) * Y * Y_dot.powi(2) * s8 * (s12 + s2)))
             - m_l43 * m_y1_3;
         let m_x1_4 = m_y1_4 / m_d4;
-        let m_x1_3 = -(m_l43 * m_x1_4) + m_y1_3 * s9;
-        let s14 = 1.0 / m;
-        let m_x1_2 = -(m_x1_4) + m_y1_2 * s14;
-        let m_x1_1 = -(m_x1_3) + m_y1_1 * s14;
+        let m_x1_3 = -(m_l43 * m_x1_4) + m_y1_3 * s10;
+        let s15 = 1.0 / m;
+        let m_x1_2 = -(m_x1_4) + m_y1_2 * s15;
+        let m_x1_1 = -(m_x1_3) + m_y1_1 * s15;
         Ok([m_x1_1, m_x1_2, m_x1_3, m_x1_4])
     }
 
@@ -389,7 +371,8 @@ pub mod spherical_pendulum_direct {
         let s4 = Y.powi(2);
         let s5 = -(s4);
         let s6 = s1 + s3 + s5;
-        if !(s6.sqrt() > 0.0) {
+        let s7 = s6.sqrt();
+        if !(s7 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
@@ -397,60 +380,60 @@ pub mod spherical_pendulum_direct {
         if !(m > 0.0) {
             return Err(EvalError::Singular { pivot: "m" });
         }
-        let s7 = 1.0 / s6;
-        let s8 = s1 + s5;
-        let m_d3 = m * (-1.0 + 4.0 * s7 * s8 / 3.0);
+        let s8 = 1.0 / s6;
+        let s9 = s1 + s5;
+        let m_d3 = m * (-1.0 + (4.0 / 3.0) * s8 * s9);
         if !(m_d3 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_d3",
             });
         }
-        let s9 = 1.0 / m_d3;
-        let m_l43 = 4.0 * m * X * Y * s9 * s7 / 3.0;
-        let m_d4 = m * (-1.0 + 4.0 * s7 * (s1 + s3) / 3.0) - m_d3 * m_l43.powi(2);
+        let s10 = 1.0 / m_d3;
+        let m_l43 = (4.0 / 3.0) * m * X * Y * s10 * s8;
+        let m_d4 = m * (-1.0 + (4.0 / 3.0) * s8 * (s1 + s3)) - m_d3 * m_l43.powi(2);
         if !(m_d4 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_d4",
             });
         }
-        let s10 = 1.0 / m_d4;
-        let m_x1_4 = m_l43 * s10;
-        let m_x1_3 = -((s9 + m_l43 * m_x1_4));
-        let s11 = 1.0 / m;
-        let m_x1_1 = -(m_x1_3) + s11;
-        let m_x2_4 = -(s10);
+        let s11 = 1.0 / m_d4;
+        let m_x1_4 = m_l43 * s11;
+        let m_x1_3 = -((s10 + m_l43 * m_x1_4));
+        let s12 = 1.0 / m;
+        let m_x1_1 = -(m_x1_3) + s12;
+        let m_x2_4 = -(s11);
         let m_x2_3 = -(m_l43 * m_x2_4);
-        let m_x2_2 = -(m_x2_4) + s11;
+        let m_x2_2 = -(m_x2_4) + s12;
         let m_y3_1 = v_x - Cx * x_dot;
         let m_y3_2 = v_y - Cy * y_dot;
-        let s12 = 1.0 / s6.sqrt();
-        let s13 = -(s1);
-        let s14 = s13 + s4;
+        let s13 = 1.0 / s7;
+        let s14 = -(s1);
+        let s15 = s14 + s4;
         let m_y3_3 = v_X - m_y3_1 - CX * X_dot
             + m
-                * (g * X * s12
-                    + s7
-                        * (4.0 * X * X_dot.powi(2) * s7 * s14 / 3.0
+                * (g * X * s13
+                    + s8
+                        * ((4.0 / 3.0) * X * X_dot.powi(2) * s8 * s15
                             + Y_dot
-                                * (s7
-                                    * (4.0 * X * Y_dot * (s1 + s3 - 2.0 * s4) / 3.0
-                                        + 8.0 * X_dot * Y * s14 / 3.0)
-                                    + 8.0 * (-(X * Y_dot) + X_dot * Y) / 3.0)));
-        let s15 = X * Y_dot - X_dot * Y;
+                                * (s8
+                                    * ((4.0 / 3.0) * X * Y_dot * (s1 + s3 - 2.0 * s4)
+                                        + (8.0 / 3.0) * X_dot * Y * s15)
+                                    + (8.0 / 3.0) * (-(X * Y_dot) + X_dot * Y))));
+        let s16 = X * Y_dot - X_dot * Y;
         let m_y3_4 = v_Y - m_y3_2 - CY * Y_dot
             + m
-                * (g * Y * s12
-                    + s7
+                * (g * Y * s13
+                    + s8
                         * (X_dot
-                            * (s7
-                                * (X * (8.0 * X * s15 / 3.0 - 8.0 * Y_dot * s1 / 3.0)
-                                    + 4.0 * X_dot * Y * s8 / 3.0) + 8.0 * s15 / 3.0)
-                            + 4.0 * Y * Y_dot.powi(2) * s7 * (s13 + s2) / 3.0))
+                            * (s8
+                                * (X * ((8.0 / 3.0) * X * s16 - (8.0 / 3.0) * Y_dot * s1)
+                                    + (4.0 / 3.0) * X_dot * Y * s9) + (8.0 / 3.0) * s16)
+                            + (4.0 / 3.0) * Y * Y_dot.powi(2) * s8 * (s14 + s2)))
             - m_l43 * m_y3_3;
-        let m_x3_4 = m_y3_4 * s10;
-        let m_x3_3 = -(m_l43 * m_x3_4) + m_y3_3 * s9;
-        let m_x3_2 = -(m_x3_4) + m_y3_2 * s11;
-        let m_x3_1 = -(m_x3_3) + m_y3_1 * s11;
+        let m_x3_4 = m_y3_4 * s11;
+        let m_x3_3 = -(m_l43 * m_x3_4) + m_y3_3 * s10;
+        let m_x3_2 = -(m_x3_4) + m_y3_2 * s12;
+        let m_x3_1 = -(m_x3_3) + m_y3_1 * s12;
         Ok((
             [[m_x1_1, -(m_x2_3)], [-(m_x1_4), m_x2_2]],
             [m_x3_1, m_x3_2],
@@ -480,53 +463,54 @@ pub mod spherical_pendulum_direct {
         let s4 = Y.powi(2);
         let s5 = -(s4);
         let s6 = s1 + s3 + s5;
-        if !(s6.sqrt() > 0.0) {
+        let s7 = s6.sqrt();
+        if !(s7 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
         }
-        let s7 = 1.0 / s6;
-        let s8 = s1 + s5;
-        let u_d1 = 4.0 * m * s7 * s8 / 3.0;
+        let s8 = 1.0 / s6;
+        let s9 = s1 + s5;
+        let u_d1 = (4.0 / 3.0) * m * s8 * s9;
         if !(u_d1 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_d1",
             });
         }
-        let s9 = 1.0 / u_d1;
-        let u_l21 = 4.0 * m * X * Y * s9 * s7 / 3.0;
-        let u_d2 = 4.0 * m * s7 * (s1 + s3) / 3.0 - u_d1 * u_l21.powi(2);
+        let s10 = 1.0 / u_d1;
+        let u_l21 = (4.0 / 3.0) * m * X * Y * s10 * s8;
+        let u_d2 = (4.0 / 3.0) * m * s8 * (s1 + s3) - u_d1 * u_l21.powi(2);
         if !(u_d2 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_d2",
             });
         }
-        let s10 = 1.0 / s6.sqrt();
-        let s11 = -(s1);
-        let s12 = s11 + s4;
+        let s11 = 1.0 / s7;
+        let s12 = -(s1);
+        let s13 = s12 + s4;
         let u_y1_1 = v_X - CX * X_dot
             + m
-                * (-(v_x_) + g * X * s10
-                    + s7
-                        * (4.0 * X * X_dot.powi(2) * s7 * s12 / 3.0
+                * (-(v_x_) + g * X * s11
+                    + s8
+                        * ((4.0 / 3.0) * X * X_dot.powi(2) * s8 * s13
                             + Y_dot
-                                * (s7
-                                    * (4.0 * X * Y_dot * (s1 + s3 - 2.0 * s4) / 3.0
-                                        + 8.0 * X_dot * Y * s12 / 3.0)
-                                    + 8.0 * (-(X * Y_dot) + X_dot * Y) / 3.0)));
-        let s13 = X * Y_dot - X_dot * Y;
+                                * (s8
+                                    * ((4.0 / 3.0) * X * Y_dot * (s1 + s3 - 2.0 * s4)
+                                        + (8.0 / 3.0) * X_dot * Y * s13)
+                                    + (8.0 / 3.0) * (-(X * Y_dot) + X_dot * Y))));
+        let s14 = X * Y_dot - X_dot * Y;
         let u_y1_2 = v_Y - CY * Y_dot
             + m
-                * (-(v_y_) + g * Y * s10
-                    + s7
+                * (-(v_y_) + g * Y * s11
+                    + s8
                         * (X_dot
-                            * (s7
-                                * (X * (8.0 * X * s13 / 3.0 - 8.0 * Y_dot * s1 / 3.0)
-                                    + 4.0 * X_dot * Y * s8 / 3.0) + 8.0 * s13 / 3.0)
-                            + 4.0 * Y * Y_dot.powi(2) * s7 * (s11 + s2) / 3.0))
+                            * (s8
+                                * (X * ((8.0 / 3.0) * X * s14 - (8.0 / 3.0) * Y_dot * s1)
+                                    + (4.0 / 3.0) * X_dot * Y * s9) + (8.0 / 3.0) * s14)
+                            + (4.0 / 3.0) * Y * Y_dot.powi(2) * s8 * (s12 + s2)))
             - u_l21 * u_y1_1;
         let u_x1_2 = u_y1_2 / u_d2;
-        let u_x1_1 = -(u_l21 * u_x1_2) + u_y1_1 * s9;
+        let u_x1_1 = -(u_l21 * u_x1_2) + u_y1_1 * s10;
         Ok([
             -(v_x) + Cx * x_dot + m * (u_x1_1 + v_x_),
             -(v_y) + Cy * y_dot + m * (u_x1_2 + v_y_),
@@ -552,53 +536,54 @@ pub mod spherical_pendulum_direct {
         let s4 = Y.powi(2);
         let s5 = -(s4);
         let s6 = s1 + s3 + s5;
-        if !(s6.sqrt() > 0.0) {
+        let s7 = s6.sqrt();
+        if !(s7 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
         }
-        let s7 = 1.0 / s6;
-        let s8 = s1 + s5;
-        let u_d1 = 4.0 * m * s7 * s8 / 3.0;
+        let s8 = 1.0 / s6;
+        let s9 = s1 + s5;
+        let u_d1 = (4.0 / 3.0) * m * s8 * s9;
         if !(u_d1 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_d1",
             });
         }
-        let s9 = 1.0 / u_d1;
-        let u_l21 = 4.0 * m * X * Y * s9 * s7 / 3.0;
-        let u_d2 = 4.0 * m * s7 * (s1 + s3) / 3.0 - u_d1 * u_l21.powi(2);
+        let s10 = 1.0 / u_d1;
+        let u_l21 = (4.0 / 3.0) * m * X * Y * s10 * s8;
+        let u_d2 = (4.0 / 3.0) * m * s8 * (s1 + s3) - u_d1 * u_l21.powi(2);
         if !(u_d2 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_d2",
             });
         }
-        let s10 = 1.0 / s6.sqrt();
-        let s11 = -(s1);
-        let s12 = s11 + s4;
+        let s11 = 1.0 / s7;
+        let s12 = -(s1);
+        let s13 = s12 + s4;
         let u_y1_1 = v_X - CX * X_dot
             + m
-                * (-(v_x_) + g * X * s10
-                    + s7
-                        * (4.0 * X * X_dot.powi(2) * s7 * s12 / 3.0
+                * (-(v_x_) + g * X * s11
+                    + s8
+                        * ((4.0 / 3.0) * X * X_dot.powi(2) * s8 * s13
                             + Y_dot
-                                * (s7
-                                    * (4.0 * X * Y_dot * (s1 + s3 - 2.0 * s4) / 3.0
-                                        + 8.0 * X_dot * Y * s12 / 3.0)
-                                    + 8.0 * (-(X * Y_dot) + X_dot * Y) / 3.0)));
-        let s13 = X * Y_dot - X_dot * Y;
+                                * (s8
+                                    * ((4.0 / 3.0) * X * Y_dot * (s1 + s3 - 2.0 * s4)
+                                        + (8.0 / 3.0) * X_dot * Y * s13)
+                                    + (8.0 / 3.0) * (-(X * Y_dot) + X_dot * Y))));
+        let s14 = X * Y_dot - X_dot * Y;
         let u_y1_2 = v_Y - CY * Y_dot
             + m
-                * (-(v_y_) + g * Y * s10
-                    + s7
+                * (-(v_y_) + g * Y * s11
+                    + s8
                         * (X_dot
-                            * (s7
-                                * (X * (8.0 * X * s13 / 3.0 - 8.0 * Y_dot * s1 / 3.0)
-                                    + 4.0 * X_dot * Y * s8 / 3.0) + 8.0 * s13 / 3.0)
-                            + 4.0 * Y * Y_dot.powi(2) * s7 * (s11 + s2) / 3.0))
+                            * (s8
+                                * (X * ((8.0 / 3.0) * X * s14 - (8.0 / 3.0) * Y_dot * s1)
+                                    + (4.0 / 3.0) * X_dot * Y * s9) + (8.0 / 3.0) * s14)
+                            + (4.0 / 3.0) * Y * Y_dot.powi(2) * s8 * (s12 + s2)))
             - u_l21 * u_y1_1;
         let u_x1_2 = u_y1_2 / u_d2;
-        let u_x1_1 = -(u_l21 * u_x1_2) + u_y1_1 * s9;
+        let u_x1_1 = -(u_l21 * u_x1_2) + u_y1_1 * s10;
         Ok([X_dot, u_x1_1, Y_dot, u_x1_2])
     }
 
@@ -621,157 +606,149 @@ pub mod spherical_pendulum_direct {
         let s4 = Y.powi(2);
         let s5 = -(s4);
         let s6 = s1 + s3 + s5;
-        if !(s6.sqrt() > 0.0) {
+        let s7 = s6.sqrt();
+        if !(s7 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
         }
-        let s7 = 1.0 / s6;
-        let s8 = s1 + s5;
-        let u_d1 = 4.0 * m * s7 * s8 / 3.0;
+        let s8 = 1.0 / s6;
+        let s9 = s1 + s5;
+        let u_d1 = (4.0 / 3.0) * m * s8 * s9;
         if !(u_d1 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_d1",
             });
         }
-        let s9 = 1.0 / u_d1;
-        let u_l21 = 4.0 * m * X * Y * s9 * s7 / 3.0;
-        let s10 = s1 + s3;
-        let u_d2 = 4.0 * m * s7 * s10 / 3.0 - u_d1 * u_l21.powi(2);
+        let s10 = 1.0 / u_d1;
+        let u_l21 = (4.0 / 3.0) * m * X * Y * s10 * s8;
+        let s11 = s1 + s3;
+        let u_d2 = (4.0 / 3.0) * m * s8 * s11 - u_d1 * u_l21.powi(2);
         if !(u_d2 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_d2",
             });
         }
-        let s11 = 1.0 / s6.sqrt();
-        let s12 = X_dot.powi(2);
-        let s13 = -(s1);
-        let s14 = s13 + s4;
-        let s15 = s1 + s3 - 2.0 * s4;
-        let s16 = 8.0 * X_dot * Y * s14 / 3.0;
-        let s17 = X_dot * Y;
+        let s12 = 1.0 / s7;
+        let s13 = X_dot.powi(2);
+        let s14 = -(s1);
+        let s15 = s14 + s4;
         let u_y1_1 = v_X - CX * X_dot
             + m
-                * (-(v_x_) + g * X * s11
-                    + s7
-                        * (4.0 * X * s12 * s7 * s14 / 3.0
+                * (-(v_x_) + g * X * s12
+                    + s8
+                        * ((4.0 / 3.0) * X * s13 * s8 * s15
                             + Y_dot
-                                * (s7 * (4.0 * X * Y_dot * s15 / 3.0 + s16)
-                                    + 8.0 * (-(X * Y_dot) + s17) / 3.0)));
-        let s18 = X * Y_dot;
-        let s19 = s18 - s17;
-        let s20 = -(8.0 * Y_dot * s1 / 3.0);
-        let s21 = Y_dot.powi(2);
-        let s22 = s13 + s2;
+                                * (s8
+                                    * ((4.0 / 3.0) * X * Y_dot * (s1 + s3 - 2.0 * s4)
+                                        + (8.0 / 3.0) * X_dot * Y * s15)
+                                    + (8.0 / 3.0) * (-(X * Y_dot) + X_dot * Y))));
+        let s16 = X * Y_dot;
+        let s17 = s16 - X_dot * Y;
+        let s18 = -((8.0 / 3.0) * Y_dot * s1);
+        let s19 = (8.0 / 3.0) * X * s17 + s18;
+        let s20 = Y_dot.powi(2);
+        let s21 = s14 + s2;
         let u_y1_2 = v_Y - CY * Y_dot
             + m
-                * (-(v_y_) + g * Y * s11
-                    + s7
+                * (-(v_y_) + g * Y * s12
+                    + s8
                         * (X_dot
-                            * (s7
-                                * (X * (8.0 * X * s19 / 3.0 + s20)
-                                    + 4.0 * X_dot * Y * s8 / 3.0) + 8.0 * s19 / 3.0)
-                            + 4.0 * Y * s21 * s7 * s22 / 3.0)) - u_l21 * u_y1_1;
-        let s23 = 1.0 / u_d2;
-        let u_x1_2 = u_y1_2 * s23;
-        let s24 = 1.0 / s6.powi(2);
-        let u_d1_dX = 8.0 * m * X * s24 * s8 / 3.0;
-        let u_l21_dX = m * Y * s9 * s7
-            * ((4.0 / 3.0) + 4.0 * X * (2.0 * X * s7 - u_d1_dX * s9) / 3.0);
-        let u_d2_dX = m * X * s7 * (-(8.0 / 3.0) + 8.0 * s7 * s10 / 3.0)
+                            * (s8 * (X * s19 + (4.0 / 3.0) * X_dot * Y * s9)
+                                + (8.0 / 3.0) * s17) + (4.0 / 3.0) * Y * s20 * s8 * s21))
+            - u_l21 * u_y1_1;
+        let s22 = 1.0 / u_d2;
+        let u_x1_2 = u_y1_2 * s22;
+        let s23 = 1.0 / s6.powi(2);
+        let u_d1_dX = (8.0 / 3.0) * m * X * s23 * s9;
+        let u_l21_dX = m * Y * s10 * s8
+            * ((4.0 / 3.0) + (4.0 / 3.0) * X * (2.0 * X * s8 - u_d1_dX * s10));
+        let u_d2_dX = m * X * s8 * (-(8.0 / 3.0) + (8.0 / 3.0) * s8 * s11)
             - u_l21 * (2.0 * u_d1 * u_l21_dX + u_d1_dX * u_l21);
-        let s25 = 1.0 / s6.sqrt().powi(3);
-        let u_y1_1_dX = m
-            * (g * (s11 + s2 * s25)
-                + s7
-                    * (-(8.0 * s21 / 3.0)
-                        + s7
-                            * (X
-                                * (16.0 * X * s12 * s7 * s14 / 3.0
-                                    + Y_dot
-                                        * (s7
-                                            * (16.0 * X * Y_dot * s15 / 3.0
-                                                + 32.0 * X_dot * Y * s14 / 3.0)
-                                            + 4.0 * (-(7.0 * X * Y_dot) + 4.0 * X_dot * Y) / 3.0))
-                                + 4.0 * s1 * (-(s12) + s21) / 3.0
-                                + 4.0 * s4 * (s12 - 2.0 * s21) / 3.0)));
-        let s26 = g * X * Y * s25;
-        let s27 = 8.0 * X_dot * Y_dot / 3.0;
-        let s28 = s7
-            * (X * (32.0 * X * s19 / 3.0 - 32.0 * Y_dot * s1 / 3.0)
-                + 16.0 * X_dot * Y * s8 / 3.0);
-        let s29 = -(8.0 * X_dot * Y_dot * s1 / 3.0);
+        let s24 = 1.0 / s6.powi(3);
+        let s25 = g * s7.powi(3);
+        let u_y1_1_dX = m * s24
+            * (X
+                * (X
+                    * (s25
+                        + X_dot * (-((16.0 / 3.0) * X * Y * Y_dot) + 4.0 * X_dot * s15)
+                        + (4.0 / 3.0) * s20 * (s2 - 3.0 * s4))
+                    + (16.0 / 3.0) * X_dot * Y * Y_dot * s15)
+                + s1
+                    * (-((4.0 / 3.0) * s1 * (s13 + s20))
+                        + (4.0 / 3.0) * s4 * (2.0 * s13 + s20))
+                + (1.0 / 3.0) * (3.0 * g * s7.powi(5) - 4.0 * s13 * Y.powi(4)));
+        let s26 = 1.0 / s7.powi(3);
+        let s27 = s8
+            * (X * ((32.0 / 3.0) * X * s17 - (32.0 / 3.0) * Y_dot * s1)
+                + (16.0 / 3.0) * X_dot * Y * s9);
         let u_y1_2_dX = m
-            * (s26
-                + s7
-                    * (s27
-                        + s7
+            * (g * X * Y * s26
+                + s8
+                    * ((8.0 / 3.0) * X_dot * Y_dot
+                        + s8
                             * (X
                                 * (X_dot
-                                    * (s28 + 8.0 * (5.0 * X * Y_dot - 4.0 * X_dot * Y) / 3.0)
-                                    + Y * s21 * ((8.0 / 3.0) + 16.0 * s7 * s22 / 3.0)) + s29)))
+                                    * (s27 + (8.0 / 3.0) * (5.0 * X * Y_dot - 4.0 * X_dot * Y))
+                                    + Y * s20 * ((8.0 / 3.0) + (16.0 / 3.0) * s8 * s21))
+                                - (8.0 / 3.0) * X_dot * Y_dot * s1)))
             - (u_l21 * u_y1_1_dX + u_l21_dX * u_y1_1);
-        let u_x1_2_dX = s23 * (u_y1_2_dX - u_d2_dX * u_y1_2 * s23);
-        let u_x1_1_dX = s9 * (u_y1_1_dX - u_d1_dX * u_y1_1 * s9)
+        let u_x1_2_dX = s22 * (u_y1_2_dX - u_d2_dX * u_y1_2 * s22);
+        let u_x1_1_dX = s10 * (u_y1_1_dX - u_d1_dX * u_y1_1 * s10)
             - (u_l21 * u_x1_2_dX + u_l21_dX * u_x1_2);
         let u_y1_1_dX_dot = -(CX)
-            + m * s7
-                * (-(8.0 * X * X_dot * s1 * s7 / 3.0)
+            + m * s8
+                * (-((8.0 / 3.0) * X * X_dot * s1 * s8)
                     + Y
-                        * (8.0 * X * X_dot * Y * s7 / 3.0
-                            + Y_dot * ((8.0 / 3.0) + 8.0 * s7 * s14 / 3.0)));
-        let s30 = s18 - 2.0 * X_dot * Y;
-        let u_y1_2_dX_dot = m * s7
-            * (s7 * (X * (8.0 * X * s30 / 3.0 + s20) + 8.0 * X_dot * Y * s8 / 3.0)
-                + 8.0 * s30 / 3.0) - u_l21 * u_y1_1_dX_dot;
-        let u_x1_2_dX_dot = u_y1_2_dX_dot * s23;
-        let u_x1_1_dX_dot = -(u_l21 * u_x1_2_dX_dot) + u_y1_1_dX_dot * s9;
-        let u_d1_dY = m * Y * s7 * (-(8.0 / 3.0) + 8.0 * s7 * s8 / 3.0);
-        let u_l21_dY = m * X * s9 * s7
-            * ((4.0 / 3.0) + 4.0 * Y * (2.0 * Y * s7 - u_d1_dY * s9) / 3.0);
-        let u_d2_dY = 8.0 * m * Y * s24 * s10 / 3.0
+                        * ((8.0 / 3.0) * X * X_dot * Y * s8
+                            + Y_dot * ((8.0 / 3.0) + (8.0 / 3.0) * s8 * s15)));
+        let s28 = s16 - 2.0 * X_dot * Y;
+        let u_y1_2_dX_dot = m * s8
+            * (s8 * (X * ((8.0 / 3.0) * X * s28 + s18) + (8.0 / 3.0) * X_dot * Y * s9)
+                + (8.0 / 3.0) * s28) - u_l21 * u_y1_1_dX_dot;
+        let u_x1_2_dX_dot = u_y1_2_dX_dot * s22;
+        let u_x1_1_dX_dot = -(u_l21 * u_x1_2_dX_dot) + u_y1_1_dX_dot * s10;
+        let u_d1_dY = (8.0 / 3.0) * m * Y * s2 * s23;
+        let u_l21_dY = m * X * s10 * s8
+            * ((4.0 / 3.0) + (4.0 / 3.0) * Y * (2.0 * Y * s8 - u_d1_dY * s10));
+        let u_d2_dY = (8.0 / 3.0) * m * Y * s23 * s11
             - u_l21 * (2.0 * u_d1 * u_l21_dY + u_d1_dY * u_l21);
-        let u_y1_1_dY = m
-            * (s26
-                + s7
-                    * (s27
-                        + s7
-                            * (s29
-                                + Y
-                                    * (X
-                                        * (s7 * (16.0 * s12 * s14 / 3.0 + 16.0 * s21 * s15 / 3.0)
-                                            + 8.0 * (s12 - 4.0 * s21) / 3.0)
-                                        + X_dot * Y * Y_dot
-                                            * ((40.0 / 3.0) + 32.0 * s7 * s14 / 3.0)))));
-        let s31 = 1.0 + 4.0 * s4 * s7;
+        let u_y1_1_dY = m * X * s24
+            * ((8.0 / 3.0) * X * X_dot * Y_dot * s21
+                + Y
+                    * (s25
+                        + X_dot
+                            * (-(8.0 * X * Y * Y_dot)
+                                + (8.0 / 3.0) * X_dot * (s14 + s3 + s4))
+                        + (16.0 / 3.0) * s20 * s21));
+        let s29 = 1.0 + 4.0 * s4 * s8;
         let u_y1_2_dY = m
-            * (g * (s11 + s4 * s25)
-                + s7
-                    * (-(8.0 * s12 / 3.0)
-                        + s7
+            * (g * (s12 + s4 * s26)
+                + s8
+                    * (-((8.0 / 3.0) * s13)
+                        + s8
                             * (X_dot
-                                * (4.0 * X_dot * (s1 - 2.0 * s2) / 3.0
+                                * ((4.0 / 3.0) * X_dot * (s1 - 2.0 * s2)
                                     + Y
-                                        * (s28 + 4.0 * (4.0 * X * Y_dot - 7.0 * X_dot * Y) / 3.0))
-                                + s21 * (-(4.0 * s1 * s31 / 3.0) + 4.0 * s2 * s31 / 3.0))))
+                                        * (s27 + (4.0 / 3.0) * (4.0 * X * Y_dot - 7.0 * X_dot * Y)))
+                                + s20
+                                    * (-((4.0 / 3.0) * s1 * s29) + (4.0 / 3.0) * s2 * s29))))
             - (u_l21 * u_y1_1_dY + u_l21_dY * u_y1_1);
-        let u_x1_2_dY = s23 * (u_y1_2_dY - u_d2_dY * u_y1_2 * s23);
-        let u_x1_1_dY = s9 * (u_y1_1_dY - u_d1_dY * u_y1_1 * s9)
+        let u_x1_2_dY = s22 * (u_y1_2_dY - u_d2_dY * u_y1_2 * s22);
+        let u_x1_1_dY = s10 * (u_y1_1_dY - u_d1_dY * u_y1_1 * s10)
             - (u_l21 * u_x1_2_dY + u_l21_dY * u_x1_2);
-        let u_y1_1_dY_dot = m * s7
-            * (s7 * (8.0 * X * Y_dot * s15 / 3.0 + s16)
-                + 8.0 * (-(2.0 * X * Y_dot) + s17) / 3.0);
-        let u_y1_2_dY_dot = m * s7
+        let u_y1_1_dY_dot = m * X * s23 * s19;
+        let u_y1_2_dY_dot = m * s8
             * (X
-                * (8.0 * X * Y * Y_dot * s7 / 3.0
-                    + X_dot * ((8.0 / 3.0) + 8.0 * s7 * s22 / 3.0))
-                - 8.0 * Y * Y_dot * s1 * s7 / 3.0) - (CY + u_l21 * u_y1_1_dY_dot);
-        let u_x1_2_dY_dot = u_y1_2_dY_dot * s23;
-        let u_x1_1_dY_dot = -(u_l21 * u_x1_2_dY_dot) + u_y1_1_dY_dot * s9;
+                * ((8.0 / 3.0) * X * Y * Y_dot * s8
+                    + X_dot * ((8.0 / 3.0) + (8.0 / 3.0) * s8 * s21))
+                - (8.0 / 3.0) * Y * Y_dot * s1 * s8) - (CY + u_l21 * u_y1_1_dY_dot);
+        let u_x1_2_dY_dot = u_y1_2_dY_dot * s22;
+        let u_x1_1_dY_dot = -(u_l21 * u_x1_2_dY_dot) + u_y1_1_dY_dot * s10;
         let u_y1_2_dv_x = m * u_l21;
-        let u_x1_2_dv_x = u_y1_2_dv_x * s23;
-        let u_x1_1_dv_x = -((m * s9 + u_l21 * u_x1_2_dv_x));
-        let u_x1_2_dv_y = -(m * s23);
+        let u_x1_2_dv_x = u_y1_2_dv_x * s22;
+        let u_x1_1_dv_x = -((m * s10 + u_l21 * u_x1_2_dv_x));
+        let u_x1_2_dv_y = -(m * s22);
         let u_x1_1_dv_y = -(u_l21 * u_x1_2_dv_y);
         Ok((
             [

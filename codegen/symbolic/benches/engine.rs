@@ -15,15 +15,24 @@ use symbolic::{Expr, Symbol, dag_size, frac, partial, time_derivative};
 /// The Euler-Lagrange terms `d/dt dT/dq'_i` and `dT/dq_i` for the four coordinates.
 fn derive() -> Vec<Expr> {
     let (m, l) = (Symbol::parameter("m").expr(), Symbol::parameter("L").expr());
-    let q: Vec<Symbol> = ["x", "y", "X", "Y"].iter().map(|n| Symbol::coordinate(n)).collect();
-    let qd: Vec<Symbol> = q.iter().map(|s| s.derivative().expect("a coordinate")).collect();
+    let q: Vec<Symbol> = ["x", "y", "X", "Y"]
+        .iter()
+        .map(|n| Symbol::coordinate(n))
+        .collect();
+    let qd: Vec<Symbol> = q
+        .iter()
+        .map(|s| s.derivative().expect("a coordinate"))
+        .collect();
     let [x, y, xx, yy] = [q[0].expr(), q[1].expr(), q[2].expr(), q[3].expr()];
     let [xd, yd, xxd, yyd] = [qd[0].expr(), qd[1].expr(), qd[2].expr(), qd[3].expr()];
     let _ = (x, y);
     let t = m / 2 * (xd.powi(2) + yd.powi(2))
         + m * (xd * xxd + yd * yyd)
-        + frac(2, 3).expect("nonzero") * m
-            * (xxd.powi(2) + yyd.powi(2) + (xx * xxd + yy * yyd).powi(2) / (l.powi(2) - xx.powi(2) - yy.powi(2)));
+        + frac(2, 3).expect("nonzero")
+            * m
+            * (xxd.powi(2)
+                + yyd.powi(2)
+                + (xx * xxd + yy * yyd).powi(2) / (l.powi(2) - xx.powi(2) - yy.powi(2)));
     let mut out = Vec::with_capacity(8);
     for i in 0..4 {
         out.push(time_derivative(partial(t, qd[i])).expect("no inputs in T"));
@@ -54,7 +63,11 @@ fn engine(c: &mut Criterion) {
     group.bench_function("warm", |b| b.iter(|| black_box(derive())));
     group.finish();
     let terms = derive();
-    println!("result: {} terms, {} distinct nodes", terms.len(), dag_size(&terms));
+    println!(
+        "result: {} terms, {} distinct nodes",
+        terms.len(),
+        dag_size(&terms)
+    );
 }
 
 criterion_group!(benches, engine);

@@ -35,7 +35,10 @@ impl<F: FnMut(Symbol) -> Result<Expr, DiffError>> Differentiator<F> {
             &Node::Num(_) => zero(),
             &Node::Sym(s) => (self.leaf)(s)?,
             Node::Add(ts) => {
-                let parts = ts.iter().map(|&t| self.d(t)).collect::<Result<Vec<_>, _>>()?;
+                let parts = ts
+                    .iter()
+                    .map(|&t| self.d(t))
+                    .collect::<Result<Vec<_>, _>>()?;
                 sum(parts)
             }
             Node::Mul(fs) => {
@@ -45,7 +48,11 @@ impl<F: FnMut(Symbol) -> Result<Expr, DiffError>> Differentiator<F> {
                     if di.is_zero() {
                         continue;
                     }
-                    let others = fs.iter().enumerate().filter(|&(j, _)| j != i).map(|(_, &f)| f);
+                    let others = fs
+                        .iter()
+                        .enumerate()
+                        .filter(|&(j, _)| j != i)
+                        .map(|(_, &f)| f);
                     terms.push(product(others.chain([di])));
                 }
                 sum(terms)
@@ -86,7 +93,10 @@ impl<F: FnMut(Symbol) -> Result<Expr, DiffError>> Differentiator<F> {
                 } else {
                     // d atan2(y, x) = (x dy - y dx) / (x^2 + y^2)
                     let r2 = sum([x.powi(2), y.powi(2)]);
-                    product([sum([product([x, dy]), product([int(-1), y, dx])]), r2.recip()])
+                    product([
+                        sum([product([x, dy]), product([int(-1), y, dx])]),
+                        r2.recip(),
+                    ])
                 }
             }
         };
@@ -97,7 +107,10 @@ impl<F: FnMut(Symbol) -> Result<Expr, DiffError>> Differentiator<F> {
 
 /// The partial derivative `d e / d s`, every other symbol held fixed.
 pub fn partial(e: Expr, s: Symbol) -> Expr {
-    let mut d = Differentiator { leaf: |x: Symbol| Ok(if x == s { one() } else { zero() }), memo: FxHashMap::default() };
+    let mut d = Differentiator {
+        leaf: |x: Symbol| Ok(if x == s { one() } else { zero() }),
+        memo: FxHashMap::default(),
+    };
     match d.d(e) {
         Ok(r) => r,
         Err(_) => unreachable!("partial derivatives of symbols never fail"),
@@ -111,16 +124,28 @@ pub fn time_derivative(e: Expr) -> Result<Expr, DiffError> {
     let leaf = |s: Symbol| match s.kind() {
         SymbolKind::Parameter | SymbolKind::Free => Ok(zero()),
         SymbolKind::Time => Ok(one()),
-        SymbolKind::Coordinate { .. } => s
-            .derivative()
-            .map(Symbol::expr)
-            .ok_or(DiffError::NoTimeDerivative { name: s.name(), what: "it is already an acceleration" }),
-        SymbolKind::Input => Err(DiffError::NoTimeDerivative { name: s.name(), what: "it is an input" }),
-        SymbolKind::Disturbance => {
-            Err(DiffError::NoTimeDerivative { name: s.name(), what: "it is a disturbance channel" })
+        SymbolKind::Coordinate { .. } => {
+            s.derivative()
+                .map(Symbol::expr)
+                .ok_or(DiffError::NoTimeDerivative {
+                    name: s.name(),
+                    what: "it is already an acceleration",
+                })
         }
+        SymbolKind::Input => Err(DiffError::NoTimeDerivative {
+            name: s.name(),
+            what: "it is an input",
+        }),
+        SymbolKind::Disturbance => Err(DiffError::NoTimeDerivative {
+            name: s.name(),
+            what: "it is a disturbance channel",
+        }),
     };
-    Differentiator { leaf, memo: FxHashMap::default() }.d(e)
+    Differentiator {
+        leaf,
+        memo: FxHashMap::default(),
+    }
+    .d(e)
 }
 
 /// The gradient of `e` with respect to each of `wrt`, sharing no work between entries (each partial

@@ -14,7 +14,10 @@ pub enum EvalError {
 }
 
 /// Evaluates `roots` with the symbol values given by `value`, sharing common subexpressions.
-pub fn eval_many(roots: &[Expr], value: &dyn Fn(Symbol) -> Option<f64>) -> Result<Vec<f64>, EvalError> {
+pub fn eval_many(
+    roots: &[Expr],
+    value: &dyn Fn(Symbol) -> Option<f64>,
+) -> Result<Vec<f64>, EvalError> {
     let mut vals: FxHashMap<Expr, f64> = FxHashMap::default();
     for e in post_order(roots) {
         // The caller's `value` runs outside the arena's borrow: it may build expressions.
@@ -37,7 +40,9 @@ pub fn eval_many(roots: &[Expr], value: &dyn Fn(Symbol) -> Option<f64>) -> Resul
 
 fn power(b: f64, x: f64, exact: Option<crate::Rational>) -> f64 {
     match exact {
-        Some(r) if r.is_integer() && r.numer().abs() <= i32::MAX as i128 => b.powi(r.numer() as i32),
+        Some(r) if r.is_integer() && r.numer().abs() <= i32::MAX as i128 => {
+            b.powi(r.numer() as i32)
+        }
         Some(r) if r == crate::Rational::HALF => b.sqrt(),
         _ => b.powf(x),
     }

@@ -83,7 +83,9 @@ fn is_expandable_factor(f: Expr) -> bool {
         Node::Add(_) => true,
         Node::Pow(b, x) => {
             is_sum(*b)
-                && x.as_num().and_then(Rational::as_integer).is_some_and(|n| (2..=MAX_EXPANDED_POWER).contains(&n))
+                && x.as_num()
+                    .and_then(Rational::as_integer)
+                    .is_some_and(|n| (2..=MAX_EXPANDED_POWER).contains(&n))
         }
         _ => false,
     })
@@ -149,14 +151,25 @@ pub fn polynomial_coefficients(e: Expr, var: Symbol) -> Result<Vec<Expr>, PolyEr
             };
             match power {
                 Some(k) if k >= 0 => {
-                    let total = u128::try_from(k).unwrap_or(0).saturating_add(degree as u128);
+                    let total = u128::try_from(k)
+                        .unwrap_or(0)
+                        .saturating_add(degree as u128);
                     if total > MAX_POLYNOMIAL_DEGREE as u128 {
-                        return Err(PolyError::DegreeTooHigh { term: term.to_string(), var: var.name(), degree: total });
+                        return Err(PolyError::DegreeTooHigh {
+                            term: term.to_string(),
+                            var: var.name(),
+                            degree: total,
+                        });
                     }
                     degree = total as usize;
                 }
                 _ if !depends_on(f, var) => rest.push(f),
-                _ => return Err(PolyError::NotPolynomial { term: term.to_string(), var: var.name() }),
+                _ => {
+                    return Err(PolyError::NotPolynomial {
+                        term: term.to_string(),
+                        var: var.name(),
+                    });
+                }
             }
         }
         if by_degree.len() <= degree {
@@ -168,7 +181,12 @@ pub fn polynomial_coefficients(e: Expr, var: Symbol) -> Result<Vec<Expr>, PolyEr
 }
 
 /// The exact definite integral of `e`, a polynomial in `var`, from `lower` to `upper`.
-pub fn integrate_polynomial(e: Expr, var: Symbol, lower: Expr, upper: Expr) -> Result<Expr, PolyError> {
+pub fn integrate_polynomial(
+    e: Expr,
+    var: Symbol,
+    lower: Expr,
+    upper: Expr,
+) -> Result<Expr, PolyError> {
     let coefficients = polynomial_coefficients(e, var)?;
     let mut terms = Vec::with_capacity(coefficients.len());
     for (k, c) in coefficients.into_iter().enumerate() {

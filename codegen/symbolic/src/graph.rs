@@ -140,8 +140,14 @@ impl Arena {
             return id;
         }
         let id = u32::try_from(self.symbols.len()).expect("more than 2^32 symbols");
-        self.symbols.push(SymbolData { name: name.to_string(), kind });
-        self.symbol_index.entry(kind).or_default().insert(name.to_string(), id);
+        self.symbols.push(SymbolData {
+            name: name.to_string(),
+            kind,
+        });
+        self.symbol_index
+            .entry(kind)
+            .or_default()
+            .insert(name.to_string(), id);
         id
     }
 }
@@ -190,7 +196,10 @@ impl Expr {
     }
 
     fn from_id(id: u32) -> Expr {
-        Expr { id, _not_send: PhantomData }
+        Expr {
+            id,
+            _not_send: PhantomData,
+        }
     }
 
     /// The node behind this handle (a clone: nodes are small, children are handles).
@@ -257,7 +266,10 @@ impl Symbol {
     /// The symbol with this name and kind, created on first use.
     pub fn new(name: &str, kind: SymbolKind) -> Symbol {
         let id = ARENA.with(|a| a.borrow_mut().symbol(name, kind));
-        Symbol { id, _not_send: PhantomData }
+        Symbol {
+            id,
+            _not_send: PhantomData,
+        }
     }
 
     /// A model parameter.
@@ -317,14 +329,19 @@ impl Symbol {
         ARENA.with(|a| {
             let mut a = a.borrow_mut();
             let data = &a.symbols[self.id as usize];
-            let SymbolKind::Coordinate { order } = data.kind else { return None };
+            let SymbolKind::Coordinate { order } = data.kind else {
+                return None;
+            };
             let target = f(order)?;
             if target == order {
                 return Some(self);
             }
             let name = data.name.clone();
             let id = a.symbol(&name, SymbolKind::Coordinate { order: target });
-            Some(Symbol { id, _not_send: PhantomData })
+            Some(Symbol {
+                id,
+                _not_send: PhantomData,
+            })
         })
     }
 

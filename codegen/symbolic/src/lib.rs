@@ -28,7 +28,9 @@ mod subs;
 
 pub use diff::{DiffError, gradient, partial, time_derivative};
 pub use eval::{EvalError, eval, eval_many};
-pub use expand::{MAX_POLYNOMIAL_DEGREE, PolyError, expand, integrate_polynomial, polynomial_coefficients};
+pub use expand::{
+    MAX_POLYNOMIAL_DEGREE, PolyError, expand, integrate_polynomial, polynomial_coefficients,
+};
 pub use graph::{Expr, Func, Node, Symbol, SymbolKind};
 pub use ops::{atan2, call, frac, int, neg, num, one, pow, powi, product, recip, sqrt, sum, zero};
 pub use print::symbol_text;

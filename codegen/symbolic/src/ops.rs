@@ -71,6 +71,52 @@ pub(crate) fn coefficient(t: Expr) -> Rational {
     })
 }
 
+/// An insertion-ordered map from expressions, searched linearly while small: most sums and
+/// products have a handful of operands, where a hash map's allocation and hashing cost more than
+/// the scan.
+struct Collector<V> {
+    items: Vec<(Expr, V)>,
+    index: Option<FxHashMap<Expr, usize>>,
+}
+
+impl<V> Collector<V> {
+    const LINEAR: usize = 12;
+
+    fn new() -> Self {
+        Collector {
+            items: Vec::new(),
+            index: None,
+        }
+    }
+
+    fn get_mut(&mut self, k: Expr) -> Option<&mut V> {
+        let i = match &self.index {
+            Some(m) => m.get(&k).copied(),
+            None => self.items.iter().position(|(e, _)| *e == k),
+        }?;
+        Some(&mut self.items[i].1)
+    }
+
+    fn insert_new(&mut self, k: Expr, v: V) {
+        self.items.push((k, v));
+        match &mut self.index {
+            Some(m) => {
+                m.insert(k, self.items.len() - 1);
+            }
+            None if self.items.len() > Self::LINEAR => {
+                self.index = Some(
+                    self.items
+                        .iter()
+                        .enumerate()
+                        .map(|(i, (e, _))| (*e, i))
+                        .collect(),
+                );
+            }
+            None => {}
+        }
+    }
+}
+
 /// `c * rest` for a `rest` that carries no coefficient of its own.
 fn scaled(c: Rational, rest: Expr) -> Expr {
     if c.is_one() {
@@ -94,8 +140,7 @@ fn scaled(c: Rational, rest: Expr) -> Expr {
 pub fn sum(terms: impl IntoIterator<Item = Expr>) -> Expr {
     let mut constant = Rational::ZERO;
     let mut unfolded: Vec<Expr> = Vec::new();
-    let mut coefficients: FxHashMap<Expr, Rational> = FxHashMap::default();
-    let mut order: Vec<Expr> = Vec::new();
+    let mut coefficients: Collector<Rational> = Collector::new();
     let mut stack: Vec<Expr> = terms.into_iter().collect();
     while let Some(t) = stack.pop() {
         // Nested sums are flattened in place, without cloning their operand lists.
@@ -115,24 +160,30 @@ pub fn sum(terms: impl IntoIterator<Item = Expr>) -> Expr {
             },
             Some(None) => {
                 let (c, rest) = split_coefficient(t);
-                match coefficients.get_mut(&rest) {
+                match coefficients.get_mut(rest) {
                     Some(acc) => match acc.checked_add(c) {
                         Some(s) => *acc = s,
                         None => unfolded.push(t),
                     },
-                    None => {
-                        coefficients.insert(rest, c);
-                        order.push(rest);
-                    }
+                    None => coefficients.insert_new(rest, c),
                 }
             }
         }
     }
-    let mut out: Vec<(Expr, Rational)> = order
-        .into_iter()
-        .map(|rest| (rest, coefficients[&rest]))
-        .filter(|(_, c)| !c.is_zero())
-        .collect();
+    let mut out: Vec<(Expr, Rational)> = coefficients.items;
+    out.retain(|(_, c)| !c.is_zero());
+    let is_sum = |e: Expr| e.peek(|n| matches!(n, Node::Add(_)));
+    if out.iter().any(|&(rest, c)| c.is_one() && is_sum(rest)) {
+        // A multiple of a sum collected to coefficient one (`2 (a - 1) - (a - 1)`): that sum is
+        // now a plain term and must be flattened into this one, its terms collected with the others.
+        let mut terms: Vec<Expr> = Vec::with_capacity(out.len() + unfolded.len() + 1);
+        if !constant.is_zero() {
+            terms.push(num(constant));
+        }
+        terms.extend(unfolded);
+        terms.extend(out.into_iter().map(|(rest, c)| scaled(c, rest)));
+        return sum(terms);
+    }
     out.sort_by(|a, b| cmp_exprs(a.0, b.0).then(a.1.cmp(&b.1)));
     let mut list: Vec<Expr> = Vec::with_capacity(out.len() + 1);
     if !constant.is_zero() {
@@ -152,8 +203,8 @@ pub fn sum(terms: impl IntoIterator<Item = Expr>) -> Expr {
 pub fn product(factors: impl IntoIterator<Item = Expr>) -> Expr {
     let mut coeff = Rational::ONE;
     let mut unfolded: Vec<Expr> = Vec::new();
-    let mut exponents: FxHashMap<Expr, Vec<Expr>> = FxHashMap::default();
-    let mut order: Vec<Expr> = Vec::new();
+    // Per base: its first exponent, and any further ones (rarely more than one).
+    let mut exponents: Collector<(Expr, Vec<Expr>)> = Collector::new();
     let mut stack: Vec<Expr> = factors.into_iter().collect();
     while let Some(f) = stack.pop() {
         enum Factor {
@@ -185,19 +236,19 @@ pub fn product(factors: impl IntoIterator<Item = Expr>) -> Expr {
             }
             Factor::Power(b, e) => (b, e.unwrap_or_else(one)),
         };
-        match exponents.get_mut(&base) {
-            Some(list) => list.push(exponent),
-            None => {
-                exponents.insert(base, vec![exponent]);
-                order.push(base);
-            }
+        match exponents.get_mut(base) {
+            Some((_, more)) => more.push(exponent),
+            None => exponents.insert_new(base, (exponent, Vec::new())),
         }
     }
-    let mut out: Vec<Expr> = Vec::with_capacity(order.len());
+    let mut out: Vec<Expr> = Vec::with_capacity(exponents.items.len());
     let mut redistribute = false;
-    for base in order {
-        let list = &exponents[&base];
-        let p = if list.len() == 1 { pow(base, list[0]) } else { pow(base, sum(list.iter().copied())) };
+    for (base, (first, more)) in exponents.items {
+        let p = if more.is_empty() {
+            pow(base, first)
+        } else {
+            pow(base, sum(std::iter::once(first).chain(more)))
+        };
         enum Power {
             Num(Rational),
             SameBase,
@@ -372,7 +423,10 @@ fn perfect_power(m: i128) -> (i128, u32) {
         return (m, 1);
     }
     let bits = 127 - m.leading_zeros();
-    (2..=bits).rev().find_map(|k| Rational::int(m).exact_root(k).map(|c| (c.numer(), k))).unwrap_or((m, 1))
+    (2..=bits)
+        .rev()
+        .find_map(|k| Rational::int(m).exact_root(k).map(|c| (c.numer(), k)))
+        .unwrap_or((m, 1))
 }
 
 /// `base ^ n` for an integer `n`.

@@ -31,7 +31,9 @@ fn cmp_symbols_in(v: &View<'_>, a: Symbol, b: Symbol) -> Ordering {
     }
     let ((na, ka), (nb, kb)) = (v.symbol(a), v.symbol(b));
     let (ka, kb) = (kind_rank(ka), kind_rank(kb));
-    ka.0.cmp(&kb.0).then_with(|| na.cmp(nb)).then(ka.1.cmp(&kb.1))
+    ka.0.cmp(&kb.0)
+        .then_with(|| na.cmp(nb))
+        .then(ka.1.cmp(&kb.1))
 }
 
 fn node_rank(n: &Node) -> u8 {
@@ -69,7 +71,9 @@ fn cmp_in(v: &View<'_>, a: Expr, b: Expr) -> Ordering {
     match (na, nb) {
         (Node::Num(x), Node::Num(y)) => x.cmp(y),
         (Node::Sym(x), Node::Sym(y)) => cmp_symbols_in(v, *x, *y),
-        (Node::Pow(b1, e1), Node::Pow(b2, e2)) => cmp_in(v, *b1, *b2).then_with(|| cmp_in(v, *e1, *e2)),
+        (Node::Pow(b1, e1), Node::Pow(b2, e2)) => {
+            cmp_in(v, *b1, *b2).then_with(|| cmp_in(v, *e1, *e2))
+        }
         (Node::Mul(x), Node::Mul(y)) | (Node::Add(x), Node::Add(y)) => {
             for (p, q) in x.iter().zip(y.iter()) {
                 let c = cmp_in(v, *p, *q);
@@ -80,7 +84,9 @@ fn cmp_in(v: &View<'_>, a: Expr, b: Expr) -> Ordering {
             x.len().cmp(&y.len())
         }
         (Node::Call(f, x), Node::Call(g, y)) => f.cmp(g).then_with(|| cmp_in(v, *x, *y)),
-        (Node::Atan2(y1, x1), Node::Atan2(y2, x2)) => cmp_in(v, *y1, *y2).then_with(|| cmp_in(v, *x1, *x2)),
+        (Node::Atan2(y1, x1), Node::Atan2(y2, x2)) => {
+            cmp_in(v, *y1, *y2).then_with(|| cmp_in(v, *x1, *x2))
+        }
         _ => unreachable!("nodes of equal rank have the same variant"),
     }
 }

@@ -67,7 +67,10 @@ fn fraction_parts(factors: &[Expr]) -> (Rational, Vec<Expr>, Vec<Expr>) {
             Node::Num(r) => coeff = r,
             Node::Pow(b, x) if x.as_num().is_some_and(Rational::is_negative) => {
                 let r = x.as_num().unwrap_or(Rational::ONE);
-                down.push(crate::ops::pow(b, crate::ops::num(r.checked_neg().unwrap_or(r))));
+                down.push(crate::ops::pow(
+                    b,
+                    crate::ops::num(r.checked_neg().unwrap_or(r)),
+                ));
             }
             _ => up.push(f),
         }
@@ -138,7 +141,7 @@ fn write_expr(out: &mut String, e: Expr) {
                 write_prec(out, t, if i == 0 { SUM } else { PRODUCT });
             }
         }
-        Node::Mul(fs) => write_product(out, &fs),
+        Node::Mul(fs) => write_product(out, fs),
         &Node::Pow(b, x) => match x.as_num() {
             Some(r) if r == Rational::HALF => {
                 out.push_str("sqrt(");

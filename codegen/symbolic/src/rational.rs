@@ -16,6 +16,15 @@ pub struct Rational {
 /// The gcd of `|a|` and `|b|`, in `u128` because `|i128::MIN|` does not fit an `i128`.
 fn gcd(a: i128, b: i128) -> u128 {
     let (mut a, mut b) = (a.unsigned_abs(), b.unsigned_abs());
+    // 128-bit division is a library call; nearly every constant of a model fits 64 bits.
+    if let (Ok(mut x), Ok(mut y)) = (u64::try_from(a), u64::try_from(b)) {
+        while y != 0 {
+            let r = x % y;
+            x = y;
+            y = r;
+        }
+        return u128::from(x);
+    }
     while b != 0 {
         let r = a % b;
         a = b;
@@ -54,6 +63,9 @@ impl Rational {
     pub fn new(num: i128, den: i128) -> Option<Rational> {
         if den == 0 {
             return None;
+        }
+        if den == 1 {
+            return Some(Rational { num, den });
         }
         let (mut n, mut d) = match gcd_i(num, den) {
             Some(g) => (num / g, den / g),
@@ -109,6 +121,9 @@ impl Rational {
 
     /// Sum, `None` on overflow.
     pub fn checked_add(self, o: Rational) -> Option<Rational> {
+        if self.den == 1 && o.den == 1 {
+            return Some(Rational::int(self.num.checked_add(o.num)?));
+        }
         let g = gcd_i(self.den, o.den)?;
         let l = (self.den / g).checked_mul(o.den)?;
         let a = self.num.checked_mul(l / self.den)?;
@@ -118,6 +133,9 @@ impl Rational {
 
     /// Product, `None` on overflow.
     pub fn checked_mul(self, o: Rational) -> Option<Rational> {
+        if self.den == 1 && o.den == 1 {
+            return Some(Rational::int(self.num.checked_mul(o.num)?));
+        }
         let g1 = gcd_i(self.num, o.den)?.max(1);
         let g2 = gcd_i(o.num, self.den)?.max(1);
         let n = (self.num / g1).checked_mul(o.num / g2)?;
@@ -127,7 +145,10 @@ impl Rational {
 
     /// Negation, `None` on overflow.
     pub fn checked_neg(self) -> Option<Rational> {
-        Some(Rational { num: self.num.checked_neg()?, den: self.den })
+        Some(Rational {
+            num: self.num.checked_neg()?,
+            den: self.den,
+        })
     }
 
     /// Reciprocal; `None` for zero.
@@ -161,7 +182,10 @@ impl Rational {
         if self.num < 0 || q == 0 {
             return None;
         }
-        Some(Rational { num: int_root(self.num, q)?, den: int_root(self.den, q)? })
+        Some(Rational {
+            num: int_root(self.num, q)?,
+            den: int_root(self.den, q)?,
+        })
     }
 
     /// The nearest `f64`.
@@ -271,7 +295,10 @@ mod tests {
         let b = Rational::new(1, 3).unwrap();
         assert_eq!(a.checked_add(b), Rational::new(-1, 6));
         assert_eq!(a.checked_mul(b), Rational::new(-1, 6));
-        assert_eq!(Rational::new(4, 9).unwrap().exact_root(2), Rational::new(2, 3));
+        assert_eq!(
+            Rational::new(4, 9).unwrap().exact_root(2),
+            Rational::new(2, 3)
+        );
         assert_eq!(Rational::int(2).exact_root(2), None);
         assert_eq!(Rational::int(2).checked_powi(-3), Rational::new(1, 8));
         assert_eq!(Rational::int(i128::MAX).checked_add(Rational::ONE), None);
@@ -288,15 +315,30 @@ mod tests {
         assert_eq!(min.checked_neg(), None);
         assert_eq!(min.recip(), None);
         assert_eq!(Rational::int(-2).checked_powi(127), Some(min));
-        assert_eq!(min.checked_mul(Rational::new(1, 3).unwrap()), Rational::new(i128::MIN, 3));
+        assert_eq!(
+            min.checked_mul(Rational::new(1, 3).unwrap()),
+            Rational::new(i128::MIN, 3)
+        );
         assert_eq!(min.checked_add(min), None);
-        assert_eq!(Rational::int(i128::MAX).exact_root(1), Some(Rational::int(i128::MAX)));
+        assert_eq!(
+            Rational::int(i128::MAX).exact_root(1),
+            Some(Rational::int(i128::MAX))
+        );
         assert_eq!(Rational::int(i128::MAX).exact_root(2), None);
         let big = 10_000_000_000_000_000_019i128;
-        assert_eq!(Rational::int(big * big).exact_root(2), Some(Rational::int(big)));
+        assert_eq!(
+            Rational::int(big * big).exact_root(2),
+            Some(Rational::int(big))
+        );
         assert_eq!(Rational::int(big * big - 1).exact_root(2), None);
-        assert_eq!(Rational::int(1 << 126).exact_root(126), Some(Rational::int(2)));
-        assert_eq!(Rational::int(3i128.pow(80)).exact_root(80), Some(Rational::int(3)));
+        assert_eq!(
+            Rational::int(1 << 126).exact_root(126),
+            Some(Rational::int(2))
+        );
+        assert_eq!(
+            Rational::int(3i128.pow(80)).exact_root(80),
+            Some(Rational::int(3))
+        );
         assert_eq!(Rational::from_decimal_str("1e-2147483648"), None);
         assert_eq!(Rational::from_decimal_str("1e2147483647"), None);
     }

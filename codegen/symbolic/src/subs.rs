@@ -11,7 +11,11 @@ use crate::ops::{atan2, call, pow, product, sum};
 /// Rebuilds `e` bottom-up with `f` applied to every node after its children were rebuilt; `f`
 /// returns `None` to keep the rebuilt node. Memoized, so shared subexpressions are visited once.
 pub fn rewrite(e: Expr, f: &mut impl FnMut(Expr) -> Option<Expr>) -> Expr {
-    fn go(e: Expr, f: &mut impl FnMut(Expr) -> Option<Expr>, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
+    fn go(
+        e: Expr,
+        f: &mut impl FnMut(Expr) -> Option<Expr>,
+        memo: &mut FxHashMap<Expr, Expr>,
+    ) -> Expr {
         if let Some(&r) = memo.get(&e) {
             return r;
         }
@@ -72,7 +76,13 @@ pub fn post_order(roots: &[Expr]) -> Vec<Expr> {
         }
         stack.push((e, true));
         let children = children(e);
-        stack.extend(children.into_iter().rev().filter(|c| !seen.contains(c)).map(|c| (c, false)));
+        stack.extend(
+            children
+                .into_iter()
+                .rev()
+                .filter(|c| !seen.contains(c))
+                .map(|c| (c, false)),
+        );
     }
     out
 }
@@ -89,7 +99,10 @@ pub fn children(e: Expr) -> Vec<Expr> {
 
 /// The symbols `e` depends on, in canonical symbol order.
 pub fn free_symbols(e: Expr) -> Vec<Symbol> {
-    let set: BTreeSet<Symbol> = post_order(&[e]).into_iter().filter_map(Expr::as_symbol).collect();
+    let set: BTreeSet<Symbol> = post_order(&[e])
+        .into_iter()
+        .filter_map(Expr::as_symbol)
+        .collect();
     let mut v: Vec<Symbol> = set.into_iter().collect();
     v.sort_by(|a, b| crate::order::cmp_symbols(*a, *b));
     v
@@ -97,7 +110,9 @@ pub fn free_symbols(e: Expr) -> Vec<Symbol> {
 
 /// Whether `e` depends on `s`.
 pub fn depends_on(e: Expr, s: Symbol) -> bool {
-    post_order(&[e]).into_iter().any(|x| x.as_symbol() == Some(s))
+    post_order(&[e])
+        .into_iter()
+        .any(|x| x.as_symbol() == Some(s))
 }
 
 /// The number of distinct nodes reachable from `roots` (the size of the shared DAG).

@@ -95,6 +95,8 @@ fn like_terms_are_collected() {
 }
 
 #[test]
+// The point is that the engine folds what clippy sees as a constant expression.
+#[allow(clippy::erasing_op, clippy::identity_op)]
 fn zero_annihilates() {
     let x = sym("x");
     assert_eq!(0 * x, int(0));
@@ -112,8 +114,14 @@ fn time_derivatives_of_coordinates() {
     let qdd = qd.derivative().unwrap();
     assert_eq!(time_derivative(q.expr()).unwrap(), qd.expr());
     assert_eq!(time_derivative(qd.expr()).unwrap(), qdd.expr());
-    assert_eq!(time_derivative(q.expr().sin()).unwrap().to_string(), "der(q) * cos(q)");
-    assert!(matches!(time_derivative(qdd.expr()), Err(DiffError::NoTimeDerivative { .. })));
+    assert_eq!(
+        time_derivative(q.expr().sin()).unwrap().to_string(),
+        "der(q) * cos(q)"
+    );
+    assert!(matches!(
+        time_derivative(qdd.expr()),
+        Err(DiffError::NoTimeDerivative { .. })
+    ));
     assert!(time_derivative(Symbol::input("F").expr()).is_err());
     assert_eq!(time_derivative(Symbol::time().expr()).unwrap(), int(1));
     assert_eq!(time_derivative(sym("m")).unwrap(), int(0));
@@ -206,7 +214,10 @@ fn numeric_radicals_have_a_normal_form() {
     assert_eq!(r, sqrt(int(2)) / 2);
     assert_eq!((r * r) * r, r.powi(3));
     assert_eq!(r.powi(-3), ((r * r) * r).recip());
-    assert_eq!(frac(1, 4).unwrap().pow(frac(-3, 4).unwrap()), 2 * sqrt(int(2)));
+    assert_eq!(
+        frac(1, 4).unwrap().pow(frac(-3, 4).unwrap()),
+        2 * sqrt(int(2))
+    );
 }
 
 /// `substitute` re-applied the map to rebuilt nodes, so `{q: sqrt(a), a: 0}` turned `q^2` into
@@ -221,7 +232,22 @@ fn substitution_is_simultaneous() {
     let mut swap = FxHashMap::default();
     swap.insert(q, a.expr());
     swap.insert(a, q.expr());
-    assert_eq!(substitute(q.expr() - 2 * a.expr(), &swap), a.expr() - 2 * q.expr());
+    assert_eq!(
+        substitute(q.expr() - 2 * a.expr(), &swap),
+        a.expr() - 2 * q.expr()
+    );
+}
+
+/// `2 (a - 1) - (a - 1)` collected to the sum `a - 1` with coefficient one, which was then left
+/// nested inside the outer sum.
+#[test]
+fn collected_sums_are_flattened() {
+    let a = sym("a");
+    let s = a - 1;
+    let e: Expr = 2 * s - s - 1;
+    assert_eq!(e, a - 2);
+    assert_eq!(e.to_string(), "-2 + a");
+    assert_eq!(-s + (2 * s - 1), a - 2);
 }
 
 /// A huge degree made `polynomial_coefficients` allocate a dense vector of that length.
@@ -229,7 +255,10 @@ fn substitution_is_simultaneous() {
 fn huge_degrees_are_an_error() {
     let s = Symbol::free("s");
     let e = s.expr().powi(1_000_000_000_000) + 1;
-    assert!(matches!(polynomial_coefficients(e, s), Err(PolyError::DegreeTooHigh { .. })));
+    assert!(matches!(
+        polynomial_coefficients(e, s),
+        Err(PolyError::DegreeTooHigh { .. })
+    ));
     let e = s.expr().powi(3) * Symbol::parameter("c").expr() + 1;
     assert_eq!(polynomial_coefficients(e, s).unwrap().len(), 4);
 }

@@ -5,22 +5,30 @@
 mod common;
 
 use common::{
-    Approx, Domain, NVARS, Rng, Tree, U, Vars, build, build_shuffled, close, engine_approx, eval_at, naive,
-    positive_point, signed_point, tree,
+    Approx, Domain, NVARS, Rng, Tree, U, Vars, build, build_shuffled, close, engine_approx,
+    eval_at, naive, positive_point, signed_point, tree, tree_with_repeats,
 };
 use proptest::prelude::*;
 use proptest::test_runner::Config;
 use rustc_hash::FxHashMap;
 use symbolic::order::cmp_exprs;
 use symbolic::{
-    Expr, Node, Symbol, dag_size, depends_on, expand, integrate_polynomial, partial, polynomial_coefficients,
-    post_order, rewrite, substitute, time_derivative,
+    Expr, Node, Symbol, dag_size, depends_on, expand, integrate_polynomial, partial,
+    polynomial_coefficients, post_order, rewrite, substitute, time_derivative,
 };
 
 /// `cases` per property, or `SYMBOLIC_PROPTEST_CASES` for a longer hunt.
 fn config(cases: u32) -> Config {
-    let cases = std::env::var("SYMBOLIC_PROPTEST_CASES").ok().and_then(|c| c.parse().ok()).unwrap_or(cases);
-    Config { cases, max_global_rejects: 1_000_000, failure_persistence: None, ..Config::default() }
+    let cases = std::env::var("SYMBOLIC_PROPTEST_CASES")
+        .ok()
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(cases);
+    Config {
+        cases,
+        max_global_rejects: 1_000_000,
+        failure_persistence: None,
+        ..Config::default()
+    }
 }
 
 /// Checks the invariants documented at `Node` on every node reachable from `e`, and that rebuilding
@@ -31,24 +39,43 @@ fn assert_canonical(e: Expr) -> Result<(), TestCaseError> {
             Node::Add(ts) => {
                 prop_assert!(ts.len() >= 2, "short sum {}", n);
                 let nums = ts.iter().filter(|t| t.as_num().is_some()).count();
-                prop_assert!(nums == 0 || (nums == 1 && ts[0].as_num().is_some()), "constants in {}", n);
-                let rests: Vec<Expr> =
-                    ts.iter().filter(|t| t.as_num().is_none()).map(|&t| split_coefficient(t).1).collect();
+                prop_assert!(
+                    nums == 0 || (nums == 1 && ts[0].as_num().is_some()),
+                    "constants in {}",
+                    n
+                );
+                let rests: Vec<Expr> = ts
+                    .iter()
+                    .filter(|t| t.as_num().is_none())
+                    .map(|&t| split_coefficient(t).1)
+                    .collect();
                 for t in ts.iter() {
                     prop_assert!(!matches!(t.node(), Node::Add(_)), "nested sum in {}", n);
                 }
                 for w in rests.windows(2) {
-                    prop_assert!(cmp_exprs(w[0], w[1]).is_lt(), "unsorted or uncollected terms in {}", n);
+                    prop_assert!(
+                        cmp_exprs(w[0], w[1]).is_lt(),
+                        "unsorted or uncollected terms in {}",
+                        n
+                    );
                 }
             }
             Node::Mul(fs) => {
                 prop_assert!(fs.len() >= 2, "short product {}", n);
                 let nums = fs.iter().filter(|t| t.as_num().is_some()).count();
-                prop_assert!(nums == 0 || (nums == 1 && fs[0].as_num().is_some()), "constants in {}", n);
+                prop_assert!(
+                    nums == 0 || (nums == 1 && fs[0].as_num().is_some()),
+                    "constants in {}",
+                    n
+                );
                 if let Some(c) = fs[0].as_num() {
                     prop_assert!(!c.is_zero() && !c.is_one(), "trivial coefficient in {}", n);
                 }
-                let rest: Vec<Expr> = fs.iter().copied().filter(|t| t.as_num().is_none()).collect();
+                let rest: Vec<Expr> = fs
+                    .iter()
+                    .copied()
+                    .filter(|t| t.as_num().is_none())
+                    .collect();
                 for t in &rest {
                     prop_assert!(!matches!(t.node(), Node::Mul(_)), "nested product in {}", n);
                 }
@@ -61,7 +88,11 @@ fn assert_canonical(e: Expr) -> Result<(), TestCaseError> {
                 prop_assert_eq!(bases.len(), rest.len(), "uncollected powers in {}", n);
             }
             Node::Pow(b, x) => {
-                prop_assert!(!x.is_zero() && !x.is_one() && !b.is_one(), "trivial power {}", n);
+                prop_assert!(
+                    !x.is_zero() && !x.is_one() && !b.is_one(),
+                    "trivial power {}",
+                    n
+                );
             }
             _ => {}
         }
@@ -104,8 +135,36 @@ fn check_value(t: &Tree, points: &[[f64; NVARS]]) -> Result<(), TestCaseError> {
     let env = vars.env(&p, [0.0, 0.0]);
     let got = eval_at(e, &env);
     let got_err = engine_approx(e, &env).map_or(f64::INFINITY, |a| a.err);
-    prop_assert!(got.is_finite(), "engine gives {} for {} = {}, naive {:?}", got, t_str(t), e, want);
-    prop_assert!(close(got, &want, got_err), "{} = {}: engine {} naive {:?} (engine err {})", t_str(t), e, got, want, got_err);
+    prop_assert!(
+        got.is_finite(),
+        "engine gives {} for {} = {}, naive {:?}",
+        got,
+        t_str(t),
+        e,
+        want
+    );
+    prop_assert!(
+        close(got, &want, got_err),
+        "{} = {}: engine {} naive {:?} (engine err {})",
+        t_str(t),
+        e,
+        got,
+        want,
+        got_err
+    );
+    Ok(())
+}
+
+fn check_build_order(t: &Tree, seed: u64) -> Result<(), TestCaseError> {
+    let vars = Vars::new();
+    let e = build(t, &vars);
+    assert_canonical(e)?;
+    let mut rng = Rng(seed);
+    for _ in 0..3 {
+        let f = build_shuffled(t, &vars, &mut rng);
+        prop_assert_eq!(f.to_string(), e.to_string());
+        prop_assert_eq!(f, e);
+    }
     Ok(())
 }
 
@@ -123,7 +182,12 @@ fn derivative_fd(f: impl Fn(f64) -> Option<Approx>, h: f64) -> Option<(f64, f64,
     Some((d1 + (d1 - d2) / 3.0, (d1 - d2).abs(), rounding))
 }
 
-fn check_derivative(d: Expr, env: &FxHashMap<Symbol, f64>, fd: (f64, f64, f64), what: &str) -> Result<(), TestCaseError> {
+fn check_derivative(
+    d: Expr,
+    env: &FxHashMap<Symbol, f64>,
+    fd: (f64, f64, f64),
+    what: &str,
+) -> Result<(), TestCaseError> {
     let (est, trunc, rounding) = fd;
     // Near a singularity the finite difference itself is unreliable: not a test of the engine.
     if trunc > 1e-4 * (1.0 + est.abs()) || rounding > 1e-6 * (1.0 + est.abs()) {
@@ -132,7 +196,15 @@ fn check_derivative(d: Expr, env: &FxHashMap<Symbol, f64>, fd: (f64, f64, f64), 
     let got = eval_at(d, env);
     let got_err = engine_approx(d, env).map_or(f64::INFINITY, |a| a.err);
     let tol = 1e-5 * (1.0 + est.abs()) + trunc + 10.0 * rounding + 1e4 * got_err;
-    prop_assert!((got - est).abs() <= tol, "{}: engine {} = {}, finite difference {} (tol {})", what, d, got, est, tol);
+    prop_assert!(
+        (got - est).abs() <= tol,
+        "{}: engine {} = {}, finite difference {} (tol {})",
+        what,
+        d,
+        got,
+        est,
+        tol
+    );
     Ok(())
 }
 
@@ -174,7 +246,8 @@ enum Poly {
 }
 
 fn poly() -> impl Strategy<Value = Poly> {
-    let leaf = prop_oneof![2 => tree(Domain::Positive, 2, 6).prop_map(Poly::Coef), 2 => Just(Poly::S)];
+    let leaf =
+        prop_oneof![2 => tree(Domain::Positive, 2, 6).prop_map(Poly::Coef), 2 => Just(Poly::S)];
     leaf.prop_recursive(4, 16, 2, |inner| {
         prop_oneof![
             3 => (inner.clone(), inner.clone()).prop_map(|(a, b)| Poly::Add(Box::new(a), Box::new(b))),
@@ -274,15 +347,21 @@ proptest! {
     /// gives the identical handle and text.
     #[test]
     fn build_order_is_irrelevant(t in tree(Domain::Positive, 5, 28), seed in any::<u64>()) {
-        let vars = Vars::new();
-        let e = build(&t, &vars);
-        let mut rng = Rng(seed);
-        for _ in 0..3 {
-            let f = build_shuffled(&t, &vars, &mut rng);
-            prop_assert_eq!(f.to_string(), e.to_string());
-            prop_assert_eq!(f, e);
-        }
+        check_build_order(&t, seed)?;
     }
+
+    /// The same for trees with repeated subtrees, which is where like terms and like powers meet.
+    #[test]
+    fn build_order_is_irrelevant_with_repeats(t in tree_with_repeats(Domain::Positive), seed in any::<u64>()) {
+        check_build_order(&t, seed)?;
+    }
+
+    /// Simplification preserves value on trees with repeated subtrees.
+    #[test]
+    fn simplification_preserves_value_with_repeats(t in tree_with_repeats(Domain::Positive), points in proptest::collection::vec(positive_point(), 4)) {
+        check_value(&t, &points)?;
+    }
+
 
     /// `expand` preserves value, is idempotent and keeps the canonical form.
     #[test]
@@ -424,8 +503,29 @@ proptest! {
 /// Trees with extreme constants and exponents, for the no-panic property.
 fn wild_tree() -> impl Strategy<Value = Tree> {
     let num = prop_oneof![
-        (any::<i64>(), any::<i64>().prop_filter("nonzero", |q| *q != 0)).prop_map(|(p, q)| Tree::Num(p, q)),
-        (prop_oneof![Just(i64::MIN), Just(i64::MAX), Just(0), Just(-1), Just(1), Just(2), Just(-2)], prop_oneof![Just(1i64), Just(-1), Just(i64::MIN), Just(i64::MAX), Just(3)])
+        (
+            any::<i64>(),
+            any::<i64>().prop_filter("nonzero", |q| *q != 0)
+        )
+            .prop_map(|(p, q)| Tree::Num(p, q)),
+        (
+            prop_oneof![
+                Just(i64::MIN),
+                Just(i64::MAX),
+                Just(0),
+                Just(-1),
+                Just(1),
+                Just(2),
+                Just(-2)
+            ],
+            prop_oneof![
+                Just(1i64),
+                Just(-1),
+                Just(i64::MIN),
+                Just(i64::MAX),
+                Just(3)
+            ]
+        )
             .prop_map(|(p, q)| Tree::Num(p, q)),
     ];
     let leaf = prop_oneof![2 => num, 2 => (0..NVARS).prop_map(Tree::Var)];

@@ -63,7 +63,12 @@ impl Vars {
 
     /// The evaluation environment with `vals` for the variables (and `acc` for accelerations).
     pub fn env(&self, vals: &[f64; NVARS], acc: [f64; 2]) -> FxHashMap<Symbol, f64> {
-        let mut m: FxHashMap<Symbol, f64> = self.syms.iter().copied().zip(vals.iter().copied()).collect();
+        let mut m: FxHashMap<Symbol, f64> = self
+            .syms
+            .iter()
+            .copied()
+            .zip(vals.iter().copied())
+            .collect();
         m.insert(self.acc[0], acc[0]);
         m.insert(self.acc[1], acc[1]);
         m
@@ -86,30 +91,106 @@ pub fn number() -> impl Strategy<Value = Tree> {
 
 /// A random tree over `NVARS` variables.
 pub fn tree(domain: Domain, depth: u32, size: u32) -> impl Strategy<Value = Tree> {
-    let leaf = prop_oneof![2 => number(), 3 => (0..NVARS).prop_map(Tree::Var)];
+    tree_over(domain, depth, size, NVARS)
+}
+
+/// A random tree whose subtrees repeat: a skeleton over `NVARS + 3` leaves, the last three
+/// replaced by subtrees from a small shared pool. Repeated subexpressions are the common case in
+/// mechanics (`sqrt(L^2 - X^2)` everywhere) and what exercises the collection of like terms and
+/// powers.
+pub fn tree_with_repeats(domain: Domain) -> impl Strategy<Value = Tree> {
+    (
+        tree_over(domain, 4, 16, NVARS + 3),
+        proptest::collection::vec(tree(domain, 2, 5), 3),
+    )
+        .prop_map(|(skeleton, pool)| splice(&skeleton, &pool))
+}
+
+fn splice(t: &Tree, pool: &[Tree]) -> Tree {
+    let s = |a: &Tree| Box::new(splice(a, pool));
+    match t {
+        Tree::Var(i) if *i >= NVARS => pool[*i - NVARS].clone(),
+        Tree::Num(..) | Tree::Var(_) => t.clone(),
+        Tree::Add(a, b) => Tree::Add(s(a), s(b)),
+        Tree::Sub(a, b) => Tree::Sub(s(a), s(b)),
+        Tree::Mul(a, b) => Tree::Mul(s(a), s(b)),
+        Tree::Div(a, b) => Tree::Div(s(a), s(b)),
+        Tree::Pow(a, n) => Tree::Pow(s(a), *n),
+        Tree::Root(a, p, q) => Tree::Root(s(a), *p, *q),
+        Tree::PowT(a, b) => Tree::PowT(s(a), s(b)),
+        Tree::Sqrt(a) => Tree::Sqrt(s(a)),
+        Tree::Sin(a) => Tree::Sin(s(a)),
+        Tree::Cos(a) => Tree::Cos(s(a)),
+        Tree::Tan(a) => Tree::Tan(s(a)),
+        Tree::Exp(a) => Tree::Exp(s(a)),
+        Tree::Ln(a) => Tree::Ln(s(a)),
+        Tree::Atan2(a, b) => Tree::Atan2(s(a), s(b)),
+        Tree::Neg(a) => Tree::Neg(s(a)),
+    }
+}
+
+fn tree_over(domain: Domain, depth: u32, size: u32, leaves: usize) -> impl Strategy<Value = Tree> {
+    let leaf = prop_oneof![2 => number(), 3 => (0..leaves).prop_map(Tree::Var)];
     leaf.prop_recursive(depth, size, 2, move |inner| {
         let b = |t: Tree| Box::new(t);
         let mut ops: Vec<(u32, BoxedStrategy<Tree>)> = vec![
-            (5, (inner.clone(), inner.clone()).prop_map(move |(x, y)| Tree::Add(b(x), b(y))).boxed()),
-            (3, (inner.clone(), inner.clone()).prop_map(move |(x, y)| Tree::Sub(b(x), b(y))).boxed()),
-            (5, (inner.clone(), inner.clone()).prop_map(move |(x, y)| Tree::Mul(b(x), b(y))).boxed()),
-            (2, (inner.clone(), inner.clone()).prop_map(move |(x, y)| Tree::Div(b(x), b(y))).boxed()),
-            (3, (inner.clone(), -3i32..=4).prop_map(move |(x, n)| Tree::Pow(b(x), n)).boxed()),
+            (
+                5,
+                (inner.clone(), inner.clone())
+                    .prop_map(move |(x, y)| Tree::Add(b(x), b(y)))
+                    .boxed(),
+            ),
+            (
+                3,
+                (inner.clone(), inner.clone())
+                    .prop_map(move |(x, y)| Tree::Sub(b(x), b(y)))
+                    .boxed(),
+            ),
+            (
+                5,
+                (inner.clone(), inner.clone())
+                    .prop_map(move |(x, y)| Tree::Mul(b(x), b(y)))
+                    .boxed(),
+            ),
+            (
+                2,
+                (inner.clone(), inner.clone())
+                    .prop_map(move |(x, y)| Tree::Div(b(x), b(y)))
+                    .boxed(),
+            ),
+            (
+                3,
+                (inner.clone(), -3i32..=4)
+                    .prop_map(move |(x, n)| Tree::Pow(b(x), n))
+                    .boxed(),
+            ),
             (1, inner.clone().prop_map(move |x| Tree::Neg(b(x))).boxed()),
             (1, inner.clone().prop_map(move |x| Tree::Sin(b(x))).boxed()),
             (1, inner.clone().prop_map(move |x| Tree::Cos(b(x))).boxed()),
             (1, inner.clone().prop_map(move |x| Tree::Tan(b(x))).boxed()),
             (1, inner.clone().prop_map(move |x| Tree::Exp(b(x))).boxed()),
-            (1, (inner.clone(), inner.clone()).prop_map(move |(x, y)| Tree::Atan2(b(x), b(y))).boxed()),
+            (
+                1,
+                (inner.clone(), inner.clone())
+                    .prop_map(move |(x, y)| Tree::Atan2(b(x), b(y)))
+                    .boxed(),
+            ),
         ];
         if domain == Domain::Positive {
             ops.push((2, inner.clone().prop_map(move |x| Tree::Sqrt(b(x))).boxed()));
             ops.push((1, inner.clone().prop_map(move |x| Tree::Ln(b(x))).boxed()));
             ops.push((
                 1,
-                (inner.clone(), -5i64..=5, 1i64..=4).prop_map(move |(x, p, q)| Tree::Root(b(x), p, q)).boxed(),
+                (inner.clone(), -5i64..=5, 1i64..=4)
+                    .prop_map(move |(x, p, q)| Tree::Root(b(x), p, q))
+                    .boxed(),
             ));
-            ops.push((1, (inner.clone(), inner.clone()).prop_map(move |(x, y)| Tree::PowT(b(x), b(y))).boxed()));
+            ops.push((
+                1,
+                (inner.clone(), inner.clone())
+                    .prop_map(move |(x, y)| Tree::PowT(b(x), b(y)))
+                    .boxed(),
+            ));
         }
         proptest::strategy::Union::new_weighted(ops)
     })
@@ -122,7 +203,9 @@ pub fn positive_point() -> impl Strategy<Value = [f64; NVARS]> {
 
 /// Variable values in `±[0.3, 2]`.
 pub fn signed_point() -> impl Strategy<Value = [f64; NVARS]> {
-    proptest::array::uniform6((0.3f64..2.0, any::<bool>()).prop_map(|(x, s)| if s { -x } else { x }))
+    proptest::array::uniform6(
+        (0.3f64..2.0, any::<bool>()).prop_map(|(x, s)| if s { -x } else { x }),
+    )
 }
 
 /// A value with a first-order bound on its absolute rounding error.
@@ -144,18 +227,31 @@ pub fn naive(t: &Tree, x: &[f64; NVARS]) -> Option<Approx> {
     let r = match t {
         Tree::Num(p, q) => {
             let v = *p as f64 / *q as f64;
-            Approx { v, err: v.abs() * U }
+            Approx {
+                v,
+                err: v.abs() * U,
+            }
         }
         Tree::Var(i) => Approx { v: x[*i], err: 0.0 },
         Tree::Add(a, b) | Tree::Sub(a, b) => {
             let (a, b) = (naive(a, x)?, naive(b, x)?);
-            let v = if matches!(t, Tree::Add(..)) { a.v + b.v } else { a.v - b.v };
-            Approx { v, err: a.err + b.err + v.abs() * U }
+            let v = if matches!(t, Tree::Add(..)) {
+                a.v + b.v
+            } else {
+                a.v - b.v
+            };
+            Approx {
+                v,
+                err: a.err + b.err + v.abs() * U,
+            }
         }
         Tree::Mul(a, b) => {
             let (a, b) = (naive(a, x)?, naive(b, x)?);
             let v = a.v * b.v;
-            Approx { v, err: a.v.abs() * b.err + b.v.abs() * a.err + v.abs() * U }
+            Approx {
+                v,
+                err: a.v.abs() * b.err + b.v.abs() * a.err + v.abs() * U,
+            }
         }
         Tree::Div(a, b) => {
             let (a, b) = (naive(a, x)?, naive(b, x)?);
@@ -163,7 +259,10 @@ pub fn naive(t: &Tree, x: &[f64; NVARS]) -> Option<Approx> {
                 return None;
             }
             let v = a.v / b.v;
-            Approx { v, err: (a.err + v.abs() * b.err) / b.v.abs() + v.abs() * U }
+            Approx {
+                v,
+                err: (a.err + v.abs() * b.err) / b.v.abs() + v.abs() * U,
+            }
         }
         Tree::Pow(a, n) => {
             let a = naive(a, x)?;
@@ -171,8 +270,15 @@ pub fn naive(t: &Tree, x: &[f64; NVARS]) -> Option<Approx> {
                 return None;
             }
             let v = a.v.powi(*n);
-            let d = if *n == 0 { 0.0 } else { (*n as f64 * a.v.powi(*n - 1)).abs() };
-            Approx { v, err: d * a.err + v.abs() * U * 4.0 }
+            let d = if *n == 0 {
+                0.0
+            } else {
+                (*n as f64 * a.v.powi(*n - 1)).abs()
+            };
+            Approx {
+                v,
+                err: d * a.err + v.abs() * U * 4.0,
+            }
         }
         Tree::Root(a, p, q) => {
             let a = naive(a, x)?;
@@ -181,7 +287,10 @@ pub fn naive(t: &Tree, x: &[f64; NVARS]) -> Option<Approx> {
             }
             let r = *p as f64 / *q as f64;
             let v = a.v.powf(r);
-            Approx { v, err: (r * v / a.v).abs() * a.err + 4.0 * v.abs() * U }
+            Approx {
+                v,
+                err: (r * v / a.v).abs() * a.err + 4.0 * v.abs() * U,
+            }
         }
         Tree::PowT(a, e) => {
             let (a, e) = (naive(a, x)?, naive(e, x)?);
@@ -189,7 +298,12 @@ pub fn naive(t: &Tree, x: &[f64; NVARS]) -> Option<Approx> {
                 return None;
             }
             let v = a.v.powf(e.v);
-            Approx { v, err: (e.v * v / a.v).abs() * a.err + (v * a.v.ln()).abs() * e.err + 4.0 * v.abs() * U }
+            Approx {
+                v,
+                err: (e.v * v / a.v).abs() * a.err
+                    + (v * a.v.ln()).abs() * e.err
+                    + 4.0 * v.abs() * U,
+            }
         }
         Tree::Sqrt(a) => {
             let a = naive(a, x)?;
@@ -197,7 +311,10 @@ pub fn naive(t: &Tree, x: &[f64; NVARS]) -> Option<Approx> {
                 return None;
             }
             let v = a.v.sqrt();
-            Approx { v, err: a.err / (2.0 * v) + v * U }
+            Approx {
+                v,
+                err: a.err / (2.0 * v) + v * U,
+            }
         }
         Tree::Ln(a) => {
             let a = naive(a, x)?;
@@ -205,15 +322,24 @@ pub fn naive(t: &Tree, x: &[f64; NVARS]) -> Option<Approx> {
                 return None;
             }
             let v = a.v.ln();
-            Approx { v, err: a.err / a.v + v.abs() * U + U }
+            Approx {
+                v,
+                err: a.err / a.v + v.abs() * U + U,
+            }
         }
         Tree::Sin(a) => {
             let a = naive(a, x)?;
-            Approx { v: a.v.sin(), err: a.v.cos().abs() * a.err + U }
+            Approx {
+                v: a.v.sin(),
+                err: a.v.cos().abs() * a.err + U,
+            }
         }
         Tree::Cos(a) => {
             let a = naive(a, x)?;
-            Approx { v: a.v.cos(), err: a.v.sin().abs() * a.err + U }
+            Approx {
+                v: a.v.cos(),
+                err: a.v.sin().abs() * a.err + U,
+            }
         }
         Tree::Tan(a) => {
             let a = naive(a, x)?;
@@ -221,7 +347,10 @@ pub fn naive(t: &Tree, x: &[f64; NVARS]) -> Option<Approx> {
             if a.v.cos().abs() < 1e-3 {
                 return None;
             }
-            Approx { v, err: (1.0 + v * v) * a.err + v.abs() * U + U }
+            Approx {
+                v,
+                err: (1.0 + v * v) * a.err + v.abs() * U + U,
+            }
         }
         Tree::Exp(a) => {
             let a = naive(a, x)?;
@@ -229,7 +358,10 @@ pub fn naive(t: &Tree, x: &[f64; NVARS]) -> Option<Approx> {
                 return None;
             }
             let v = a.v.exp();
-            Approx { v, err: v * a.err + v * U * (1.0 + a.v.abs()) }
+            Approx {
+                v,
+                err: v * a.err + v * U * (1.0 + a.v.abs()),
+            }
         }
         Tree::Atan2(y, xx) => {
             let (y, xx) = (naive(y, x)?, naive(xx, x)?);
@@ -242,11 +374,17 @@ pub fn naive(t: &Tree, x: &[f64; NVARS]) -> Option<Approx> {
                 return None;
             }
             let v = y.v.atan2(xx.v);
-            Approx { v, err: (xx.v.abs() * y.err + y.v.abs() * xx.err) / r2 + v.abs() * U + U }
+            Approx {
+                v,
+                err: (xx.v.abs() * y.err + y.v.abs() * xx.err) / r2 + v.abs() * U + U,
+            }
         }
         Tree::Neg(a) => {
             let a = naive(a, x)?;
-            Approx { v: -a.v, err: a.err }
+            Approx {
+                v: -a.v,
+                err: a.err,
+            }
         }
     };
     (r.v.is_finite() && r.v.abs() < HUGE && r.err.is_finite()).then_some(r)
@@ -408,8 +546,9 @@ pub fn build_shuffled(t: &Tree, vars: &Vars, rng: &mut Rng) -> Expr {
         Tree::Pow(a, n) => build_shuffled(a, vars, rng).powi(*n as i64),
         Tree::Root(a, p, q) if *p != 0 && p.abs() <= 8 && rng.coin() => {
             // a^(p/q) as |p| copies of a^(1/q), multiplied (and inverted for p < 0).
-            let copies: Vec<Expr> =
-                (0..p.abs()).map(|_| build_shuffled(a, vars, rng).pow(frac(1, *q).unwrap())).collect();
+            let copies: Vec<Expr> = (0..p.abs())
+                .map(|_| build_shuffled(a, vars, rng).pow(frac(1, *q).unwrap()))
+                .collect();
             let m = associate(copies, rng, false);
             if *p < 0 { recip(m) } else { m }
         }
@@ -437,19 +576,34 @@ pub fn engine_approx(e: Expr, env: &FxHashMap<Symbol, f64>) -> Option<Approx> {
     let mut vals: FxHashMap<Expr, Approx> = FxHashMap::default();
     for n in post_order(&[e]) {
         let a = match n.node() {
-            Node::Num(r) => Approx { v: r.to_f64(), err: r.to_f64().abs() * U },
-            Node::Sym(s) => Approx { v: env[&s], err: 0.0 },
+            Node::Num(r) => Approx {
+                v: r.to_f64(),
+                err: r.to_f64().abs() * U,
+            },
+            Node::Sym(s) => Approx {
+                v: env[&s],
+                err: 0.0,
+            },
             Node::Add(ts) => {
                 let v: f64 = ts.iter().map(|t| vals[t].v).sum();
-                let err: f64 = ts.iter().map(|t| vals[t].err).sum::<f64>() + ts.len() as f64 * U * v.abs();
+                let err: f64 =
+                    ts.iter().map(|t| vals[t].err).sum::<f64>() + ts.len() as f64 * U * v.abs();
                 let mag: f64 = ts.iter().map(|t| vals[t].v.abs()).sum();
-                Approx { v, err: err + ts.len() as f64 * U * mag }
+                Approx {
+                    v,
+                    err: err + ts.len() as f64 * U * mag,
+                }
             }
             Node::Mul(fs) => {
                 let v: f64 = fs.iter().map(|f| vals[f].v).product();
                 let mut err = fs.len() as f64 * U * v.abs();
                 for (i, f) in fs.iter().enumerate() {
-                    let others: f64 = fs.iter().enumerate().filter(|&(j, _)| j != i).map(|(_, g)| vals[g].v).product();
+                    let others: f64 = fs
+                        .iter()
+                        .enumerate()
+                        .filter(|&(j, _)| j != i)
+                        .map(|(_, g)| vals[g].v)
+                        .product();
                     err += others.abs() * vals[f].err;
                 }
                 Approx { v, err }
@@ -459,8 +613,15 @@ pub fn engine_approx(e: Expr, env: &FxHashMap<Symbol, f64>) -> Option<Approx> {
                 let (b, x) = (vals[&b], vals[&x]);
                 let v = b.v.powf(x.v);
                 let db = (x.v * b.v.powf(x.v - 1.0)).abs();
-                let dx = if !exact_exponent && x.err > 0.0 { (v * b.v.abs().ln()).abs() * x.err } else { 0.0 };
-                Approx { v, err: db * b.err + dx + 4.0 * U * v.abs() }
+                let dx = if !exact_exponent && x.err > 0.0 {
+                    (v * b.v.abs().ln()).abs() * x.err
+                } else {
+                    0.0
+                };
+                Approx {
+                    v,
+                    err: db * b.err + dx + 4.0 * U * v.abs(),
+                }
             }
             Node::Call(f, x) => {
                 let x = vals[&x];
@@ -472,13 +633,19 @@ pub fn engine_approx(e: Expr, env: &FxHashMap<Symbol, f64>) -> Option<Approx> {
                     symbolic::Func::Exp => v,
                     symbolic::Func::Ln => 1.0 / x.v,
                 };
-                Approx { v, err: d.abs() * x.err + 2.0 * U * (v.abs() + 1.0) }
+                Approx {
+                    v,
+                    err: d.abs() * x.err + 2.0 * U * (v.abs() + 1.0),
+                }
             }
             Node::Atan2(y, x) => {
                 let (y, x) = (vals[&y], vals[&x]);
                 let r2 = y.v * y.v + x.v * x.v;
                 let v = y.v.atan2(x.v);
-                Approx { v, err: (x.v.abs() * y.err + y.v.abs() * x.err) / r2 + U * (v.abs() + 1.0) }
+                Approx {
+                    v,
+                    err: (x.v.abs() * y.err + y.v.abs() * x.err) / r2 + U * (v.abs() + 1.0),
+                }
             }
         };
         if !a.v.is_finite() {
