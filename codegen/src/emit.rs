@@ -68,24 +68,16 @@ impl Output {
         }
     }
 
-    fn value(&self, em: &Emitter) -> TokenStream {
+    fn value(&self, em: &Emitter) -> syn::Expr {
         match self {
             Output::Scalar(e) => em.expr(*e),
-            Output::Vector(v) => {
-                let xs = v.iter().map(|&e| em.expr(e));
-                quote!([#(#xs),*])
-            }
-            Output::Matrix(m) => {
-                let rows = m.iter().map(|r| {
-                    let xs = r.iter().map(|&e| em.expr(e));
-                    quote!([#(#xs),*])
-                });
-                quote!([#(#rows),*])
-            }
-            Output::Tuple(t) => {
-                let xs = t.iter().map(|o| o.value(em));
-                quote!((#(#xs),*))
-            }
+            Output::Vector(v) => ast::array(v.iter().map(|&e| em.expr(e)).collect()),
+            Output::Matrix(m) => ast::array(
+                m.iter()
+                    .map(|r| ast::array(r.iter().map(|&e| em.expr(e)).collect()))
+                    .collect(),
+            ),
+            Output::Tuple(t) => ast::tuple(t.iter().map(|o| o.value(em)).collect()),
         }
     }
 }
@@ -217,14 +209,128 @@ pub fn doc_attrs(text: &str) -> TokenStream {
     quote!(#(#[doc = #lines])*)
 }
 
-fn float(r: Rational) -> TokenStream {
-    let lit = |n: i128| Literal::f64_unsuffixed(n as f64);
+/// Builders of Rust syntax trees: the emitter makes `syn` nodes directly, so that the formatter
+/// gets its tree without a round trip through tokens and a parse (most of emission's time otherwise).
+mod ast {
+    use proc_macro2::{Ident, Literal};
+    use syn::{BinOp, Expr, UnOp};
+
+    pub fn lit(l: Literal) -> Expr {
+        Expr::Lit(syn::ExprLit {
+            attrs: Vec::new(),
+            lit: syn::Lit::new(l),
+        })
+    }
+
+    pub fn var(id: Ident) -> Expr {
+        Expr::Path(syn::ExprPath {
+            attrs: Vec::new(),
+            qself: None,
+            path: id.into(),
+        })
+    }
+
+    pub fn binary(left: Expr, op: char, right: Expr) -> Expr {
+        let op = match op {
+            '+' => BinOp::Add(Default::default()),
+            '-' => BinOp::Sub(Default::default()),
+            '*' => BinOp::Mul(Default::default()),
+            '/' => BinOp::Div(Default::default()),
+            _ => BinOp::Gt(Default::default()),
+        };
+        Expr::Binary(syn::ExprBinary {
+            attrs: Vec::new(),
+            left: Box::new(left),
+            op,
+            right: Box::new(right),
+        })
+    }
+
+    pub fn neg(x: Expr) -> Expr {
+        Expr::Unary(syn::ExprUnary {
+            attrs: Vec::new(),
+            op: UnOp::Neg(Default::default()),
+            expr: Box::new(x),
+        })
+    }
+
+    pub fn paren(x: Expr) -> Expr {
+        Expr::Paren(syn::ExprParen {
+            attrs: Vec::new(),
+            paren_token: Default::default(),
+            expr: Box::new(x),
+        })
+    }
+
+    pub fn method(receiver: Expr, name: &str, args: Vec<Expr>) -> Expr {
+        Expr::MethodCall(syn::ExprMethodCall {
+            attrs: Vec::new(),
+            receiver: Box::new(receiver),
+            dot_token: Default::default(),
+            method: super::ident(name),
+            turbofish: None,
+            paren_token: Default::default(),
+            args: args.into_iter().collect(),
+        })
+    }
+
+    pub fn array(elems: Vec<Expr>) -> Expr {
+        Expr::Array(syn::ExprArray {
+            attrs: Vec::new(),
+            bracket_token: Default::default(),
+            elems: elems.into_iter().collect(),
+        })
+    }
+
+    pub fn tuple(elems: Vec<Expr>) -> Expr {
+        let mut p: syn::punctuated::Punctuated<Expr, syn::Token![,]> = elems.into_iter().collect();
+        if p.len() == 1 {
+            p.push_punct(Default::default());
+        }
+        Expr::Tuple(syn::ExprTuple {
+            attrs: Vec::new(),
+            paren_token: Default::default(),
+            elems: p,
+        })
+    }
+
+    pub fn call(func: Expr, args: Vec<Expr>) -> Expr {
+        Expr::Call(syn::ExprCall {
+            attrs: Vec::new(),
+            func: Box::new(func),
+            paren_token: Default::default(),
+            args: args.into_iter().collect(),
+        })
+    }
+
+    pub fn let_stmt(name: Ident, value: Expr) -> syn::Stmt {
+        syn::Stmt::Local(syn::Local {
+            attrs: Vec::new(),
+            let_token: Default::default(),
+            modifiers: Default::default(),
+            pat: syn::Pat::Ident(syn::PatIdent {
+                attrs: Vec::new(),
+                by_ref: None,
+                mutability: None,
+                ident: name,
+                subpat: None,
+            }),
+            init: Some(syn::LocalInit {
+                eq_token: Default::default(),
+                expr: Box::new(value),
+                diverge: None,
+            }),
+            semi_token: Default::default(),
+        })
+    }
+}
+
+fn float(r: Rational) -> syn::Expr {
+    let lit = |n: i128| ast::lit(Literal::f64_unsuffixed(n as f64));
     if r.is_integer() {
-        let l = lit(r.numer());
-        quote!(#l)
+        lit(r.numer())
     } else {
-        let (n, d) = (lit(r.numer()), lit(r.denom()));
-        quote!((#n / #d))
+        ast::paren(ast::binary(lit(r.numer()), '/', lit(r.denom())))
     }
 }
 
@@ -234,117 +340,103 @@ const UNARY: u8 = 3;
 const POSTFIX: u8 = 4;
 
 impl Emitter {
-    fn expr(&self, e: Expr) -> TokenStream {
+    fn expr(&self, e: Expr) -> syn::Expr {
         self.at(e, 0)
     }
 
-    /// Tokens for `e` in a context that needs at least precedence `min`.
-    fn at(&self, e: Expr, min: u8) -> TokenStream {
-        let (tokens, prec) = self.raw(e);
-        if prec < min {
-            quote!((#tokens))
-        } else {
-            tokens
-        }
+    /// The syntax of `e` in a context that needs at least precedence `min`.
+    fn at(&self, e: Expr, min: u8) -> syn::Expr {
+        let (x, prec) = self.raw(e);
+        if prec < min { ast::paren(x) } else { x }
     }
 
-    fn raw(&self, e: Expr) -> (TokenStream, u8) {
+    fn raw(&self, e: Expr) -> (syn::Expr, u8) {
         if let Some(name) = self.names.get(&e) {
-            return (quote!(#name), POSTFIX);
+            return (ast::var(name.clone()), POSTFIX);
         }
         match e.node() {
             Node::Num(r) => {
                 if r.is_negative() {
-                    let t = float(r.checked_neg().unwrap_or(r));
-                    (quote!(-#t), UNARY)
+                    (ast::neg(float(r.checked_neg().unwrap_or(r))), UNARY)
                 } else {
                     (float(r), POSTFIX)
                 }
             }
-            Node::Sym(s) => {
-                let id = self.symbol(s);
-                (quote!(#id), POSTFIX)
-            }
+            Node::Sym(s) => (ast::var(self.symbol(s)), POSTFIX),
             Node::Add(ts) => {
-                let mut out = TokenStream::new();
-                for (i, &t) in ts.iter().enumerate() {
+                let mut acc: Option<syn::Expr> = None;
+                for &t in ts.iter() {
                     let c = coefficient(t);
-                    if i == 0 {
-                        out.extend(self.at(t, SUM));
-                    } else if c.is_negative() && !self.names.contains_key(&t) {
-                        let pos = self.at(-t, PRODUCT);
-                        out.extend(quote!(- #pos));
-                    } else {
-                        let x = self.at(t, PRODUCT);
-                        out.extend(quote!(+ #x));
-                    }
+                    acc = Some(match acc {
+                        None => self.at(t, SUM),
+                        Some(left) if c.is_negative() && !self.names.contains_key(&t) => {
+                            ast::binary(left, '-', self.at(-t, PRODUCT))
+                        }
+                        Some(left) => ast::binary(left, '+', self.at(t, PRODUCT)),
+                    });
                 }
-                (out, SUM)
+                (acc.unwrap_or_else(|| float(Rational::ZERO)), SUM)
             }
             Node::Mul(fs) => self.product(&fs),
             Node::Pow(b, x) => match x.as_num() {
                 Some(r) if r.is_negative() => self.product(&[e]),
                 Some(r) => (self.positive_power(b, r), POSTFIX),
-                None => {
-                    let (bt, xt) = (self.receiver(b), self.expr(x));
-                    (quote!(#bt.powf(#xt)), POSTFIX)
-                }
+                None => (
+                    ast::method(self.receiver(b), "powf", vec![self.expr(x)]),
+                    POSTFIX,
+                ),
             },
             Node::Call(f, x) => {
-                let xt = self.receiver(x);
-                let m = ident(match f {
+                let name = match f {
                     Func::Sin => "sin",
                     Func::Cos => "cos",
                     Func::Tan => "tan",
                     Func::Exp => "exp",
                     Func::Ln => "ln",
-                });
-                (quote!(#xt.#m()), POSTFIX)
+                };
+                (ast::method(self.receiver(x), name, Vec::new()), POSTFIX)
             }
-            Node::Atan2(y, x) => {
-                let (yt, xt) = (self.receiver(y), self.expr(x));
-                (quote!(#yt.atan2(#xt)), POSTFIX)
-            }
+            Node::Atan2(y, x) => (
+                ast::method(self.receiver(y), "atan2", vec![self.expr(x)]),
+                POSTFIX,
+            ),
         }
     }
 
     /// A method-call receiver: a bare literal needs its type (`2.0_f64.sqrt()`).
-    fn receiver(&self, b: Expr) -> TokenStream {
+    fn receiver(&self, b: Expr) -> syn::Expr {
         match b.as_num() {
-            Some(r) if !self.names.contains_key(&b) => {
-                let n = Literal::f64_suffixed(r.to_f64());
-                quote!(#n)
-            }
+            Some(r) if !self.names.contains_key(&b) => ast::lit(Literal::f64_suffixed(r.to_f64())),
             _ => self.at(b, POSTFIX),
         }
     }
 
-    fn positive_power(&self, b: Expr, r: Rational) -> TokenStream {
-        let bt = self.receiver(b);
+    fn positive_power(&self, b: Expr, r: Rational) -> syn::Expr {
+        let powi = |x: syn::Expr, n: i128| {
+            ast::method(x, "powi", vec![ast::lit(Literal::i32_unsuffixed(n as i32))])
+        };
         if let Some(n) = r.as_integer() {
-            let n = Literal::i32_unsuffixed(n as i32);
-            return quote!(#bt.powi(#n));
+            return powi(self.receiver(b), n);
         }
         if r.denom() == 2 {
             // Through the square root's own node, so that `h^3` and `1 / h` share one `sqrt`.
             let root = symbolic::sqrt(b);
             if r.numer() == 1 && !self.names.contains_key(&root) {
-                return quote!(#bt.sqrt());
+                return ast::method(self.receiver(b), "sqrt", Vec::new());
             }
             let rt = self.at(root, POSTFIX);
-            if r.numer() == 1 {
-                return rt;
-            }
-            let n = Literal::i32_unsuffixed(r.numer() as i32);
-            return quote!(#rt.powi(#n));
+            return if r.numer() == 1 {
+                rt
+            } else {
+                powi(rt, r.numer())
+            };
         }
-        let x = float(r);
-        quote!(#bt.powf(#x))
+        ast::method(self.receiver(b), "powf", vec![float(r)])
     }
 
-    fn product(&self, fs: &[Expr]) -> (TokenStream, u8) {
+    fn product(&self, fs: &[Expr]) -> (syn::Expr, u8) {
         let mut coeff = Rational::ONE;
-        let (mut up, mut down): (Vec<TokenStream>, Vec<TokenStream>) = (Vec::new(), Vec::new());
+        let (mut up, mut down): (Vec<syn::Expr>, Vec<syn::Expr>) = (Vec::new(), Vec::new());
         for &f in fs {
             if let Some(r) = f.as_num() {
                 coeff = r;
@@ -377,42 +469,30 @@ impl Emitter {
         if c.denom() != 1 {
             up.insert(0, float(c));
         } else if c.numer() != 1 {
-            let n = Literal::f64_unsuffixed(c.numer() as f64);
-            up.insert(0, quote!(#n));
+            up.insert(0, ast::lit(Literal::f64_unsuffixed(c.numer() as f64)));
         }
         let num = if up.is_empty() {
-            quote!(1.0)
+            ast::lit(Literal::f64_unsuffixed(1.0))
         } else {
-            join_star(&up)
+            join_star(up)
         };
         let body = match down.len() {
             0 => num,
-            1 => {
-                let d = &down[0];
-                quote!(#num / #d)
-            }
-            _ => {
-                let dens = join_star(&down);
-                quote!(#num / (#dens))
-            }
+            1 => ast::binary(num, '/', down.pop().unwrap_or_else(|| float(Rational::ONE))),
+            _ => ast::binary(num, '/', ast::paren(join_star(down))),
         };
         if negative {
-            (quote!(-(#body)), UNARY)
+            (ast::neg(ast::paren(body)), UNARY)
         } else {
             (body, PRODUCT)
         }
     }
 }
 
-fn join_star(xs: &[TokenStream]) -> TokenStream {
-    let mut out = TokenStream::new();
-    for (i, x) in xs.iter().enumerate() {
-        if i > 0 {
-            out.extend(quote!(*));
-        }
-        out.extend(x.clone());
-    }
-    out
+fn join_star(xs: Vec<syn::Expr>) -> syn::Expr {
+    let mut it = xs.into_iter();
+    let first = it.next().unwrap_or_else(|| float(Rational::ONE));
+    it.fold(first, |acc, x| ast::binary(acc, '*', x))
 }
 
 /// The numeric coefficient of a term (`-3 x y` has -3).
@@ -428,7 +508,10 @@ fn coefficient(t: Expr) -> Rational {
 /// from the node `sqrt(b)`, so that all powers of one square root share it.
 fn emit_children(e: Expr) -> Vec<Expr> {
     let half_power = e.with_node(|n| match n {
-        Node::Pow(b, x) => x.as_num().filter(|r| r.denom() == 2 && *r != Rational::HALF).map(|_| *b),
+        Node::Pow(b, x) => x
+            .as_num()
+            .filter(|r| r.denom() == 2 && *r != Rational::HALF)
+            .map(|_| *b),
         _ => None,
     });
     match half_power {
@@ -460,7 +543,10 @@ fn unvisited_post_order(root: Expr, visited: &mut FxHashSet<Expr>) -> Vec<Expr> 
 fn use_counts(roots: &[Expr]) -> FxHashMap<Expr, usize> {
     let mut counts: FxHashMap<Expr, usize> = FxHashMap::default();
     let mut visited = FxHashSet::default();
-    let all: Vec<Expr> = roots.iter().flat_map(|&r| unvisited_post_order(r, &mut visited)).collect();
+    let all: Vec<Expr> = roots
+        .iter()
+        .flat_map(|&r| unvisited_post_order(r, &mut visited))
+        .collect();
     for e in all {
         for c in emit_children(e) {
             *counts.entry(c).or_default() += 1;
@@ -484,7 +570,7 @@ fn worth_binding(e: Expr) -> bool {
 }
 
 /// Emits one function; returns its tokens and its operation counts.
-pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (TokenStream, OpStats) {
+pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (syn::ItemFn, OpStats) {
     let output = spec.output.map(&mut crate::simplify::for_emission);
     let mut outputs = Vec::new();
     output.flatten(&mut outputs);
@@ -508,43 +594,42 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (TokenStream, 
     mentioned.sort_by(|a, b| symbolic::order::cmp_symbols(*a, *b));
     mentioned.dedup();
     let mut em = Emitter::new(&mentioned);
-    let mut body = TokenStream::new();
+    let mut body: Vec<syn::Stmt> = Vec::new();
     let mut emitted: FxHashSet<Expr> = FxHashSet::default();
     let mut next = 1usize;
     let mut stats = OpStats {
         function: spec.name.to_string(),
         ..OpStats::default()
     };
-    let all_nodes = post_order(&roots);
-    stats.nodes = all_nodes.len();
-
+    stats.nodes = post_order(&roots).len();
     stats.ops_tree = tree_ops(&roots);
 
     // Shared subexpressions of a root are bound just before the root needs them. A node is visited
     // once for the whole function: if a later root needs it, it was shared, hence already bound.
-    let mut visited: FxHashSet<Expr> = FxHashSet::default();
     // A check's own expression is bound too when something else needs it (the domain's `sqrt(h2)`
     // is also the `sqrt` of every `1 / h`).
-    let mut bind_shared = |root: Expr, include_root: bool, em: &mut Emitter, body: &mut TokenStream| {
-        for e in unvisited_post_order(root, &mut visited) {
-            if (e != root || include_root)
-                && counts.get(&e).copied().unwrap_or(0) >= 2
-                && worth_binding(e)
-                && emitted.insert(e)
-            {
-                let value = em.expr(e);
-                let name = em.fresh(&format!("s{next}"));
-                next += 1;
-                body.extend(quote!(let #name = #value;));
-                em.names.insert(e, name);
+    let mut visited: FxHashSet<Expr> = FxHashSet::default();
+    let mut bind_shared =
+        |root: Expr, include_root: bool, em: &mut Emitter, body: &mut Vec<syn::Stmt>| {
+            for e in unvisited_post_order(root, &mut visited) {
+                if (e != root || include_root)
+                    && counts.get(&e).copied().unwrap_or(0) >= 2
+                    && worth_binding(e)
+                    && emitted.insert(e)
+                {
+                    let value = em.expr(e);
+                    let name = em.fresh(&format!("s{next}"));
+                    next += 1;
+                    body.push(ast::let_stmt(name.clone(), value));
+                    em.names.insert(e, name);
+                }
             }
-        }
-    };
+        };
 
     for (e, text) in &spec.domain {
         bind_shared(*e, true, &mut em, &mut body);
         let v = em.at(*e, POSTFIX);
-        body.extend(quote! {
+        body.push(syn::parse_quote! {
             if !(#v > 0.0) {
                 return Err(#error_path::OutOfDomain { constraint: #text });
             }
@@ -554,7 +639,7 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (TokenStream, 
         bind_shared(c, true, &mut em, &mut body);
         let v = em.at(c, POSTFIX);
         let text = c.to_string();
-        body.extend(quote! {
+        body.push(syn::parse_quote! {
             if !(#v > 0.0) {
                 return Err(#error_path::Singular { pivot: #text });
             }
@@ -563,11 +648,10 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (TokenStream, 
     for t in &temps {
         bind_shared(t.value, false, &mut em, &mut body);
         let name = em.symbol(t.symbol);
-        let v = em.expr(t.value);
-        body.extend(quote!(let #name = #v;));
+        body.push(ast::let_stmt(name.clone(), em.expr(t.value)));
         if t.must_be_positive {
             let text = name.to_string();
-            body.extend(quote! {
+            body.push(syn::parse_quote! {
                 if !(#name > 0.0) {
                     return Err(#error_path::Singular { pivot: #text });
                 }
@@ -579,9 +663,10 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (TokenStream, 
     }
     let value = output.value(&em);
     stats.lets = em.names.len() + temps.len();
+    stats.ops_emitted = count_ops(&quote!(#(#body)* #value));
 
     // Unpack exactly the arguments and parameters the body uses.
-    let mut unpack = TokenStream::new();
+    let mut unpack: Vec<syn::Stmt> = Vec::new();
     let mut params: Vec<Symbol> = used
         .iter()
         .copied()
@@ -595,7 +680,7 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (TokenStream, 
     };
     if !params.is_empty() {
         let names = params.iter().map(|s| ident(&s.name()));
-        unpack.extend(quote!(let Params { #(#names,)* .. } = *p;));
+        unpack.push(syn::parse_quote!(let Params { #(#names,)* .. } = *p;));
     }
     let mut arg_decls = Vec::new();
     for a in &spec.args {
@@ -616,22 +701,23 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (TokenStream, 
                     quote!(_)
                 }
             });
-            unpack.extend(quote!(let [#(#pats),*] = *#an;));
+            unpack.push(syn::parse_quote!(let [#(#pats),*] = *#an;));
         }
     }
-    stats.ops_emitted = count_ops(&body) + count_ops(&value);
     let name = ident(spec.name);
     let ty = output.ty();
     let doc = doc_attrs(&spec.doc);
-    let tokens = quote! {
+    let mut item: syn::ItemFn = syn::parse_quote! {
         #doc
-        pub fn #name(#p_ident: &Params, #(#arg_decls),*) -> Result<#ty, #error_path> {
-            #unpack
-            #body
-            Ok(#value)
-        }
+        pub fn #name(#p_ident: &Params, #(#arg_decls),*) -> Result<#ty, #error_path> {}
     };
-    (tokens, stats)
+    unpack.extend(body);
+    unpack.push(syn::Stmt::Expr(
+        ast::call(ast::var(ident("Ok")), vec![value]),
+        None,
+    ));
+    item.block.stmts = unpack;
+    (item, stats)
 }
 
 /// The temporaries the outputs need, in program order: a program built for several purposes (the
@@ -677,7 +763,9 @@ fn count_ops(tokens: &TokenStream) -> u64 {
                 let after_dot = matches!(trees.get(i.wrapping_sub(1)), Some(TokenTree::Punct(p)) if p.as_char() == '.');
                 if after_dot && name == "powi" {
                     let n: u32 = match trees.get(i + 1) {
-                        Some(TokenTree::Group(g)) => g.stream().to_string().trim().parse().unwrap_or(2),
+                        Some(TokenTree::Group(g)) => {
+                            g.stream().to_string().trim().parse().unwrap_or(2)
+                        }
                         _ => 2,
                     };
                     ops += u64::from(32 - n.leading_zeros() - 1 + n.count_ones().saturating_sub(1));

@@ -20,7 +20,11 @@ pub fn for_emission(e: Expr) -> Expr {
     let r = match together(expanded) {
         Some(t) => {
             let t = factor(t);
-            if op_count(t) < op_count(plain) { t } else { plain }
+            if op_count(t) < op_count(plain) {
+                t
+            } else {
+                plain
+            }
         }
         None => plain,
     };
@@ -37,22 +41,28 @@ fn together(e: Expr) -> Option<Expr> {
         Node::Add(ts) => ts.to_vec(),
         _ => return None,
     };
-    let mut denominators: FxHashMap<Expr, i128> = FxHashMap::default();
+    // Per sum-valued base: the smallest and largest negative power among the terms.
+    let mut denominators: FxHashMap<Expr, (i128, i128)> = FxHashMap::default();
     for &t in &terms {
         for (b, x) in monomial(t).1 {
             let is_sum = b.with_node(|n| matches!(n, Node::Add(_)));
             if let (true, Some(k)) = (is_sum, x.as_integer()) {
                 if k < 0 {
-                    let entry = denominators.entry(b).or_insert(0);
-                    *entry = (*entry).max(-k);
+                    let entry = denominators.entry(b).or_insert((-k, -k));
+                    *entry = (entry.0.min(-k), entry.1.max(-k));
                 }
             }
         }
     }
-    if denominators.is_empty() {
+    // Only where a base appears to different powers can numerators cancel; elsewhere multiplying
+    // out would only cost time.
+    if !denominators.values().any(|&(lo, hi)| lo != hi) {
         return None;
     }
-    let mut bases: Vec<(Expr, i128)> = denominators.into_iter().collect();
+    let mut bases: Vec<(Expr, i128)> = denominators
+        .into_iter()
+        .map(|(b, (_, hi))| (b, hi))
+        .collect();
     bases.sort_by(|a, b| symbolic::order::cmp_exprs(a.0, b.0));
     let numerators: Vec<Expr> = terms
         .iter()

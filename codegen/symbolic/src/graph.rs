@@ -98,7 +98,12 @@ impl Func {
 /// an `Add` has at least two terms, none of them an `Add`, at most one constant (first), and no two
 /// terms that differ only by their numeric coefficient; a `Mul` has at least two factors, none of
 /// them a `Mul`, at most one constant (first, never 0 or 1 unless overflow prevented folding), and no
-/// two factors with the same base; operands are sorted by [`crate::order`].
+/// two factors with the same base; operands are sorted by [`crate::order`]. A `Pow` whose base's
+/// integer powers change the base (a number, a product, or a power such as `x^2` that does not
+/// combine with a fractional exponent) carries a proper fractional exponent `0 < f < 1`, the integer
+/// part having been split off and distributed; a positive numeric base under a root is an integer
+/// that is no perfect power (`sqrt(8)` is `2 * sqrt(2)`, `sqrt(1/2)` is `sqrt(2) / 2`); and division
+/// by zero is always `0^-1`.
 #[derive(Clone, PartialEq, Eq, Hash, Debug)]
 pub enum Node {
     /// An exact rational constant.

@@ -10,6 +10,9 @@ use crate::ops::{atan2, call, pow, product, sum};
 
 /// Rebuilds `e` bottom-up with `f` applied to every node after its children were rebuilt; `f`
 /// returns `None` to keep the rebuilt node. Memoized, so shared subexpressions are visited once.
+///
+/// `f` sees the rebuilt nodes, which simplification may have turned into anything (a replaced
+/// `q` in `q^2` may make it a symbol); [`substitute`] therefore does not go through here.
 pub fn rewrite(e: Expr, f: &mut impl FnMut(Expr) -> Option<Expr>) -> Expr {
     fn go(
         e: Expr,

@@ -1,0 +1,186 @@
+//! The tracking controllers of Section 4.4, generic over the model: the linearization (40) of the
+//! partially linearized system (25), and the laws (42) (inversion feedforward plus LQR feedback) and
+//! (43) (feedback only), both realized through the generated partial feedback linearization (23).
+//!
+//! State ordering is the paper's `z = (xi, zeta)`: the actuated coordinates interleaved with their
+//! velocities, then the unactuated ones likewise (`x, x', y, y', X, X', Y, Y'`).
+#![allow(non_snake_case)]
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::model::{EvalError, MechanicalModel};
+
+/// The desired state and feedforward input along a trajectory: what the controller tracks.
+pub trait Reference {
+    /// The desired state `z_d(t)` (length 2n, ordered as `z`).
+    fn state(&self, t: f64, z: &mut [f64]);
+    /// The feedforward `v_ff(t)`: the desired actuated accelerations (length k).
+    fn feedforward(&self, t: f64, v: &mut [f64]);
+}
+
+/// `z = (xi, zeta)` from the generalized coordinates and velocities.
+pub fn state_from(model: &dyn MechanicalModel, q: &[f64], qd: &[f64], z: &mut [f64]) {
+    let info = model.info();
+    let order = info.actuated.iter().chain(info.unactuated);
+    for (j, &i) in order.enumerate() {
+        z[2 * j] = q[i];
+        z[2 * j + 1] = qd[i];
+    }
+}
+
+/// `(q, q')` from `z = (xi, zeta)`; the inverse of [`state_from`].
+pub fn coordinates_from(model: &dyn MechanicalModel, z: &[f64], q: &mut [f64], qd: &mut [f64]) {
+    let info = model.info();
+    let order = info.actuated.iter().chain(info.unactuated);
+    for (j, &i) in order.enumerate() {
+        q[i] = z[2 * j];
+        qd[i] = z[2 * j + 1];
+    }
+}
+
+/// The linearization `z' = A z + B v` of the partially feedback-linearized system (25) at the
+/// equilibrium `z = 0, v = 0`: (40) for the pendulum. The actuated part is a chain of double
+/// integrators; the unactuated rows are the internal dynamics' Jacobians (27).
+pub fn linearize(model: &dyn MechanicalModel) -> Result<(DMatrix<f64>, DMatrix<f64>), EvalError> {
+    let info = model.info();
+    let (k, u) = (info.k(), info.u());
+    let (nx, nz) = (2 * k, 2 * u);
+    let n = nx + nz;
+    let (mut jz, mut jx, mut jv) = (vec![0.0; nz * nz], vec![0.0; nz * nx], vec![0.0; nz * k]);
+    let vf = vec![0.0; info.n()];
+    model.internal_jacobian(
+        &vec![0.0; nz],
+        &vec![0.0; nx],
+        &vec![0.0; k],
+        &vf,
+        &mut jz,
+        &mut jx,
+        &mut jv,
+    )?;
+    let mut a = DMatrix::zeros(n, n);
+    let mut b = DMatrix::zeros(n, k);
+    for j in 0..k {
+        a[(2 * j, 2 * j + 1)] = 1.0;
+        b[(2 * j + 1, j)] = 1.0;
+    }
+    for r in 0..nz {
+        for c in 0..nx {
+            a[(nx + r, c)] = jx[r * nx + c];
+        }
+        for c in 0..nz {
+            a[(nx + r, nx + c)] = jz[r * nz + c];
+        }
+        for c in 0..k {
+            b[(nx + r, c)] = jv[r * k + c];
+        }
+    }
+    Ok((a, b))
+}
+
+/// Which law of Section 4.4 a controller applies.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Law {
+    /// (42): `v = v_ff + K (z_d - z)` with the inversion's `z_d` and `v_ff`.
+    Tracking,
+    /// (43): `v = K (z'_d - z)`, `z'_d` = the desired outputs and their rates with the internal
+    /// states set to zero, and no feedforward.
+    FeedbackOnly,
+}
+
+/// A tracking controller: the LQR gain on the linearization (40) and the design model through
+/// whose partial feedback linearization (23) the commanded accelerations become inputs.
+pub struct Controller {
+    design: Box<dyn MechanicalModel>,
+    /// The gain `kappa` of (41) (k x 2n), applied as `v_fb = kappa (z_d - z)` (ERRATA item 4:
+    /// the LQR gain for `v = -K z`, all of whose nonzero entries are negative for the pendulum).
+    pub gain: DMatrix<f64>,
+    /// The law applied.
+    pub law: Law,
+    // Scratch space, so that an evaluation allocates nothing.
+    zd: DVector<f64>,
+    z: DVector<f64>,
+    v: Vec<f64>,
+    no_disturbance: Vec<f64>,
+}
+
+impl Controller {
+    /// A controller for `design` (the model the law is computed with: friction and disturbances
+    /// neglected, (20)) with gain `gain`, which must be k x 2n.
+    pub fn new(
+        design: Box<dyn MechanicalModel>,
+        gain: DMatrix<f64>,
+        law: Law,
+    ) -> Result<Controller, EvalError> {
+        let info = design.info();
+        let n = 2 * info.n();
+        let (k, dof) = (info.k(), info.n());
+        if gain.shape() != (k, n) {
+            return Err(EvalError::Dimension {
+                argument: "gain",
+                expected: k * n,
+                got: gain.len(),
+            });
+        }
+        Ok(Controller {
+            design,
+            gain,
+            law,
+            zd: DVector::zeros(n),
+            z: DVector::zeros(n),
+            v: vec![0.0; k],
+            no_disturbance: vec![0.0; dof],
+        })
+    }
+
+    /// The design model.
+    pub fn design(&self) -> &dyn MechanicalModel {
+        self.design.as_ref()
+    }
+
+    /// The commanded actuated accelerations `v` at time `t` and plant state `(q, q')`.
+    pub fn acceleration(
+        &mut self,
+        t: f64,
+        q: &[f64],
+        qd: &[f64],
+        reference: &dyn Reference,
+        v: &mut [f64],
+    ) {
+        let info = self.design.info();
+        let k = info.k();
+        state_from(self.design.as_ref(), q, qd, self.z.as_mut_slice());
+        reference.state(t, self.zd.as_mut_slice());
+        match self.law {
+            Law::Tracking => reference.feedforward(t, v),
+            Law::FeedbackOnly => {
+                v.iter_mut().for_each(|x| *x = 0.0);
+                for x in self.zd.as_mut_slice()[2 * k..].iter_mut() {
+                    *x = 0.0;
+                }
+            }
+        }
+        for (r, vr) in v.iter_mut().enumerate().take(k) {
+            let mut acc = 0.0;
+            for c in 0..self.zd.len() {
+                acc += self.gain[(r, c)] * (self.zd[c] - self.z[c]);
+            }
+            *vr += acc;
+        }
+    }
+
+    /// The inputs `u` of (42)/(43): `u = H11^-1 (v - H12)` of the design model at the plant state.
+    pub fn input(
+        &mut self,
+        t: f64,
+        q: &[f64],
+        qd: &[f64],
+        reference: &dyn Reference,
+        u: &mut [f64],
+    ) -> Result<(), EvalError> {
+        let mut v = std::mem::take(&mut self.v);
+        self.acceleration(t, q, qd, reference, &mut v);
+        let result = self.design.input_for(q, qd, &v, &self.no_disturbance, u);
+        self.v = v;
+        result
+    }
+}
