@@ -46,11 +46,11 @@ fn together(e: Expr) -> Option<Expr> {
     for &t in &terms {
         for (b, x) in monomial(t).1 {
             let is_sum = b.with_node(|n| matches!(n, Node::Add(_)));
-            if let (true, Some(k)) = (is_sum, x.as_integer()) {
-                if k < 0 {
-                    let entry = denominators.entry(b).or_insert((-k, -k));
-                    *entry = (entry.0.min(-k), entry.1.max(-k));
-                }
+            if let (true, Some(k)) = (is_sum, x.as_integer())
+                && k < 0
+            {
+                let entry = denominators.entry(b).or_insert((-k, -k));
+                *entry = (entry.0.min(-k), entry.1.max(-k));
             }
         }
     }
