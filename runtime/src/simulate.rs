@@ -1,0 +1,203 @@
+//! The closed loop of Section 5: the full nonlinear plant (with its friction parameters and the
+//! exogenous inputs (44) entering as generalized forces (46)) under a tracking controller,
+//! integrated with DOP853 and sampled on a uniform grid. A pendulum that leaves its safe region is
+//! a reported outcome ("fell at t = ..."), never a panic or a NaN.
+
+use crate::control::{Controller, Reference};
+use crate::integrate::{self, Control, IntegrateError};
+use crate::model::{EvalError, MechanicalModel};
+
+/// The exogenous generalized forces `v_f(t, q, q')` of (44) (one per coordinate), beyond the
+/// model's own friction.
+pub type Exogenous<'a> = &'a dyn Fn(f64, &[f64], &[f64], &mut [f64]);
+
+/// When a run counts as fallen: `margin(q) > 0` inside the safe region, `<= 0` outside. For the
+/// pendulum, `0.99 L - sqrt(X^2 + Y^2)`.
+pub type Margin<'a> = &'a dyn Fn(&[f64]) -> f64;
+
+/// Settings of one closed-loop run.
+#[derive(Clone, Debug)]
+pub struct SimSettings {
+    /// Start time (the start of the pre-actuation window, for inversion-based tracking).
+    pub t0: f64,
+    /// End time.
+    pub t_end: f64,
+    /// Spacing of the output samples.
+    pub sample_dt: f64,
+    /// The integrator's settings (tolerances, step limits).
+    pub integrator: integrate::Settings,
+}
+
+impl Default for SimSettings {
+    fn default() -> Self {
+        SimSettings { t0: 0.0, t_end: 10.0, sample_dt: 1e-2, integrator: integrate::Settings::with_tolerances(1e-9, 1e-12) }
+    }
+}
+
+/// How a run ended.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Termination {
+    /// It reached `t_end`.
+    Completed,
+    /// The safe-region margin reached zero (or the state left the model's domain) at `t`.
+    Fell {
+        /// When.
+        t: f64,
+        /// The coordinates then.
+        q: Vec<f64>,
+        /// The velocities then.
+        qd: Vec<f64>,
+    },
+}
+
+impl std::fmt::Display for Termination {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Termination::Completed => write!(f, "completed"),
+            Termination::Fell { t, q, qd } => write!(f, "fell at t = {t:.4} s (q = {q:?}, q' = {qd:?})"),
+        }
+    }
+}
+
+/// A closed-loop run sampled on a uniform grid: row `i` of each table belongs to `t[i]`.
+#[derive(Clone, Debug)]
+pub struct Run {
+    /// Sample times.
+    pub t: Vec<f64>,
+    /// Coordinates, `n` per sample.
+    pub q: Vec<f64>,
+    /// Velocities, `n` per sample.
+    pub qd: Vec<f64>,
+    /// Inputs applied, `k` per sample.
+    pub u: Vec<f64>,
+    /// Exogenous forces, `n` per sample.
+    pub vf: Vec<f64>,
+    /// How it ended.
+    pub termination: Termination,
+    /// Integrator counters.
+    pub stats: integrate::Stats,
+}
+
+/// Why a run could not be carried out (a fall is not an error: see [`Termination`]).
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// The settings or the initial state are unusable.
+    #[error("invalid simulation setup: {0}")]
+    Setup(String),
+    /// The integrator failed.
+    #[error("integration failed: {0}")]
+    Integrate(#[from] IntegrateError<EvalError>),
+}
+
+/// Runs `plant` under `controller` tracking `reference` from `(q0, qd0)` at `settings.t0`.
+#[allow(clippy::too_many_arguments)]
+pub fn simulate(
+    plant: &dyn MechanicalModel,
+    controller: &mut Controller,
+    reference: &dyn Reference,
+    exogenous: Exogenous<'_>,
+    margin: Margin<'_>,
+    q0: &[f64],
+    qd0: &[f64],
+    settings: &SimSettings,
+) -> Result<Run, SimError> {
+    let info = plant.info();
+    let (n, k) = (info.n(), info.k());
+    if q0.len() != n || qd0.len() != n {
+        return Err(SimError::Setup(format!("the initial state needs {n} coordinates and {n} velocities")));
+    }
+    if !(settings.sample_dt > 0.0 && settings.sample_dt.is_finite()) || !(settings.t_end > settings.t0) {
+        return Err(SimError::Setup(format!(
+            "need t_end > t0 and a positive sample step (t0 = {}, t_end = {}, sample_dt = {})",
+            settings.t0, settings.t_end, settings.sample_dt
+        )));
+    }
+    if margin(q0) <= 0.0 {
+        return Err(SimError::Setup("the initial state is outside the safe region".into()));
+    }
+    let mut y0 = q0.to_vec();
+    y0.extend_from_slice(qd0);
+
+    // The right-hand side: u from the controller at the plant state, v_f from the exogenous
+    // inputs, q'' from the plant's generated accelerations.
+    let mut u = vec![0.0; k];
+    let mut vf = vec![0.0; n];
+    let rhs = |t: f64, y: &[f64], dy: &mut [f64]| -> Result<(), EvalError> {
+        let (q, qd) = y.split_at(n);
+        controller.input(t, q, qd, reference, &mut u)?;
+        exogenous(t, q, qd, &mut vf);
+        let (dq, dqd) = dy.split_at_mut(n);
+        dq.copy_from_slice(qd);
+        plant.accelerations(q, qd, &u, &vf, dqd)
+    };
+
+    let samples = ((settings.t_end - settings.t0) / settings.sample_dt).floor() as usize + 1;
+    let mut t_out = Vec::with_capacity(samples);
+    let mut y_out: Vec<f64> = Vec::with_capacity(samples * 2 * n);
+    let mut next = 0usize;
+    let mut y = vec![0.0; 2 * n];
+    let mut fell: Option<(f64, Vec<f64>)> = None;
+    let mut last_good = (settings.t0, y0.clone());
+    let observer = |step: &integrate::Step<'_>| -> Control {
+        // A fall inside this step ends the run there, located on the dense output.
+        let event = if margin(&step.y_end()[..n]) <= 0.0 {
+            step.find_event(|_, y| margin(&y[..n]), 8, 1e-10).ok().flatten().or(Some(step.t_end()))
+        } else {
+            None
+        };
+        let stop = event.unwrap_or(f64::INFINITY);
+        while next < samples {
+            let t = settings.t0 + next as f64 * settings.sample_dt;
+            if t > step.t_end() + 1e-12 || t > stop {
+                break;
+            }
+            if step.interpolate(t.clamp(step.t_start(), step.t_end()), &mut y).is_err() {
+                break;
+            }
+            t_out.push(t);
+            y_out.extend_from_slice(&y);
+            next += 1;
+        }
+        last_good = (step.t_end(), step.y_end().to_vec());
+        match event {
+            Some(te) => {
+                let mut ye = vec![0.0; 2 * n];
+                let _ = step.interpolate(te, &mut ye);
+                fell = Some((te, ye));
+                Control::StopAt(te)
+            }
+            None => Control::Continue,
+        }
+    };
+    let result = integrate::integrate(rhs, settings.t0, &y0, settings.t_end, &settings.integrator, observer);
+    let (termination, stats) = match result {
+        Ok(sol) => match fell.take() {
+            Some((t, ye)) => (Termination::Fell { t, q: ye[..n].to_vec(), qd: ye[n..].to_vec() }, sol.stats),
+            None => (Termination::Completed, sol.stats),
+        },
+        // Leaving the model's domain between two accepted steps is a fall, not a failure.
+        Err(IntegrateError::Rhs { t, source: EvalError::OutOfDomain { .. } | EvalError::Singular { .. } }) => {
+            let (_, y) = &last_good;
+            (Termination::Fell { t, q: y[..n].to_vec(), qd: y[n..].to_vec() }, integrate::Stats::default())
+        }
+        Err(e) => return Err(e.into()),
+    };
+
+    // Inputs and exogenous forces at the samples: the control law is a static function of the
+    // time and the state, so evaluating it again at a sample gives exactly what was applied.
+    let count = t_out.len();
+    let mut u_out = Vec::with_capacity(count * k);
+    let mut vf_out = Vec::with_capacity(count * n);
+    let (mut q, mut qd) = (Vec::with_capacity(count * n), Vec::with_capacity(count * n));
+    for (i, &t) in t_out.iter().enumerate() {
+        let yi = &y_out[i * 2 * n..(i + 1) * 2 * n];
+        let (qi, qdi) = yi.split_at(n);
+        controller.input(t, qi, qdi, reference, &mut u).unwrap_or_else(|_| u.iter_mut().for_each(|x| *x = f64::NAN));
+        exogenous(t, qi, qdi, &mut vf);
+        u_out.extend_from_slice(&u);
+        vf_out.extend_from_slice(&vf);
+        q.extend_from_slice(qi);
+        qd.extend_from_slice(qdi);
+    }
+    Ok(Run { t: t_out, q, qd, u: u_out, vf: vf_out, termination, stats })
+}
