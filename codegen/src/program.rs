@@ -91,13 +91,17 @@ impl Program {
     }
 
     /// Solves `A x = b` for each right-hand side in `rhs`, `A` symmetric positive definite, by
-    /// LDL^T elimination without pivoting (a mass matrix needs none), with pivots checked positive.
-    /// `tag` names the temporaries (`{prefix}{tag}_d1`, `{prefix}{tag}_l21`, ...).
+    /// LDL^T elimination without pivoting (a mass matrix needs none) down to the trailing 2x2
+    /// block, which is solved by its adjugate: one reciprocal of its determinant instead of two
+    /// chained pivot divisions, which shortens the critical path of the emitted code. Pivots, and
+    /// the trailing block's leading entry and determinant, are checked positive. `tag` names the
+    /// temporaries (`{prefix}{tag}_d1`, `{prefix}{tag}_l21`, ...).
     pub fn ldl_solve(&mut self, tag: &str, a: &[Vec<Expr>], rhs: &[Vec<Expr>]) -> Vec<Vec<Expr>> {
         let n = a.len();
+        let m = n.saturating_sub(2);
         let mut l = vec![vec![zero(); n]; n];
         let mut d = vec![zero(); n];
-        for j in 0..n {
+        for j in 0..m {
             let mut dj = vec![a[j][j]];
             for k in 0..j {
                 dj.push(-(l[j][k].powi(2) * d[k]));
@@ -116,20 +120,58 @@ impl Program {
                 };
             }
         }
+        // The Schur complement of the eliminated part: the trailing block, 1x1 or 2x2.
+        let tail: Vec<usize> = (m..n).collect();
+        let schur = |i: usize, j: usize| {
+            let mut t = vec![a[i][j]];
+            for k in 0..m {
+                t.push(-(l[i][k] * l[j][k] * d[k]));
+            }
+            sum(t)
+        };
+        let block: Vec<Vec<Expr>> = match tail.len() {
+            1 => {
+                let s11 = self.bind(&format!("{tag}_d{n}"), schur(m, m), true);
+                vec![vec![s11.recip()]]
+            }
+            2 => {
+                let s11 = self.bind(&format!("{tag}_s{}{}", m + 1, m + 1), schur(m, m), true);
+                let s21 = self.bind(
+                    &format!("{tag}_s{}{}", m + 2, m + 1),
+                    schur(m + 1, m),
+                    false,
+                );
+                let s22 = self.bind(
+                    &format!("{tag}_s{}{}", m + 2, m + 2),
+                    schur(m + 1, m + 1),
+                    false,
+                );
+                let det = self.bind(&format!("{tag}_det"), s11 * s22 - s21.powi(2), true);
+                let inv = self.bind(&format!("{tag}_inv_det"), det.recip(), false);
+                // The inverse of the block, by its adjugate.
+                vec![vec![s22 * inv, -(s21 * inv)], vec![-(s21 * inv), s11 * inv]]
+            }
+            _ => Vec::new(),
+        };
         rhs.iter()
             .enumerate()
             .map(|(r, b)| {
-                // Forward substitution L y = b, then D z = y, then back substitution L^T x = z.
+                // Forward substitution L y = b over the eliminated part.
                 let mut y = vec![zero(); n];
                 for i in 0..n {
                     let mut t = vec![b[i]];
-                    for k in 0..i {
+                    for k in 0..i.min(m) {
                         t.push(-(l[i][k] * y[k]));
                     }
                     y[i] = self.bind(&format!("{tag}_y{}_{}", r + 1, i + 1), sum(t), false);
                 }
                 let mut x = vec![zero(); n];
-                for i in (0..n).rev() {
+                for (bi, &i) in tail.iter().enumerate() {
+                    let t = tail.iter().enumerate().map(|(bj, &j)| block[bi][bj] * y[j]);
+                    x[i] = self.bind(&format!("{tag}_x{}_{}", r + 1, i + 1), sum(t), false);
+                }
+                // Back substitution L^T x = D^-1 y over the eliminated part.
+                for i in (0..m).rev() {
                     let mut t = vec![y[i] / d[i]];
                     for k in i + 1..n {
                         t.push(-(l[k][i] * x[k]));

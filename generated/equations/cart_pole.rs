@@ -224,27 +224,27 @@ pub mod cart_pole {
         let [x_dot, theta_dot] = *qd;
         let [F] = *u;
         let [v_x, v_theta] = *vf;
-        let m_d1 = M + m;
-        if !(m_d1 > 0.0) {
+        let m_s11 = M + m;
+        if !(m_s11 > 0.0) {
             return Err(EvalError::Singular {
-                pivot: "m_d1",
+                pivot: "m_s11",
             });
         }
-        let s1 = 1.0 / m_d1;
-        let s2 = theta.cos();
-        let m_l21 = l * m * s1 * s2;
-        let s3 = theta.sin();
-        let m_d2 = (4.0 / 3.0) * m * l.powi(2) * (s3.powi(2) + s2.powi(2))
-            - m_d1 * m_l21.powi(2);
-        if !(m_d2 > 0.0) {
+        let s1 = theta.cos();
+        let m_s21 = l * m * s1;
+        let s2 = theta.sin();
+        let m_s22 = (4.0 / 3.0) * m * l.powi(2) * (s2.powi(2) + s1.powi(2));
+        let m_det = -(m_s21.powi(2)) + m_s11 * m_s22;
+        if !(m_det > 0.0) {
             return Err(EvalError::Singular {
-                pivot: "m_d2",
+                pivot: "m_det",
             });
         }
-        let m_y1_1 = F + v_x - bx * x_dot + l * m * theta_dot.powi(2) * s3;
-        let m_y1_2 = v_theta - btheta * theta_dot + g * l * m * s3 - m_l21 * m_y1_1;
-        let m_x1_2 = m_y1_2 / m_d2;
-        let m_x1_1 = -(m_l21 * m_x1_2) + m_y1_1 * s1;
+        let m_inv_det = 1.0 / m_det;
+        let m_y1_1 = F + v_x - bx * x_dot + l * m * theta_dot.powi(2) * s2;
+        let m_y1_2 = v_theta - btheta * theta_dot + g * l * m * s2;
+        let m_x1_1 = m_inv_det * (-(m_s21 * m_y1_2) + m_s22 * m_y1_1);
+        let m_x1_2 = m_inv_det * (m_s11 * m_y1_2 - m_s21 * m_y1_1);
         Ok([m_x1_1, m_x1_2])
     }
 
@@ -260,30 +260,29 @@ pub mod cart_pole {
         let [_, theta] = *q;
         let [x_dot, theta_dot] = *qd;
         let [v_x, v_theta] = *vf;
-        let m_d1 = M + m;
-        if !(m_d1 > 0.0) {
+        let m_s11 = M + m;
+        if !(m_s11 > 0.0) {
             return Err(EvalError::Singular {
-                pivot: "m_d1",
+                pivot: "m_s11",
             });
         }
-        let s1 = 1.0 / m_d1;
-        let s2 = theta.cos();
-        let m_l21 = l * m * s1 * s2;
-        let s3 = theta.sin();
-        let m_d2 = (4.0 / 3.0) * m * l.powi(2) * (s3.powi(2) + s2.powi(2))
-            - m_d1 * m_l21.powi(2);
-        if !(m_d2 > 0.0) {
+        let s1 = theta.cos();
+        let m_s21 = l * m * s1;
+        let s2 = theta.sin();
+        let m_s22 = (4.0 / 3.0) * m * l.powi(2) * (s2.powi(2) + s1.powi(2));
+        let m_det = -(m_s21.powi(2)) + m_s11 * m_s22;
+        if !(m_det > 0.0) {
             return Err(EvalError::Singular {
-                pivot: "m_d2",
+                pivot: "m_det",
             });
         }
-        let s4 = 1.0 / m_d2;
-        let m_x1_2 = -(m_l21 * s4);
-        let m_x1_1 = s1 - m_l21 * m_x1_2;
-        let m_y2_1 = v_x - bx * x_dot + l * m * theta_dot.powi(2) * s3;
-        let m_y2_2 = v_theta - btheta * theta_dot + g * l * m * s3 - m_l21 * m_y2_1;
-        let m_x2_2 = m_y2_2 * s4;
-        let m_x2_1 = -(m_l21 * m_x2_2) + m_y2_1 * s1;
+        let m_inv_det = 1.0 / m_det;
+        let m_x1_1 = m_inv_det * m_s22;
+        let m_x1_2 = -(m_inv_det * m_s21);
+        let m_y2_1 = v_x - bx * x_dot + l * m * theta_dot.powi(2) * s2;
+        let m_y2_2 = v_theta - btheta * theta_dot + g * l * m * s2;
+        let m_x2_1 = m_inv_det * (-(m_s21 * m_y2_2) + m_s22 * m_y2_1);
+        let m_x2_2 = m_inv_det * (m_s11 * m_y2_2 - m_s21 * m_y2_1);
         Ok(([[m_x1_1]], [m_x2_1], [[m_x1_2]], [m_x2_2]))
     }
 

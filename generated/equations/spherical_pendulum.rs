@@ -302,35 +302,36 @@ pub mod spherical_pendulum {
             return Err(EvalError::Singular { pivot: "m" });
         }
         let s5 = 1.0 / s3;
-        let m_d3 = (1.0 / 3.0) * m * (1.0 + 4.0 * s1 * s5);
-        if !(m_d3 > 0.0) {
+        let m_s33 = (1.0 / 3.0) * m * (1.0 + 4.0 * s1 * s5);
+        if !(m_s33 > 0.0) {
             return Err(EvalError::Singular {
-                pivot: "m_d3",
+                pivot: "m_s33",
             });
         }
-        let s6 = 1.0 / m_d3;
-        let m_l43 = (4.0 / 3.0) * m * X * Y * s6 * s5;
-        let m_d4 = (1.0 / 3.0) * m * (1.0 + 4.0 * s2 * s5) - m_d3 * m_l43.powi(2);
-        if !(m_d4 > 0.0) {
+        let m_s43 = (4.0 / 3.0) * m * X * Y * s5;
+        let m_s44 = (1.0 / 3.0) * m * (1.0 + 4.0 * s2 * s5);
+        let m_det = -(m_s43.powi(2)) + m_s33 * m_s44;
+        if !(m_det > 0.0) {
             return Err(EvalError::Singular {
-                pivot: "m_d4",
+                pivot: "m_det",
             });
         }
+        let m_inv_det = 1.0 / m_det;
         let m_y1_1 = Fx + v_x - Cx * x_dot;
         let m_y1_2 = Fy + v_y - Cy * y_dot;
-        let s7 = g / s4
+        let s6 = g / s4
             + s5
                 * (X_dot
                     * (-((4.0 / 3.0) * X_dot)
                         - (4.0 / 3.0) * X * s5 * (X * X_dot + 2.0 * Y * Y_dot))
                     - (4.0 / 3.0) * Y_dot.powi(2) * (1.0 + s2 * s5));
-        let m_y1_3 = v_X - m_y1_1 - CX * X_dot + m * X * s7;
-        let m_y1_4 = v_Y - m_y1_2 - CY * Y_dot + m * Y * s7 - m_l43 * m_y1_3;
-        let m_x1_4 = m_y1_4 / m_d4;
-        let m_x1_3 = -(m_l43 * m_x1_4) + m_y1_3 * s6;
-        let s8 = 1.0 / m;
-        let m_x1_2 = -(m_x1_4) + m_y1_2 * s8;
-        let m_x1_1 = -(m_x1_3) + m_y1_1 * s8;
+        let m_y1_3 = v_X - m_y1_1 - CX * X_dot + m * X * s6;
+        let m_y1_4 = v_Y - m_y1_2 - CY * Y_dot + m * Y * s6;
+        let m_x1_3 = m_inv_det * (-(m_s43 * m_y1_4) + m_s44 * m_y1_3);
+        let m_x1_4 = m_inv_det * (m_s33 * m_y1_4 - m_s43 * m_y1_3);
+        let s7 = 1.0 / m;
+        let m_x1_2 = -(m_x1_4) + m_y1_2 * s7;
+        let m_x1_1 = -(m_x1_3) + m_y1_1 * s7;
         Ok([m_x1_1, m_x1_2, m_x1_3, m_x1_4])
     }
 
@@ -359,42 +360,42 @@ pub mod spherical_pendulum {
             return Err(EvalError::Singular { pivot: "m" });
         }
         let s5 = 1.0 / s3;
-        let m_d3 = (1.0 / 3.0) * m * (1.0 + 4.0 * s1 * s5);
-        if !(m_d3 > 0.0) {
+        let m_s33 = (1.0 / 3.0) * m * (1.0 + 4.0 * s1 * s5);
+        if !(m_s33 > 0.0) {
             return Err(EvalError::Singular {
-                pivot: "m_d3",
+                pivot: "m_s33",
             });
         }
-        let s6 = 1.0 / m_d3;
-        let m_l43 = (4.0 / 3.0) * m * X * Y * s6 * s5;
-        let m_d4 = (1.0 / 3.0) * m * (1.0 + 4.0 * s2 * s5) - m_d3 * m_l43.powi(2);
-        if !(m_d4 > 0.0) {
+        let m_s43 = (4.0 / 3.0) * m * X * Y * s5;
+        let m_s44 = (1.0 / 3.0) * m * (1.0 + 4.0 * s2 * s5);
+        let m_det = -(m_s43.powi(2)) + m_s33 * m_s44;
+        if !(m_det > 0.0) {
             return Err(EvalError::Singular {
-                pivot: "m_d4",
+                pivot: "m_det",
             });
         }
-        let s7 = 1.0 / m_d4;
-        let m_x1_4 = m_l43 * s7;
-        let m_x1_3 = -((s6 + m_l43 * m_x1_4));
-        let s8 = 1.0 / m;
-        let m_x1_1 = -(m_x1_3) + s8;
-        let m_x2_4 = -(s7);
-        let m_x2_3 = -(m_l43 * m_x2_4);
-        let m_x2_2 = -(m_x2_4) + s8;
+        let m_inv_det = 1.0 / m_det;
+        let m_x1_3 = -(m_inv_det * m_s44);
+        let m_x1_4 = m_inv_det * m_s43;
+        let s6 = 1.0 / m;
+        let m_x1_1 = -(m_x1_3) + s6;
+        let m_x2_3 = m_inv_det * m_s43;
+        let m_x2_4 = -(m_inv_det * m_s33);
+        let m_x2_2 = -(m_x2_4) + s6;
         let m_y3_1 = v_x - Cx * x_dot;
         let m_y3_2 = v_y - Cy * y_dot;
-        let s9 = g / s4
+        let s7 = g / s4
             + s5
                 * (X_dot
                     * (-((4.0 / 3.0) * X_dot)
                         - (4.0 / 3.0) * X * s5 * (X * X_dot + 2.0 * Y * Y_dot))
                     - (4.0 / 3.0) * Y_dot.powi(2) * (1.0 + s2 * s5));
-        let m_y3_3 = v_X - m_y3_1 - CX * X_dot + m * X * s9;
-        let m_y3_4 = v_Y - m_y3_2 - CY * Y_dot + m * Y * s9 - m_l43 * m_y3_3;
-        let m_x3_4 = m_y3_4 * s7;
-        let m_x3_3 = -(m_l43 * m_x3_4) + m_y3_3 * s6;
-        let m_x3_2 = -(m_x3_4) + m_y3_2 * s8;
-        let m_x3_1 = -(m_x3_3) + m_y3_1 * s8;
+        let m_y3_3 = v_X - m_y3_1 - CX * X_dot + m * X * s7;
+        let m_y3_4 = v_Y - m_y3_2 - CY * Y_dot + m * Y * s7;
+        let m_x3_3 = m_inv_det * (-(m_s43 * m_y3_4) + m_s44 * m_y3_3);
+        let m_x3_4 = m_inv_det * (m_s33 * m_y3_4 - m_s43 * m_y3_3);
+        let m_x3_2 = -(m_x3_4) + m_y3_2 * s6;
+        let m_x3_1 = -(m_x3_3) + m_y3_1 * s6;
         Ok((
             [[m_x1_1, -(m_x2_3)], [-(m_x1_4), m_x2_2]],
             [m_x3_1, m_x3_2],
@@ -428,31 +429,32 @@ pub mod spherical_pendulum {
             });
         }
         let s5 = 1.0 / s3;
-        let u_d1 = (4.0 / 3.0) * m * (1.0 + s1 * s5);
-        if !(u_d1 > 0.0) {
+        let u_s11 = (4.0 / 3.0) * m * (1.0 + s1 * s5);
+        if !(u_s11 > 0.0) {
             return Err(EvalError::Singular {
-                pivot: "u_d1",
+                pivot: "u_s11",
             });
         }
-        let s6 = 1.0 / u_d1;
-        let u_l21 = (4.0 / 3.0) * m * X * Y * s6 * s5;
-        let s7 = 1.0 + s2 * s5;
-        let u_d2 = (4.0 / 3.0) * m * s7 - u_d1 * u_l21.powi(2);
-        if !(u_d2 > 0.0) {
+        let u_s21 = (4.0 / 3.0) * m * X * Y * s5;
+        let s6 = 1.0 + s2 * s5;
+        let u_s22 = (4.0 / 3.0) * m * s6;
+        let u_det = -(u_s21.powi(2)) + u_s11 * u_s22;
+        if !(u_det > 0.0) {
             return Err(EvalError::Singular {
-                pivot: "u_d2",
+                pivot: "u_det",
             });
         }
-        let s8 = g / s4
+        let u_inv_det = 1.0 / u_det;
+        let s7 = g / s4
             + s5
                 * (X_dot
                     * (-((4.0 / 3.0) * X_dot)
                         - (4.0 / 3.0) * X * s5 * (X * X_dot + 2.0 * Y * Y_dot))
-                    - (4.0 / 3.0) * Y_dot.powi(2) * s7);
-        let u_y1_1 = v_X - CX * X_dot + m * (-(v_x_) + X * s8);
-        let u_y1_2 = v_Y - CY * Y_dot + m * (-(v_y_) + Y * s8) - u_l21 * u_y1_1;
-        let u_x1_2 = u_y1_2 / u_d2;
-        let u_x1_1 = -(u_l21 * u_x1_2) + u_y1_1 * s6;
+                    - (4.0 / 3.0) * Y_dot.powi(2) * s6);
+        let u_y1_1 = v_X - CX * X_dot + m * (-(v_x_) + X * s7);
+        let u_y1_2 = v_Y - CY * Y_dot + m * (-(v_y_) + Y * s7);
+        let u_x1_1 = u_inv_det * (-(u_s21 * u_y1_2) + u_s22 * u_y1_1);
+        let u_x1_2 = u_inv_det * (u_s11 * u_y1_2 - u_s21 * u_y1_1);
         Ok([
             -(v_x) + Cx * x_dot + m * (u_x1_1 + v_x_),
             -(v_y) + Cy * y_dot + m * (u_x1_2 + v_y_),
@@ -482,31 +484,32 @@ pub mod spherical_pendulum {
             });
         }
         let s5 = 1.0 / s3;
-        let u_d1 = (4.0 / 3.0) * m * (1.0 + s1 * s5);
-        if !(u_d1 > 0.0) {
+        let u_s11 = (4.0 / 3.0) * m * (1.0 + s1 * s5);
+        if !(u_s11 > 0.0) {
             return Err(EvalError::Singular {
-                pivot: "u_d1",
+                pivot: "u_s11",
             });
         }
-        let s6 = 1.0 / u_d1;
-        let u_l21 = (4.0 / 3.0) * m * X * Y * s6 * s5;
-        let s7 = 1.0 + s2 * s5;
-        let u_d2 = (4.0 / 3.0) * m * s7 - u_d1 * u_l21.powi(2);
-        if !(u_d2 > 0.0) {
+        let u_s21 = (4.0 / 3.0) * m * X * Y * s5;
+        let s6 = 1.0 + s2 * s5;
+        let u_s22 = (4.0 / 3.0) * m * s6;
+        let u_det = -(u_s21.powi(2)) + u_s11 * u_s22;
+        if !(u_det > 0.0) {
             return Err(EvalError::Singular {
-                pivot: "u_d2",
+                pivot: "u_det",
             });
         }
-        let s8 = g / s4
+        let u_inv_det = 1.0 / u_det;
+        let s7 = g / s4
             + s5
                 * (X_dot
                     * (-((4.0 / 3.0) * X_dot)
                         - (4.0 / 3.0) * X * s5 * (X * X_dot + 2.0 * Y * Y_dot))
-                    - (4.0 / 3.0) * Y_dot.powi(2) * s7);
-        let u_y1_1 = v_X - CX * X_dot + m * (-(v_x_) + X * s8);
-        let u_y1_2 = v_Y - CY * Y_dot + m * (-(v_y_) + Y * s8) - u_l21 * u_y1_1;
-        let u_x1_2 = u_y1_2 / u_d2;
-        let u_x1_1 = -(u_l21 * u_x1_2) + u_y1_1 * s6;
+                    - (4.0 / 3.0) * Y_dot.powi(2) * s6);
+        let u_y1_1 = v_X - CX * X_dot + m * (-(v_x_) + X * s7);
+        let u_y1_2 = v_Y - CY * Y_dot + m * (-(v_y_) + Y * s7);
+        let u_x1_1 = u_inv_det * (-(u_s21 * u_y1_2) + u_s22 * u_y1_1);
+        let u_x1_2 = u_inv_det * (u_s11 * u_y1_2 - u_s21 * u_y1_1);
         Ok([X_dot, u_x1_1, Y_dot, u_x1_2])
     }
 
@@ -536,104 +539,119 @@ pub mod spherical_pendulum {
             });
         }
         let s8 = 1.0 / s6;
-        let u_d1 = (4.0 / 3.0) * m * (1.0 + s2 * s8);
-        if !(u_d1 > 0.0) {
+        let u_s11 = (4.0 / 3.0) * m * (1.0 + s2 * s8);
+        if !(u_s11 > 0.0) {
             return Err(EvalError::Singular {
-                pivot: "u_d1",
+                pivot: "u_s11",
             });
         }
-        let s9 = 1.0 / u_d1;
-        let u_l21 = (4.0 / 3.0) * m * X * Y * s9 * s8;
-        let s10 = 1.0 + s4 * s8;
-        let u_d2 = (4.0 / 3.0) * m * s10 - u_d1 * u_l21.powi(2);
-        if !(u_d2 > 0.0) {
+        let u_s21 = (4.0 / 3.0) * m * X * Y * s8;
+        let s9 = 1.0 + s4 * s8;
+        let u_s22 = (4.0 / 3.0) * m * s9;
+        let u_det = -(u_s21.powi(2)) + u_s11 * u_s22;
+        if !(u_det > 0.0) {
             return Err(EvalError::Singular {
-                pivot: "u_d2",
+                pivot: "u_det",
             });
         }
-        let s11 = 1.0 / s7;
-        let s12 = X * X_dot;
-        let s13 = s12 + 2.0 * Y * Y_dot;
-        let s14 = Y_dot.powi(2);
-        let s15 = g * s11
+        let u_inv_det = 1.0 / u_det;
+        let s10 = 1.0 / s7;
+        let s11 = X * X_dot;
+        let s12 = s11 + 2.0 * Y * Y_dot;
+        let s13 = Y_dot.powi(2);
+        let s14 = g * s10
             + s8
-                * (X_dot * (-((4.0 / 3.0) * X_dot) - (4.0 / 3.0) * X * s8 * s13)
-                    - (4.0 / 3.0) * s14 * s10);
-        let u_y1_1 = v_X - CX * X_dot + m * (-(v_x_) + X * s15);
-        let u_y1_2 = v_Y - CY * Y_dot + m * (-(v_y_) + Y * s15) - u_l21 * u_y1_1;
-        let s16 = 1.0 / u_d2;
-        let u_x1_2 = u_y1_2 * s16;
-        let s17 = 1.0 / s6.powi(2);
-        let u_d1_dX = (8.0 / 3.0) * m * X * s17 * (s1 + s5);
-        let u_l21_dX = m * Y * s9 * s8
-            * ((4.0 / 3.0) + (4.0 / 3.0) * X * (2.0 * X * s8 - u_d1_dX * s9));
-        let u_d2_dX = (8.0 / 3.0) * m * X * s4 * s17
-            - u_l21 * (2.0 * u_d1 * u_l21_dX + u_d1_dX * u_l21);
-        let s18 = 1.0 / s7.powi(3);
-        let s19 = -((16.0 / 3.0) * X * s8 * s13);
-        let s20 = -((8.0 / 3.0) * s14 * (1.0 + 2.0 * s4 * s8));
-        let s21 = X_dot.powi(2);
-        let s22 = -((4.0 / 3.0) * (s21 + s14));
+                * (X_dot * (-((4.0 / 3.0) * X_dot) - (4.0 / 3.0) * X * s8 * s12)
+                    - (4.0 / 3.0) * s13 * s9);
+        let u_y1_1 = v_X - CX * X_dot + m * (-(v_x_) + X * s14);
+        let u_y1_2 = v_Y - CY * Y_dot + m * (-(v_y_) + Y * s14);
+        let s15 = 1.0 / s6.powi(2);
+        let u_s11_dX = (8.0 / 3.0) * m * X * s15 * (s1 + s5);
+        let u_s21_dX = (4.0 / 3.0) * m * Y * s15 * (s1 + s2 + s5);
+        let u_s22_dX = (8.0 / 3.0) * m * X * s4 * s15;
+        let u_det_dX = u_s11 * u_s22_dX + u_s11_dX * u_s22 - 2.0 * u_s21 * u_s21_dX;
+        let s16 = 1.0 / u_det.powi(2);
+        let u_inv_det_dX = -(u_det_dX * s16);
+        let s17 = 1.0 / s7.powi(3);
+        let s18 = -((16.0 / 3.0) * X * s8 * s12);
+        let s19 = X_dot.powi(2);
+        let s20 = -((4.0 / 3.0) * (s19 + s13));
         let u_y1_1_dX = m
-            * (g * (s11 + s2 * s18)
+            * (g * (s10 + s2 * s17)
                 + s8
                     * (s8
                         * (X
-                            * (X * (X_dot * (-((20.0 / 3.0) * X_dot) + s19) + s20)
+                            * (X
+                                * (X_dot * (-((20.0 / 3.0) * X_dot) + s18)
+                                    - (8.0 / 3.0) * s13 * (1.0 + 2.0 * s4 * s8))
                                 - (16.0 / 3.0) * X_dot * Y * Y_dot)
-                            - (4.0 / 3.0) * s4 * s14) + s22));
-        let u_y1_2_dX = m * Y
-            * (X * (g * s18 + s17 * (X_dot * (-((16.0 / 3.0) * X_dot) + s19) + s20))
-                - (8.0 / 3.0) * X_dot * Y * Y_dot * s17)
-            - (u_l21 * u_y1_1_dX + u_l21_dX * u_y1_1);
-        let u_x1_2_dX = s16 * (u_y1_2_dX - u_d2_dX * u_y1_2 * s16);
-        let u_x1_1_dX = s9 * (u_y1_1_dX - u_d1_dX * u_y1_1 * s9)
-            - (u_l21 * u_x1_2_dX + u_l21_dX * u_x1_2);
-        let s23 = s12 + Y * Y_dot;
-        let s24 = -((8.0 / 3.0) * X_dot) - (8.0 / 3.0) * X * s8 * s23;
-        let u_y1_1_dX_dot = -(CX) + m * X * s8 * s24;
-        let u_y1_2_dX_dot = m * Y * s8 * s24 - u_l21 * u_y1_1_dX_dot;
-        let u_x1_2_dX_dot = u_y1_2_dX_dot * s16;
-        let u_x1_1_dX_dot = -(u_l21 * u_x1_2_dX_dot) + u_y1_1_dX_dot * s9;
-        let u_d1_dY = (8.0 / 3.0) * m * Y * s2 * s17;
-        let u_l21_dY = m * X * s9 * s8
-            * ((4.0 / 3.0) + (4.0 / 3.0) * Y * (2.0 * Y * s8 - u_d1_dY * s9));
-        let u_d2_dY = (8.0 / 3.0) * m * Y * s8 * s10
-            - u_l21 * (2.0 * u_d1 * u_l21_dY + u_d1_dY * u_l21);
-        let s25 = -(s1);
-        let s26 = s25 + s2;
-        let u_y1_1_dY = m * X
-            * ((8.0 / 3.0) * X * X_dot * Y_dot * s26
+                            - (4.0 / 3.0) * s4 * s13) + s20));
+        let s21 = 1.0 / s6.powi(3);
+        let s22 = g * s7.powi(3);
+        let s23 = -(s1);
+        let s24 = s23 + s4;
+        let u_y1_2_dX = m * Y * s21
+            * (X
+                * (s22
+                    + Y_dot
+                        * (-(8.0 * X * X_dot * Y)
+                            + (8.0 / 3.0) * Y_dot * (s23 + s2 + s5))
+                    + (16.0 / 3.0) * s19 * s24) + (8.0 / 3.0) * X_dot * Y * Y_dot * s24);
+        let s25 = -(u_s21 * u_y1_2) + u_s22 * u_y1_1;
+        let u_x1_1_dX = u_inv_det
+            * (-(u_s21 * u_y1_2_dX) - u_s21_dX * u_y1_2 + u_s22 * u_y1_1_dX
+                + u_s22_dX * u_y1_1) + u_inv_det_dX * s25;
+        let s26 = s11 + Y * Y_dot;
+        let s27 = -((8.0 / 3.0) * X_dot) - (8.0 / 3.0) * X * s8 * s26;
+        let u_y1_1_dX_dot = -(CX) + m * X * s8 * s27;
+        let u_y1_2_dX_dot = m * Y * s8 * s27;
+        let u_x1_1_dX_dot = u_inv_det
+            * (-(u_s21 * u_y1_2_dX_dot) + u_s22 * u_y1_1_dX_dot);
+        let u_s11_dY = (8.0 / 3.0) * m * Y * s2 * s15;
+        let u_s21_dY = (4.0 / 3.0) * m * X * s15 * (s1 + s3 + s4);
+        let u_s22_dY = (8.0 / 3.0) * m * Y * s15 * (s1 + s3);
+        let u_det_dY = u_s11 * u_s22_dY + u_s11_dY * u_s22 - 2.0 * u_s21 * u_s21_dY;
+        let u_inv_det_dY = -(u_det_dY * s16);
+        let s28 = s23 + s2;
+        let u_y1_1_dY = m * X * s21
+            * ((8.0 / 3.0) * X * X_dot * Y_dot * s28
                 + Y
-                    * (g * s7.powi(3)
+                    * (s22
                         + X_dot
                             * (-(8.0 * X * Y * Y_dot)
-                                + (8.0 / 3.0) * X_dot * (s25 + s3 + s4))
-                        + (16.0 / 3.0) * s14 * s26)) / s6.powi(3);
+                                + (8.0 / 3.0) * X_dot * (s23 + s3 + s4))
+                        + (16.0 / 3.0) * s13 * s28));
         let u_y1_2_dY = m
-            * (g * (s11 + s4 * s18)
+            * (g * (s10 + s4 * s17)
                 + s8
                     * (s8
                         * (Y
                             * (-((16.0 / 3.0) * X * X_dot * Y_dot)
                                 + Y
-                                    * (X_dot * (-((8.0 / 3.0) * X_dot) + s19)
-                                        - (4.0 / 3.0) * s14 * (5.0 + 4.0 * s4 * s8)))
-                            - (4.0 / 3.0) * s2 * s21) + s22))
-            - (u_l21 * u_y1_1_dY + u_l21_dY * u_y1_1);
-        let u_x1_2_dY = s16 * (u_y1_2_dY - u_d2_dY * u_y1_2 * s16);
-        let u_x1_1_dY = s9 * (u_y1_1_dY - u_d1_dY * u_y1_1 * s9)
-            - (u_l21 * u_x1_2_dY + u_l21_dY * u_x1_2);
-        let s27 = -((8.0 / 3.0) * Y_dot) - (8.0 / 3.0) * Y * s8 * s23;
-        let u_y1_1_dY_dot = m * X * s8 * s27;
-        let u_y1_2_dY_dot = m * Y * s8 * s27 - (CY + u_l21 * u_y1_1_dY_dot);
-        let u_x1_2_dY_dot = u_y1_2_dY_dot * s16;
-        let u_x1_1_dY_dot = -(u_l21 * u_x1_2_dY_dot) + u_y1_1_dY_dot * s9;
-        let u_y1_2_dv_x = m * u_l21;
-        let u_x1_2_dv_x = u_y1_2_dv_x * s16;
-        let u_x1_1_dv_x = -((m * s9 + u_l21 * u_x1_2_dv_x));
-        let u_x1_2_dv_y = -(m * s16);
-        let u_x1_1_dv_y = -(u_l21 * u_x1_2_dv_y);
+                                    * (X_dot * (-((8.0 / 3.0) * X_dot) + s18)
+                                        - (4.0 / 3.0) * s13 * (5.0 + 4.0 * s4 * s8)))
+                            - (4.0 / 3.0) * s2 * s19) + s20));
+        let u_x1_1_dY = u_inv_det
+            * (-(u_s21 * u_y1_2_dY) - u_s21_dY * u_y1_2 + u_s22 * u_y1_1_dY
+                + u_s22_dY * u_y1_1) + u_inv_det_dY * s25;
+        let s29 = -((8.0 / 3.0) * Y_dot) - (8.0 / 3.0) * Y * s8 * s26;
+        let u_y1_1_dY_dot = m * X * s8 * s29;
+        let u_y1_2_dY_dot = -(CY) + m * Y * s8 * s29;
+        let u_x1_1_dY_dot = u_inv_det
+            * (-(u_s21 * u_y1_2_dY_dot) + u_s22 * u_y1_1_dY_dot);
+        let s30 = u_s11 * u_y1_2 - u_s21 * u_y1_1;
+        let u_x1_2_dX = u_inv_det
+            * (u_s11 * u_y1_2_dX + u_s11_dX * u_y1_2 - u_s21 * u_y1_1_dX
+                - u_s21_dX * u_y1_1) + u_inv_det_dX * s30;
+        let u_x1_2_dX_dot = u_inv_det * (u_s11 * u_y1_2_dX_dot - u_s21 * u_y1_1_dX_dot);
+        let u_x1_2_dY = u_inv_det
+            * (u_s11 * u_y1_2_dY + u_s11_dY * u_y1_2 - u_s21 * u_y1_1_dY
+                - u_s21_dY * u_y1_1) + u_inv_det_dY * s30;
+        let u_x1_2_dY_dot = u_inv_det * (u_s11 * u_y1_2_dY_dot - u_s21 * u_y1_1_dY_dot);
+        let u_x1_1_dv_x = -(m * u_inv_det * u_s22);
+        let u_x1_1_dv_y = m * u_inv_det * u_s21;
+        let u_x1_2_dv_x = m * u_inv_det * u_s21;
+        let u_x1_2_dv_y = -(m * u_inv_det * u_s11);
         Ok((
             [
                 [0.0, 1.0, 0.0, 0.0],

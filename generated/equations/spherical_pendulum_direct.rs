@@ -305,51 +305,51 @@ pub mod spherical_pendulum_direct {
         }
         let s8 = 1.0 / s6;
         let s9 = s1 + s5;
-        let m_d3 = m * (-1.0 + (4.0 / 3.0) * s8 * s9);
-        if !(m_d3 > 0.0) {
+        let m_s33 = m * (-1.0 + (4.0 / 3.0) * s8 * s9);
+        if !(m_s33 > 0.0) {
             return Err(EvalError::Singular {
-                pivot: "m_d3",
+                pivot: "m_s33",
             });
         }
-        let s10 = 1.0 / m_d3;
-        let m_l43 = (4.0 / 3.0) * m * X * Y * s10 * s8;
-        let m_d4 = m * (-1.0 + (4.0 / 3.0) * s8 * (s1 + s3)) - m_d3 * m_l43.powi(2);
-        if !(m_d4 > 0.0) {
+        let m_s43 = (4.0 / 3.0) * m * X * Y * s8;
+        let m_s44 = m * (-1.0 + (4.0 / 3.0) * s8 * (s1 + s3));
+        let m_det = -(m_s43.powi(2)) + m_s33 * m_s44;
+        if !(m_det > 0.0) {
             return Err(EvalError::Singular {
-                pivot: "m_d4",
+                pivot: "m_det",
             });
         }
+        let m_inv_det = 1.0 / m_det;
         let m_y1_1 = Fx + v_x - Cx * x_dot;
         let m_y1_2 = Fy + v_y - Cy * y_dot;
-        let s11 = 1.0 / s7;
-        let s12 = -(s1);
-        let s13 = s12 + s4;
+        let s10 = 1.0 / s7;
+        let s11 = -(s1);
+        let s12 = s11 + s4;
         let m_y1_3 = v_X - m_y1_1 - CX * X_dot
             + m
-                * (g * X * s11
+                * (g * X * s10
                     + s8
-                        * ((4.0 / 3.0) * X * X_dot.powi(2) * s8 * s13
+                        * ((4.0 / 3.0) * X * X_dot.powi(2) * s8 * s12
                             + Y_dot
                                 * (s8
                                     * ((4.0 / 3.0) * X * Y_dot * (s1 + s3 - 2.0 * s4)
-                                        + (8.0 / 3.0) * X_dot * Y * s13)
+                                        + (8.0 / 3.0) * X_dot * Y * s12)
                                     + (8.0 / 3.0) * (-(X * Y_dot) + X_dot * Y))));
-        let s14 = X * Y_dot - X_dot * Y;
+        let s13 = X * Y_dot - X_dot * Y;
         let m_y1_4 = v_Y - m_y1_2 - CY * Y_dot
             + m
-                * (g * Y * s11
+                * (g * Y * s10
                     + s8
                         * (X_dot
                             * (s8
-                                * (X * ((8.0 / 3.0) * X * s14 - (8.0 / 3.0) * Y_dot * s1)
-                                    + (4.0 / 3.0) * X_dot * Y * s9) + (8.0 / 3.0) * s14)
-                            + (4.0 / 3.0) * Y * Y_dot.powi(2) * s8 * (s12 + s2)))
-            - m_l43 * m_y1_3;
-        let m_x1_4 = m_y1_4 / m_d4;
-        let m_x1_3 = -(m_l43 * m_x1_4) + m_y1_3 * s10;
-        let s15 = 1.0 / m;
-        let m_x1_2 = -(m_x1_4) + m_y1_2 * s15;
-        let m_x1_1 = -(m_x1_3) + m_y1_1 * s15;
+                                * (X * ((8.0 / 3.0) * X * s13 - (8.0 / 3.0) * Y_dot * s1)
+                                    + (4.0 / 3.0) * X_dot * Y * s9) + (8.0 / 3.0) * s13)
+                            + (4.0 / 3.0) * Y * Y_dot.powi(2) * s8 * (s11 + s2)));
+        let m_x1_3 = m_inv_det * (-(m_s43 * m_y1_4) + m_s44 * m_y1_3);
+        let m_x1_4 = m_inv_det * (m_s33 * m_y1_4 - m_s43 * m_y1_3);
+        let s14 = 1.0 / m;
+        let m_x1_2 = -(m_x1_4) + m_y1_2 * s14;
+        let m_x1_1 = -(m_x1_3) + m_y1_1 * s14;
         Ok([m_x1_1, m_x1_2, m_x1_3, m_x1_4])
     }
 
@@ -382,58 +382,57 @@ pub mod spherical_pendulum_direct {
         }
         let s8 = 1.0 / s6;
         let s9 = s1 + s5;
-        let m_d3 = m * (-1.0 + (4.0 / 3.0) * s8 * s9);
-        if !(m_d3 > 0.0) {
+        let m_s33 = m * (-1.0 + (4.0 / 3.0) * s8 * s9);
+        if !(m_s33 > 0.0) {
             return Err(EvalError::Singular {
-                pivot: "m_d3",
+                pivot: "m_s33",
             });
         }
-        let s10 = 1.0 / m_d3;
-        let m_l43 = (4.0 / 3.0) * m * X * Y * s10 * s8;
-        let m_d4 = m * (-1.0 + (4.0 / 3.0) * s8 * (s1 + s3)) - m_d3 * m_l43.powi(2);
-        if !(m_d4 > 0.0) {
+        let m_s43 = (4.0 / 3.0) * m * X * Y * s8;
+        let m_s44 = m * (-1.0 + (4.0 / 3.0) * s8 * (s1 + s3));
+        let m_det = -(m_s43.powi(2)) + m_s33 * m_s44;
+        if !(m_det > 0.0) {
             return Err(EvalError::Singular {
-                pivot: "m_d4",
+                pivot: "m_det",
             });
         }
-        let s11 = 1.0 / m_d4;
-        let m_x1_4 = m_l43 * s11;
-        let m_x1_3 = -((s10 + m_l43 * m_x1_4));
-        let s12 = 1.0 / m;
-        let m_x1_1 = -(m_x1_3) + s12;
-        let m_x2_4 = -(s11);
-        let m_x2_3 = -(m_l43 * m_x2_4);
-        let m_x2_2 = -(m_x2_4) + s12;
+        let m_inv_det = 1.0 / m_det;
+        let m_x1_3 = -(m_inv_det * m_s44);
+        let m_x1_4 = m_inv_det * m_s43;
+        let s10 = 1.0 / m;
+        let m_x1_1 = -(m_x1_3) + s10;
+        let m_x2_3 = m_inv_det * m_s43;
+        let m_x2_4 = -(m_inv_det * m_s33);
+        let m_x2_2 = -(m_x2_4) + s10;
         let m_y3_1 = v_x - Cx * x_dot;
         let m_y3_2 = v_y - Cy * y_dot;
-        let s13 = 1.0 / s7;
-        let s14 = -(s1);
-        let s15 = s14 + s4;
+        let s11 = 1.0 / s7;
+        let s12 = -(s1);
+        let s13 = s12 + s4;
         let m_y3_3 = v_X - m_y3_1 - CX * X_dot
             + m
-                * (g * X * s13
+                * (g * X * s11
                     + s8
-                        * ((4.0 / 3.0) * X * X_dot.powi(2) * s8 * s15
+                        * ((4.0 / 3.0) * X * X_dot.powi(2) * s8 * s13
                             + Y_dot
                                 * (s8
                                     * ((4.0 / 3.0) * X * Y_dot * (s1 + s3 - 2.0 * s4)
-                                        + (8.0 / 3.0) * X_dot * Y * s15)
+                                        + (8.0 / 3.0) * X_dot * Y * s13)
                                     + (8.0 / 3.0) * (-(X * Y_dot) + X_dot * Y))));
-        let s16 = X * Y_dot - X_dot * Y;
+        let s14 = X * Y_dot - X_dot * Y;
         let m_y3_4 = v_Y - m_y3_2 - CY * Y_dot
             + m
-                * (g * Y * s13
+                * (g * Y * s11
                     + s8
                         * (X_dot
                             * (s8
-                                * (X * ((8.0 / 3.0) * X * s16 - (8.0 / 3.0) * Y_dot * s1)
-                                    + (4.0 / 3.0) * X_dot * Y * s9) + (8.0 / 3.0) * s16)
-                            + (4.0 / 3.0) * Y * Y_dot.powi(2) * s8 * (s14 + s2)))
-            - m_l43 * m_y3_3;
-        let m_x3_4 = m_y3_4 * s11;
-        let m_x3_3 = -(m_l43 * m_x3_4) + m_y3_3 * s10;
-        let m_x3_2 = -(m_x3_4) + m_y3_2 * s12;
-        let m_x3_1 = -(m_x3_3) + m_y3_1 * s12;
+                                * (X * ((8.0 / 3.0) * X * s14 - (8.0 / 3.0) * Y_dot * s1)
+                                    + (4.0 / 3.0) * X_dot * Y * s9) + (8.0 / 3.0) * s14)
+                            + (4.0 / 3.0) * Y * Y_dot.powi(2) * s8 * (s12 + s2)));
+        let m_x3_3 = m_inv_det * (-(m_s43 * m_y3_4) + m_s44 * m_y3_3);
+        let m_x3_4 = m_inv_det * (m_s33 * m_y3_4 - m_s43 * m_y3_3);
+        let m_x3_2 = -(m_x3_4) + m_y3_2 * s10;
+        let m_x3_1 = -(m_x3_3) + m_y3_1 * s10;
         Ok((
             [[m_x1_1, -(m_x2_3)], [-(m_x1_4), m_x2_2]],
             [m_x3_1, m_x3_2],
@@ -471,46 +470,46 @@ pub mod spherical_pendulum_direct {
         }
         let s8 = 1.0 / s6;
         let s9 = s1 + s5;
-        let u_d1 = (4.0 / 3.0) * m * s8 * s9;
-        if !(u_d1 > 0.0) {
+        let u_s11 = (4.0 / 3.0) * m * s8 * s9;
+        if !(u_s11 > 0.0) {
             return Err(EvalError::Singular {
-                pivot: "u_d1",
+                pivot: "u_s11",
             });
         }
-        let s10 = 1.0 / u_d1;
-        let u_l21 = (4.0 / 3.0) * m * X * Y * s10 * s8;
-        let u_d2 = (4.0 / 3.0) * m * s8 * (s1 + s3) - u_d1 * u_l21.powi(2);
-        if !(u_d2 > 0.0) {
+        let u_s21 = (4.0 / 3.0) * m * X * Y * s8;
+        let u_s22 = (4.0 / 3.0) * m * s8 * (s1 + s3);
+        let u_det = -(u_s21.powi(2)) + u_s11 * u_s22;
+        if !(u_det > 0.0) {
             return Err(EvalError::Singular {
-                pivot: "u_d2",
+                pivot: "u_det",
             });
         }
-        let s11 = 1.0 / s7;
-        let s12 = -(s1);
-        let s13 = s12 + s4;
+        let u_inv_det = 1.0 / u_det;
+        let s10 = 1.0 / s7;
+        let s11 = -(s1);
+        let s12 = s11 + s4;
         let u_y1_1 = v_X - CX * X_dot
             + m
-                * (-(v_x_) + g * X * s11
+                * (-(v_x_) + g * X * s10
                     + s8
-                        * ((4.0 / 3.0) * X * X_dot.powi(2) * s8 * s13
+                        * ((4.0 / 3.0) * X * X_dot.powi(2) * s8 * s12
                             + Y_dot
                                 * (s8
                                     * ((4.0 / 3.0) * X * Y_dot * (s1 + s3 - 2.0 * s4)
-                                        + (8.0 / 3.0) * X_dot * Y * s13)
+                                        + (8.0 / 3.0) * X_dot * Y * s12)
                                     + (8.0 / 3.0) * (-(X * Y_dot) + X_dot * Y))));
-        let s14 = X * Y_dot - X_dot * Y;
+        let s13 = X * Y_dot - X_dot * Y;
         let u_y1_2 = v_Y - CY * Y_dot
             + m
-                * (-(v_y_) + g * Y * s11
+                * (-(v_y_) + g * Y * s10
                     + s8
                         * (X_dot
                             * (s8
-                                * (X * ((8.0 / 3.0) * X * s14 - (8.0 / 3.0) * Y_dot * s1)
-                                    + (4.0 / 3.0) * X_dot * Y * s9) + (8.0 / 3.0) * s14)
-                            + (4.0 / 3.0) * Y * Y_dot.powi(2) * s8 * (s12 + s2)))
-            - u_l21 * u_y1_1;
-        let u_x1_2 = u_y1_2 / u_d2;
-        let u_x1_1 = -(u_l21 * u_x1_2) + u_y1_1 * s10;
+                                * (X * ((8.0 / 3.0) * X * s13 - (8.0 / 3.0) * Y_dot * s1)
+                                    + (4.0 / 3.0) * X_dot * Y * s9) + (8.0 / 3.0) * s13)
+                            + (4.0 / 3.0) * Y * Y_dot.powi(2) * s8 * (s11 + s2)));
+        let u_x1_1 = u_inv_det * (-(u_s21 * u_y1_2) + u_s22 * u_y1_1);
+        let u_x1_2 = u_inv_det * (u_s11 * u_y1_2 - u_s21 * u_y1_1);
         Ok([
             -(v_x) + Cx * x_dot + m * (u_x1_1 + v_x_),
             -(v_y) + Cy * y_dot + m * (u_x1_2 + v_y_),
@@ -544,46 +543,46 @@ pub mod spherical_pendulum_direct {
         }
         let s8 = 1.0 / s6;
         let s9 = s1 + s5;
-        let u_d1 = (4.0 / 3.0) * m * s8 * s9;
-        if !(u_d1 > 0.0) {
+        let u_s11 = (4.0 / 3.0) * m * s8 * s9;
+        if !(u_s11 > 0.0) {
             return Err(EvalError::Singular {
-                pivot: "u_d1",
+                pivot: "u_s11",
             });
         }
-        let s10 = 1.0 / u_d1;
-        let u_l21 = (4.0 / 3.0) * m * X * Y * s10 * s8;
-        let u_d2 = (4.0 / 3.0) * m * s8 * (s1 + s3) - u_d1 * u_l21.powi(2);
-        if !(u_d2 > 0.0) {
+        let u_s21 = (4.0 / 3.0) * m * X * Y * s8;
+        let u_s22 = (4.0 / 3.0) * m * s8 * (s1 + s3);
+        let u_det = -(u_s21.powi(2)) + u_s11 * u_s22;
+        if !(u_det > 0.0) {
             return Err(EvalError::Singular {
-                pivot: "u_d2",
+                pivot: "u_det",
             });
         }
-        let s11 = 1.0 / s7;
-        let s12 = -(s1);
-        let s13 = s12 + s4;
+        let u_inv_det = 1.0 / u_det;
+        let s10 = 1.0 / s7;
+        let s11 = -(s1);
+        let s12 = s11 + s4;
         let u_y1_1 = v_X - CX * X_dot
             + m
-                * (-(v_x_) + g * X * s11
+                * (-(v_x_) + g * X * s10
                     + s8
-                        * ((4.0 / 3.0) * X * X_dot.powi(2) * s8 * s13
+                        * ((4.0 / 3.0) * X * X_dot.powi(2) * s8 * s12
                             + Y_dot
                                 * (s8
                                     * ((4.0 / 3.0) * X * Y_dot * (s1 + s3 - 2.0 * s4)
-                                        + (8.0 / 3.0) * X_dot * Y * s13)
+                                        + (8.0 / 3.0) * X_dot * Y * s12)
                                     + (8.0 / 3.0) * (-(X * Y_dot) + X_dot * Y))));
-        let s14 = X * Y_dot - X_dot * Y;
+        let s13 = X * Y_dot - X_dot * Y;
         let u_y1_2 = v_Y - CY * Y_dot
             + m
-                * (-(v_y_) + g * Y * s11
+                * (-(v_y_) + g * Y * s10
                     + s8
                         * (X_dot
                             * (s8
-                                * (X * ((8.0 / 3.0) * X * s14 - (8.0 / 3.0) * Y_dot * s1)
-                                    + (4.0 / 3.0) * X_dot * Y * s9) + (8.0 / 3.0) * s14)
-                            + (4.0 / 3.0) * Y * Y_dot.powi(2) * s8 * (s12 + s2)))
-            - u_l21 * u_y1_1;
-        let u_x1_2 = u_y1_2 / u_d2;
-        let u_x1_1 = -(u_l21 * u_x1_2) + u_y1_1 * s10;
+                                * (X * ((8.0 / 3.0) * X * s13 - (8.0 / 3.0) * Y_dot * s1)
+                                    + (4.0 / 3.0) * X_dot * Y * s9) + (8.0 / 3.0) * s13)
+                            + (4.0 / 3.0) * Y * Y_dot.powi(2) * s8 * (s11 + s2)));
+        let u_x1_1 = u_inv_det * (-(u_s21 * u_y1_2) + u_s22 * u_y1_1);
+        let u_x1_2 = u_inv_det * (u_s11 * u_y1_2 - u_s21 * u_y1_1);
         Ok([X_dot, u_x1_1, Y_dot, u_x1_2])
     }
 
@@ -614,142 +613,139 @@ pub mod spherical_pendulum_direct {
         }
         let s8 = 1.0 / s6;
         let s9 = s1 + s5;
-        let u_d1 = (4.0 / 3.0) * m * s8 * s9;
-        if !(u_d1 > 0.0) {
+        let u_s11 = (4.0 / 3.0) * m * s8 * s9;
+        if !(u_s11 > 0.0) {
             return Err(EvalError::Singular {
-                pivot: "u_d1",
+                pivot: "u_s11",
             });
         }
-        let s10 = 1.0 / u_d1;
-        let u_l21 = (4.0 / 3.0) * m * X * Y * s10 * s8;
-        let s11 = s1 + s3;
-        let u_d2 = (4.0 / 3.0) * m * s8 * s11 - u_d1 * u_l21.powi(2);
-        if !(u_d2 > 0.0) {
+        let u_s21 = (4.0 / 3.0) * m * X * Y * s8;
+        let s10 = s1 + s3;
+        let u_s22 = (4.0 / 3.0) * m * s8 * s10;
+        let u_det = -(u_s21.powi(2)) + u_s11 * u_s22;
+        if !(u_det > 0.0) {
             return Err(EvalError::Singular {
-                pivot: "u_d2",
+                pivot: "u_det",
             });
         }
-        let s12 = 1.0 / s7;
-        let s13 = X_dot.powi(2);
-        let s14 = -(s1);
-        let s15 = s14 + s4;
+        let u_inv_det = 1.0 / u_det;
+        let s11 = 1.0 / s7;
+        let s12 = X_dot.powi(2);
+        let s13 = -(s1);
+        let s14 = s13 + s4;
         let u_y1_1 = v_X - CX * X_dot
             + m
-                * (-(v_x_) + g * X * s12
+                * (-(v_x_) + g * X * s11
                     + s8
-                        * ((4.0 / 3.0) * X * s13 * s8 * s15
+                        * ((4.0 / 3.0) * X * s12 * s8 * s14
                             + Y_dot
                                 * (s8
                                     * ((4.0 / 3.0) * X * Y_dot * (s1 + s3 - 2.0 * s4)
-                                        + (8.0 / 3.0) * X_dot * Y * s15)
+                                        + (8.0 / 3.0) * X_dot * Y * s14)
                                     + (8.0 / 3.0) * (-(X * Y_dot) + X_dot * Y))));
-        let s16 = X * Y_dot;
-        let s17 = s16 - X_dot * Y;
-        let s18 = -((8.0 / 3.0) * Y_dot * s1);
-        let s19 = (8.0 / 3.0) * X * s17 + s18;
-        let s20 = Y_dot.powi(2);
-        let s21 = s14 + s2;
+        let s15 = X * Y_dot - X_dot * Y;
+        let s16 = (8.0 / 3.0) * X * s15 - (8.0 / 3.0) * Y_dot * s1;
+        let s17 = Y_dot.powi(2);
+        let s18 = s13 + s2;
         let u_y1_2 = v_Y - CY * Y_dot
             + m
-                * (-(v_y_) + g * Y * s12
+                * (-(v_y_) + g * Y * s11
                     + s8
                         * (X_dot
-                            * (s8 * (X * s19 + (4.0 / 3.0) * X_dot * Y * s9)
-                                + (8.0 / 3.0) * s17) + (4.0 / 3.0) * Y * s20 * s8 * s21))
-            - u_l21 * u_y1_1;
-        let s22 = 1.0 / u_d2;
-        let u_x1_2 = u_y1_2 * s22;
-        let s23 = 1.0 / s6.powi(2);
-        let u_d1_dX = (8.0 / 3.0) * m * X * s23 * s9;
-        let u_l21_dX = m * Y * s10 * s8
-            * ((4.0 / 3.0) + (4.0 / 3.0) * X * (2.0 * X * s8 - u_d1_dX * s10));
-        let u_d2_dX = m * X * s8 * (-(8.0 / 3.0) + (8.0 / 3.0) * s8 * s11)
-            - u_l21 * (2.0 * u_d1 * u_l21_dX + u_d1_dX * u_l21);
-        let s24 = 1.0 / s6.powi(3);
-        let s25 = g * s7.powi(3);
-        let u_y1_1_dX = m * s24
+                            * (s8 * (X * s16 + (4.0 / 3.0) * X_dot * Y * s9)
+                                + (8.0 / 3.0) * s15) + (4.0 / 3.0) * Y * s17 * s8 * s18));
+        let s19 = 1.0 / s6.powi(2);
+        let u_s11_dX = (8.0 / 3.0) * m * X * s19 * s9;
+        let u_s21_dX = (4.0 / 3.0) * m * Y * s19 * (s1 + s2 + s5);
+        let u_s22_dX = (8.0 / 3.0) * m * X * s4 * s19;
+        let u_det_dX = u_s11 * u_s22_dX + u_s11_dX * u_s22 - 2.0 * u_s21 * u_s21_dX;
+        let s20 = 1.0 / u_det.powi(2);
+        let u_inv_det_dX = -(u_det_dX * s20);
+        let s21 = 1.0 / s6.powi(3);
+        let s22 = s7.powi(3);
+        let s23 = g * s22;
+        let s24 = -(3.0 * s4);
+        let s25 = -((4.0 / 3.0) * s1 * (s12 + s17));
+        let s26 = s7.powi(5);
+        let s27 = Y.powi(4);
+        let u_y1_1_dX = m * s21
             * (X
                 * (X
-                    * (s25
-                        + X_dot * (-((16.0 / 3.0) * X * Y * Y_dot) + 4.0 * X_dot * s15)
-                        + (4.0 / 3.0) * s20 * (s2 - 3.0 * s4))
-                    + (16.0 / 3.0) * X_dot * Y * Y_dot * s15)
-                + s1
-                    * (-((4.0 / 3.0) * s1 * (s13 + s20))
-                        + (4.0 / 3.0) * s4 * (2.0 * s13 + s20))
-                + (1.0 / 3.0) * (3.0 * g * s7.powi(5) - 4.0 * s13 * Y.powi(4)));
-        let s26 = 1.0 / s7.powi(3);
-        let s27 = s8
-            * (X * ((32.0 / 3.0) * X * s17 - (32.0 / 3.0) * Y_dot * s1)
-                + (16.0 / 3.0) * X_dot * Y * s9);
-        let u_y1_2_dX = m
-            * (g * X * Y * s26
-                + s8
-                    * ((8.0 / 3.0) * X_dot * Y_dot
-                        + s8
-                            * (X
-                                * (X_dot
-                                    * (s27 + (8.0 / 3.0) * (5.0 * X * Y_dot - 4.0 * X_dot * Y))
-                                    + Y * s20 * ((8.0 / 3.0) + (16.0 / 3.0) * s8 * s21))
-                                - (8.0 / 3.0) * X_dot * Y_dot * s1)))
-            - (u_l21 * u_y1_1_dX + u_l21_dX * u_y1_1);
-        let u_x1_2_dX = s22 * (u_y1_2_dX - u_d2_dX * u_y1_2 * s22);
-        let u_x1_1_dX = s10 * (u_y1_1_dX - u_d1_dX * u_y1_1 * s10)
-            - (u_l21 * u_x1_2_dX + u_l21_dX * u_x1_2);
+                    * (s23
+                        + X_dot * (-((16.0 / 3.0) * X * Y * Y_dot) + 4.0 * X_dot * s14)
+                        + (4.0 / 3.0) * s17 * (s2 + s24))
+                    + (16.0 / 3.0) * X_dot * Y * Y_dot * s14)
+                + s1 * (s25 + (4.0 / 3.0) * s4 * (2.0 * s12 + s17))
+                + (1.0 / 3.0) * (3.0 * g * s26 - 4.0 * s12 * s27));
+        let u_y1_2_dX = m * Y * s21
+            * (X
+                * (s23
+                    + Y_dot
+                        * (-(8.0 * X * X_dot * Y)
+                            + (8.0 / 3.0) * Y_dot * (s13 + s2 + s5))
+                    + (16.0 / 3.0) * s12 * s14) + (8.0 / 3.0) * X_dot * Y * Y_dot * s14);
+        let s28 = -(u_s21 * u_y1_2) + u_s22 * u_y1_1;
+        let u_x1_1_dX = u_inv_det
+            * (-(u_s21 * u_y1_2_dX) - u_s21_dX * u_y1_2 + u_s22 * u_y1_1_dX
+                + u_s22_dX * u_y1_1) + u_inv_det_dX * s28;
         let u_y1_1_dX_dot = -(CX)
             + m * s8
                 * (-((8.0 / 3.0) * X * X_dot * s1 * s8)
                     + Y
                         * ((8.0 / 3.0) * X * X_dot * Y * s8
-                            + Y_dot * ((8.0 / 3.0) + (8.0 / 3.0) * s8 * s15)));
-        let s28 = s16 - 2.0 * X_dot * Y;
-        let u_y1_2_dX_dot = m * s8
-            * (s8 * (X * ((8.0 / 3.0) * X * s28 + s18) + (8.0 / 3.0) * X_dot * Y * s9)
-                + (8.0 / 3.0) * s28) - u_l21 * u_y1_1_dX_dot;
-        let u_x1_2_dX_dot = u_y1_2_dX_dot * s22;
-        let u_x1_1_dX_dot = -(u_l21 * u_x1_2_dX_dot) + u_y1_1_dX_dot * s10;
-        let u_d1_dY = (8.0 / 3.0) * m * Y * s2 * s23;
-        let u_l21_dY = m * X * s10 * s8
-            * ((4.0 / 3.0) + (4.0 / 3.0) * Y * (2.0 * Y * s8 - u_d1_dY * s10));
-        let u_d2_dY = (8.0 / 3.0) * m * Y * s23 * s11
-            - u_l21 * (2.0 * u_d1 * u_l21_dY + u_d1_dY * u_l21);
-        let u_y1_1_dY = m * X * s24
-            * ((8.0 / 3.0) * X * X_dot * Y_dot * s21
+                            + Y_dot * ((8.0 / 3.0) + (8.0 / 3.0) * s8 * s14)));
+        let u_y1_2_dX_dot = m * Y * s19
+            * (-((8.0 / 3.0) * X * Y * Y_dot) + (8.0 / 3.0) * X_dot * s14);
+        let u_x1_1_dX_dot = u_inv_det
+            * (-(u_s21 * u_y1_2_dX_dot) + u_s22 * u_y1_1_dX_dot);
+        let u_s11_dY = (8.0 / 3.0) * m * Y * s2 * s19;
+        let u_s21_dY = (4.0 / 3.0) * m * X * s19 * (s1 + s3 + s4);
+        let u_s22_dY = (8.0 / 3.0) * m * Y * s19 * s10;
+        let u_det_dY = u_s11 * u_s22_dY + u_s11_dY * u_s22 - 2.0 * u_s21 * u_s21_dY;
+        let u_inv_det_dY = -(u_det_dY * s20);
+        let u_y1_1_dY = m * X * s21
+            * ((8.0 / 3.0) * X * X_dot * Y_dot * s18
                 + Y
-                    * (s25
+                    * (s23
                         + X_dot
                             * (-(8.0 * X * Y * Y_dot)
-                                + (8.0 / 3.0) * X_dot * (s14 + s3 + s4))
-                        + (16.0 / 3.0) * s20 * s21));
-        let s29 = 1.0 + 4.0 * s4 * s8;
-        let u_y1_2_dY = m
-            * (g * (s12 + s4 * s26)
-                + s8
-                    * (-((8.0 / 3.0) * s13)
-                        + s8
-                            * (X_dot
-                                * ((4.0 / 3.0) * X_dot * (s1 - 2.0 * s2)
-                                    + Y
-                                        * (s27 + (4.0 / 3.0) * (4.0 * X * Y_dot - 7.0 * X_dot * Y)))
-                                + s20
-                                    * (-((4.0 / 3.0) * s1 * s29) + (4.0 / 3.0) * s2 * s29))))
-            - (u_l21 * u_y1_1_dY + u_l21_dY * u_y1_1);
-        let u_x1_2_dY = s22 * (u_y1_2_dY - u_d2_dY * u_y1_2 * s22);
-        let u_x1_1_dY = s10 * (u_y1_1_dY - u_d1_dY * u_y1_1 * s10)
-            - (u_l21 * u_x1_2_dY + u_l21_dY * u_x1_2);
-        let u_y1_1_dY_dot = m * X * s23 * s19;
-        let u_y1_2_dY_dot = m * s8
-            * (X
-                * ((8.0 / 3.0) * X * Y * Y_dot * s8
-                    + X_dot * ((8.0 / 3.0) + (8.0 / 3.0) * s8 * s21))
-                - (8.0 / 3.0) * Y * Y_dot * s1 * s8) - (CY + u_l21 * u_y1_1_dY_dot);
-        let u_x1_2_dY_dot = u_y1_2_dY_dot * s22;
-        let u_x1_1_dY_dot = -(u_l21 * u_x1_2_dY_dot) + u_y1_1_dY_dot * s10;
-        let u_y1_2_dv_x = m * u_l21;
-        let u_x1_2_dv_x = u_y1_2_dv_x * s22;
-        let u_x1_1_dv_x = -((m * s10 + u_l21 * u_x1_2_dv_x));
-        let u_x1_2_dv_y = -(m * s22);
-        let u_x1_1_dv_y = -(u_l21 * u_x1_2_dv_y);
+                                + (8.0 / 3.0) * X_dot * (s13 + s3 + s4))
+                        + (16.0 / 3.0) * s17 * s18));
+        let u_y1_2_dY = m * s21
+            * (g * (s26 + s4 * s22)
+                + X
+                    * (X
+                        * (Y_dot
+                            * ((16.0 / 3.0) * X * X_dot * Y
+                                + (4.0 / 3.0) * Y_dot * (2.0 * s1 + s3 + 3.0 * s4))
+                            + (4.0 / 3.0) * s12 * (s1 + s24))
+                        - (16.0 / 3.0) * X_dot * Y * Y_dot * (s1 + s4))
+                + s1 * (s25 - 4.0 * s4 * s17) + (4.0 / 3.0) * s12 * s27);
+        let u_x1_1_dY = u_inv_det
+            * (-(u_s21 * u_y1_2_dY) - u_s21_dY * u_y1_2 + u_s22 * u_y1_1_dY
+                + u_s22_dY * u_y1_1) + u_inv_det_dY * s28;
+        let u_y1_1_dY_dot = m * X * s19 * s16;
+        let u_y1_2_dY_dot = -(CY)
+            + m * s8
+                * (X
+                    * ((8.0 / 3.0) * X * Y * Y_dot * s8
+                        + X_dot * ((8.0 / 3.0) + (8.0 / 3.0) * s8 * s18))
+                    - (8.0 / 3.0) * Y * Y_dot * s1 * s8);
+        let u_x1_1_dY_dot = u_inv_det
+            * (-(u_s21 * u_y1_2_dY_dot) + u_s22 * u_y1_1_dY_dot);
+        let s29 = u_s11 * u_y1_2 - u_s21 * u_y1_1;
+        let u_x1_2_dX = u_inv_det
+            * (u_s11 * u_y1_2_dX + u_s11_dX * u_y1_2 - u_s21 * u_y1_1_dX
+                - u_s21_dX * u_y1_1) + u_inv_det_dX * s29;
+        let u_x1_2_dX_dot = u_inv_det * (u_s11 * u_y1_2_dX_dot - u_s21 * u_y1_1_dX_dot);
+        let u_x1_2_dY = u_inv_det
+            * (u_s11 * u_y1_2_dY + u_s11_dY * u_y1_2 - u_s21 * u_y1_1_dY
+                - u_s21_dY * u_y1_1) + u_inv_det_dY * s29;
+        let u_x1_2_dY_dot = u_inv_det * (u_s11 * u_y1_2_dY_dot - u_s21 * u_y1_1_dY_dot);
+        let u_x1_1_dv_x = -(m * u_inv_det * u_s22);
+        let u_x1_1_dv_y = m * u_inv_det * u_s21;
+        let u_x1_2_dv_x = m * u_inv_det * u_s21;
+        let u_x1_2_dv_y = -(m * u_inv_det * u_s11);
         Ok((
             [
                 [0.0, 1.0, 0.0, 0.0],
