@@ -3,7 +3,7 @@
 //! deriving Appendix A by hand does, and what keeps the operation count of the emitted code low.
 
 use rustc_hash::FxHashMap;
-use symbolic::{Expr, Node, Rational, expand, num, pow, product, rewrite, sum};
+use symbolic::{Expr, Node, Rational, expand, num, pow, product, sum};
 
 /// The form in which an expression is emitted: expanded, then factored.
 pub fn for_emission(e: Expr) -> Expr {
@@ -221,8 +221,35 @@ fn factor_sum(terms: &[Expr]) -> Option<Expr> {
 
 /// Factors every sum in `e`, innermost first.
 pub fn factor(e: Expr) -> Expr {
-    rewrite(e, &mut |x| match x.node() {
-        Node::Add(ts) => factor_sum(&ts),
-        _ => None,
-    })
+    // Like `for_emission`'s cache: the functions of a model share subexpressions, so the memo
+    // lives with the thread's arena.
+    thread_local! {
+        static MEMO: std::cell::RefCell<FxHashMap<Expr, Expr>> = std::cell::RefCell::new(FxHashMap::default());
+    }
+    let mut memo = MEMO.with(|m| std::mem::take(&mut *m.borrow_mut()));
+    let r = factor_in(e, &mut memo);
+    MEMO.with(|m| *m.borrow_mut() = memo);
+    r
+}
+
+fn factor_in(e: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
+    if let Some(&r) = memo.get(&e) {
+        return r;
+    }
+    let r = match e.node() {
+        Node::Num(_) | Node::Sym(_) => e,
+        Node::Add(ts) => {
+            let rebuilt = sum(ts.iter().map(|&t| factor_in(t, memo)).collect::<Vec<_>>());
+            match rebuilt.node() {
+                Node::Add(rs) => factor_sum(&rs).unwrap_or(rebuilt),
+                _ => rebuilt,
+            }
+        }
+        Node::Mul(fs) => product(fs.iter().map(|&f| factor_in(f, memo)).collect::<Vec<_>>()),
+        Node::Pow(b, x) => pow(factor_in(b, memo), factor_in(x, memo)),
+        Node::Call(f, x) => symbolic::call(f, factor_in(x, memo)),
+        Node::Atan2(y, x) => symbolic::atan2(factor_in(y, memo), factor_in(x, memo)),
+    };
+    memo.insert(e, r);
+    r
 }

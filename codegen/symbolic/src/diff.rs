@@ -107,14 +107,24 @@ impl<F: FnMut(Symbol) -> Result<Expr, DiffError>> Differentiator<F> {
 
 /// The partial derivative `d e / d s`, every other symbol held fixed.
 pub fn partial(e: Expr, s: Symbol) -> Expr {
+    // Derivatives are pure functions of (expression, symbol); the Jacobians of code generation
+    // differentiate the same subexpressions many times, so the memo per symbol lives with the
+    // thread's arena.
+    thread_local! {
+        static MEMO: std::cell::RefCell<FxHashMap<Symbol, FxHashMap<Expr, Expr>>> =
+            std::cell::RefCell::new(FxHashMap::default());
+    }
+    let memo = MEMO.with(|m| m.borrow_mut().remove(&s)).unwrap_or_default();
     let mut d = Differentiator {
         leaf: |x: Symbol| Ok(if x == s { one() } else { zero() }),
-        memo: FxHashMap::default(),
+        memo,
     };
-    match d.d(e) {
+    let r = match d.d(e) {
         Ok(r) => r,
         Err(_) => unreachable!("partial derivatives of symbols never fail"),
-    }
+    };
+    MEMO.with(|m| m.borrow_mut().insert(s, d.memo));
+    r
 }
 
 /// The total time derivative: parameters and free variables are constant, `t' = 1`, a coordinate's

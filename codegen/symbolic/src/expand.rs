@@ -39,7 +39,16 @@ pub const MAX_POLYNOMIAL_DEGREE: usize = 4096;
 /// expanded (up to the 16th power, past which the expression is left as it is). Arguments of
 /// functions and bases of other powers are expanded inside.
 pub fn expand(e: Expr) -> Expr {
-    expand_in(e, &mut FxHashMap::default())
+    // Expansion is a pure function of the (hash-consed) expression, and code generation expands
+    // many expressions that share most of their subexpressions, so the memo lives as long as the
+    // thread's arena does.
+    thread_local! {
+        static MEMO: std::cell::RefCell<FxHashMap<Expr, Expr>> = std::cell::RefCell::new(FxHashMap::default());
+    }
+    let mut memo = MEMO.with(|m| std::mem::take(&mut *m.borrow_mut()));
+    let r = expand_in(e, &mut memo);
+    MEMO.with(|m| *m.borrow_mut() = memo);
+    r
 }
 
 /// The highest integer power of a sum that is multiplied out.
