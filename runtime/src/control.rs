@@ -12,10 +12,32 @@ use crate::model::{EvalError, MechanicalModel};
 
 /// The desired state and feedforward input along a trajectory: what the controller tracks.
 pub trait Reference {
-    /// The desired state `z_d(t)` (length 2n, ordered as `z`).
-    fn state(&self, t: f64, z: &mut [f64]);
-    /// The feedforward `v_ff(t)`: the desired actuated accelerations (length k).
-    fn feedforward(&self, t: f64, v: &mut [f64]);
+    /// The desired state `z_d(t)` (length 2n, ordered as `z`) and the feedforward `v_ff(t)`, the
+    /// desired actuated accelerations (length k).
+    fn desired(&self, t: f64, z: &mut [f64], v: &mut [f64]) -> Result<(), EvalError>;
+}
+
+/// The stable inversion's `(z_d, v_ff)` (Section 4.4, Step 1), right-continuous at breakpoints.
+impl Reference for crate::inversion::Inversion {
+    fn desired(&self, t: f64, z: &mut [f64], v: &mut [f64]) -> Result<(), EvalError> {
+        self.desired_into(t, crate::trajectory::Side::After, z, v)
+            .map_err(|_| EvalError::Dimension {
+                argument: "reference",
+                expected: self.state_dim(),
+                got: z.len(),
+            })
+    }
+}
+
+/// Rest at the origin (`z_d = 0`, `v_ff = 0`): regulation instead of tracking.
+pub struct Rest;
+
+impl Reference for Rest {
+    fn desired(&self, _t: f64, z: &mut [f64], v: &mut [f64]) -> Result<(), EvalError> {
+        z.fill(0.0);
+        v.fill(0.0);
+        Ok(())
+    }
 }
 
 /// `z = (xi, zeta)` from the generalized coordinates and velocities.
@@ -145,19 +167,14 @@ impl Controller {
         qd: &[f64],
         reference: &dyn Reference,
         v: &mut [f64],
-    ) {
-        let info = self.design.info();
-        let k = info.k();
+    ) -> Result<(), EvalError> {
+        let k = self.design.info().k();
         state_from(self.design.as_ref(), q, qd, self.z.as_mut_slice());
-        reference.state(t, self.zd.as_mut_slice());
-        match self.law {
-            Law::Tracking => reference.feedforward(t, v),
-            Law::FeedbackOnly => {
-                v.iter_mut().for_each(|x| *x = 0.0);
-                for x in self.zd.as_mut_slice()[2 * k..].iter_mut() {
-                    *x = 0.0;
-                }
-            }
+        reference.desired(t, self.zd.as_mut_slice(), v)?;
+        if self.law == Law::FeedbackOnly {
+            // (43): no feedforward, and the internal states' references are zero.
+            v.fill(0.0);
+            self.zd.as_mut_slice()[2 * k..].fill(0.0);
         }
         for (r, vr) in v.iter_mut().enumerate().take(k) {
             let mut acc = 0.0;
@@ -166,6 +183,7 @@ impl Controller {
             }
             *vr += acc;
         }
+        Ok(())
     }
 
     /// The inputs `u` of (42)/(43): `u = H11^-1 (v - H12)` of the design model at the plant state.
@@ -178,8 +196,9 @@ impl Controller {
         u: &mut [f64],
     ) -> Result<(), EvalError> {
         let mut v = std::mem::take(&mut self.v);
-        self.acceleration(t, q, qd, reference, &mut v);
-        let result = self.design.input_for(q, qd, &v, &self.no_disturbance, u);
+        let result = self
+            .acceleration(t, q, qd, reference, &mut v)
+            .and_then(|()| self.design.input_for(q, qd, &v, &self.no_disturbance, u));
         self.v = v;
         result
     }

@@ -2,20 +2,8 @@
 
 use nalgebra::DMatrix;
 use runtime::MechanicalModel;
-use runtime::control::{Controller, Law, Reference, linearize};
+use runtime::control::{Controller, Law, Rest, linearize};
 use runtime::simulate::{SimSettings, Termination, simulate};
-
-/// Rest at the origin: z_d = 0, v_ff = 0.
-struct Rest;
-
-impl Reference for Rest {
-    fn state(&self, _t: f64, z: &mut [f64]) {
-        z.iter_mut().for_each(|x| *x = 0.0);
-    }
-    fn feedforward(&self, _t: f64, v: &mut [f64]) {
-        v.iter_mut().for_each(|x| *x = 0.0);
-    }
-}
 
 fn design_model() -> Box<dyn MechanicalModel> {
     let mut m = generated::by_name("spherical_pendulum").unwrap();
@@ -27,7 +15,9 @@ fn design_model() -> Box<dyn MechanicalModel> {
 
 fn paper_gain(model: &dyn MechanicalModel) -> DMatrix<f64> {
     let (a, b) = linearize(model).unwrap();
-    let q = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![100.0, 20.0, 100.0, 20.0, 100.0, 20.0, 100.0, 20.0]));
+    let q = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![
+        100.0, 20.0, 100.0, 20.0, 100.0, 20.0, 100.0, 20.0,
+    ]));
     let r = DMatrix::identity(2, 2);
     runtime::lqr::lqr(&a, &b, &q, &r).unwrap().k
 }
@@ -41,7 +31,14 @@ fn linearization_is_40_and_the_gain_is_errata_item_4() {
     let design = design_model();
     let (a, b) = linearize(design.as_ref()).unwrap();
     let w2 = 3.0 * 9.8 / (4.0 * 0.3);
-    for (i, j, v) in [(0, 1, 1.0), (2, 3, 1.0), (4, 5, 1.0), (6, 7, 1.0), (5, 4, w2), (7, 6, w2)] {
+    for (i, j, v) in [
+        (0, 1, 1.0),
+        (2, 3, 1.0),
+        (4, 5, 1.0),
+        (6, 7, 1.0),
+        (5, 4, w2),
+        (7, 6, w2),
+    ] {
         assert!((a[(i, j)] - v).abs() < 1e-12, "A[{i}][{j}] = {}", a[(i, j)]);
     }
     assert!((a.sum() - (4.0 + 2.0 * w2)).abs() < 1e-9);
@@ -61,14 +58,32 @@ fn lqr_regulates_a_tilted_pendulum_to_rest() {
     let k = paper_gain(design.as_ref());
     let plant = generated::by_name("spherical_pendulum").unwrap();
     let mut controller = Controller::new(design, k, Law::Tracking).unwrap();
-    let settings = SimSettings { t0: 0.0, t_end: 10.0, ..SimSettings::default() };
-    let none = |_: f64, _: &[f64], _: &[f64], out: &mut [f64]| out.iter_mut().for_each(|x| *x = 0.0);
-    let run = simulate(plant.as_ref(), &mut controller, &Rest, &none, &pendulum_margin, &[0.2, -0.1, 0.05, -0.03], &[0.0; 4], &settings)
-        .unwrap();
+    let settings = SimSettings {
+        t0: 0.0,
+        t_end: 10.0,
+        ..SimSettings::default()
+    };
+    let none =
+        |_: f64, _: &[f64], _: &[f64], out: &mut [f64]| out.iter_mut().for_each(|x| *x = 0.0);
+    let run = simulate(
+        plant.as_ref(),
+        &mut controller,
+        &Rest,
+        &none,
+        &pendulum_margin,
+        &[0.2, -0.1, 0.05, -0.03],
+        &[0.0; 4],
+        &settings,
+    )
+    .unwrap();
     assert_eq!(run.termination, Termination::Completed);
     let last = run.t.len() - 1;
     for i in 0..4 {
-        assert!(run.q[last * 4 + i].abs() < 1e-3, "q[{i}] = {}", run.q[last * 4 + i]);
+        assert!(
+            run.q[last * 4 + i].abs() < 1e-3,
+            "q[{i}] = {}",
+            run.q[last * 4 + i]
+        );
     }
 }
 
@@ -77,14 +92,31 @@ fn an_uncontrolled_pendulum_falls_and_says_when() {
     let design = design_model();
     let plant = generated::by_name("spherical_pendulum").unwrap();
     let mut controller = Controller::new(design, DMatrix::zeros(2, 8), Law::FeedbackOnly).unwrap();
-    let settings = SimSettings { t0: 0.0, t_end: 10.0, ..SimSettings::default() };
-    let none = |_: f64, _: &[f64], _: &[f64], out: &mut [f64]| out.iter_mut().for_each(|x| *x = 0.0);
-    let run = simulate(plant.as_ref(), &mut controller, &Rest, &none, &pendulum_margin, &[0.0, 0.0, 0.01, 0.0], &[0.0; 4], &settings)
-        .unwrap();
+    let settings = SimSettings {
+        t0: 0.0,
+        t_end: 10.0,
+        ..SimSettings::default()
+    };
+    let none =
+        |_: f64, _: &[f64], _: &[f64], out: &mut [f64]| out.iter_mut().for_each(|x| *x = 0.0);
+    let run = simulate(
+        plant.as_ref(),
+        &mut controller,
+        &Rest,
+        &none,
+        &pendulum_margin,
+        &[0.0, 0.0, 0.01, 0.0],
+        &[0.0; 4],
+        &settings,
+    )
+    .unwrap();
     match &run.termination {
         Termination::Fell { t, q, .. } => {
             assert!(*t > 0.1 && *t < 5.0, "fell at {t}");
-            assert!(pendulum_margin(q).abs() < 1e-6, "located on the boundary: {q:?}");
+            assert!(
+                pendulum_margin(q).abs() < 1e-6,
+                "located on the boundary: {q:?}"
+            );
         }
         other => panic!("expected a fall, got {other}"),
     }
