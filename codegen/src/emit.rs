@@ -150,16 +150,19 @@ struct Emitter {
     symbols: FxHashMap<Symbol, Ident>,
     /// Every identifier in use, so that generated names never shadow the model's.
     taken: FxHashSet<String>,
+    /// Every node of the function, to know which powers are computed anyway.
+    present: FxHashSet<Expr>,
 }
 
 impl Emitter {
     /// Names the symbols: the model's own (parameters, coordinates, inputs, disturbances) keep
     /// their names; generated ones (temporaries, commanded accelerations) give way with a `_`.
-    fn new(symbols: &[Symbol]) -> Emitter {
+    fn new(symbols: &[Symbol], present: FxHashSet<Expr>) -> Emitter {
         let mut em = Emitter {
             names: FxHashMap::default(),
             symbols: FxHashMap::default(),
             taken: FxHashSet::default(),
+            present,
         };
         let (generated, model): (Vec<Symbol>, Vec<Symbol>) =
             symbols.iter().partition(|s| s.kind() == SymbolKind::Free);
@@ -448,6 +451,11 @@ impl Emitter {
             });
             match negative_power {
                 Some((b, r)) if !self.names.contains_key(&f) => {
+                    if let Some(rec) = reciprocal_partner(b, r, &self.present) {
+                        up.push(self.at(symbolic::sqrt(b), PRODUCT));
+                        up.push(self.at(rec, PRODUCT));
+                        continue;
+                    }
                     let r = r.checked_neg().unwrap_or(r);
                     down.push(if r.is_one() {
                         self.at(b, POSTFIX)
@@ -506,22 +514,40 @@ fn coefficient(t: Expr) -> Rational {
 
 /// The operands of a node as the emitted code uses them: a half-integer power `b^(k/2)` is computed
 /// from the node `sqrt(b)`, so that all powers of one square root share it.
-fn emit_children(e: Expr) -> Vec<Expr> {
+fn emit_children(e: Expr, present: &FxHashSet<Expr>) -> Vec<Expr> {
     let half_power = e.with_node(|n| match n {
         Node::Pow(b, x) => x
             .as_num()
             .filter(|r| r.denom() == 2 && *r != Rational::HALF)
-            .map(|_| *b),
+            .map(|r| (*b, r)),
         _ => None,
     });
     match half_power {
-        Some(b) => vec![symbolic::sqrt(b)],
+        Some((b, r)) => match reciprocal_partner(b, r, present) {
+            Some(rec) => vec![symbolic::sqrt(b), rec],
+            None => vec![symbolic::sqrt(b)],
+        },
         None => children(e),
     }
 }
 
+/// For `b^-(2j+1)/2`, the power `b^-(j+1)` if the function computes it anyway: then
+/// `b^-(2j+1)/2 = sqrt(b) * b^-(j+1)` costs a multiplication instead of a division.
+fn reciprocal_partner(b: Expr, r: Rational, present: &FxHashSet<Expr>) -> Option<Expr> {
+    if !r.is_negative() || r.denom() != 2 {
+        return None;
+    }
+    let j1 = (-r.numer() + 1) / 2;
+    let rec = symbolic::pow(b, symbolic::num(Rational::int(-j1)));
+    present.contains(&rec).then_some(rec)
+}
+
 /// The nodes below `root` (and `root`) not yet in `visited`, children first; marks them visited.
-fn unvisited_post_order(root: Expr, visited: &mut FxHashSet<Expr>) -> Vec<Expr> {
+fn unvisited_post_order(
+    root: Expr,
+    visited: &mut FxHashSet<Expr>,
+    present: &FxHashSet<Expr>,
+) -> Vec<Expr> {
     let mut out = Vec::new();
     let mut stack = vec![(root, false)];
     while let Some((e, expanded)) = stack.pop() {
@@ -529,7 +555,7 @@ fn unvisited_post_order(root: Expr, visited: &mut FxHashSet<Expr>) -> Vec<Expr> 
             out.push(e);
         } else if visited.insert(e) {
             stack.push((e, true));
-            for c in emit_children(e).into_iter().rev() {
+            for c in emit_children(e, present).into_iter().rev() {
                 if !visited.contains(&c) {
                     stack.push((c, false));
                 }
@@ -540,15 +566,15 @@ fn unvisited_post_order(root: Expr, visited: &mut FxHashSet<Expr>) -> Vec<Expr> 
 }
 
 /// Counts how often each node is referenced (by parents in the DAG, and by roots).
-fn use_counts(roots: &[Expr]) -> FxHashMap<Expr, usize> {
+fn use_counts(roots: &[Expr], present: &FxHashSet<Expr>) -> FxHashMap<Expr, usize> {
     let mut counts: FxHashMap<Expr, usize> = FxHashMap::default();
     let mut visited = FxHashSet::default();
     let all: Vec<Expr> = roots
         .iter()
-        .flat_map(|&r| unvisited_post_order(r, &mut visited))
+        .flat_map(|&r| unvisited_post_order(r, &mut visited, present))
         .collect();
     for e in all {
-        for c in emit_children(e) {
+        for c in emit_children(e, present) {
             *counts.entry(c).or_default() += 1;
         }
     }
@@ -586,14 +612,15 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (syn::ItemFn, 
     roots.extend(temps.iter().map(|t| t.value));
     roots.extend(&outputs);
 
-    let counts = use_counts(&roots);
+    let present: FxHashSet<Expr> = post_order(&roots).into_iter().collect();
+    let counts = use_counts(&roots, &present);
     let used: FxHashSet<Symbol> = roots.iter().flat_map(|&r| free_symbols(r)).collect();
     let mut mentioned: Vec<Symbol> = used.iter().copied().collect();
     mentioned.extend(spec.args.iter().flat_map(|a| a.symbols.iter().copied()));
     mentioned.extend(temps.iter().map(|t| t.symbol));
     mentioned.sort_by(|a, b| symbolic::order::cmp_symbols(*a, *b));
     mentioned.dedup();
-    let mut em = Emitter::new(&mentioned);
+    let mut em = Emitter::new(&mentioned, present);
     let mut body: Vec<syn::Stmt> = Vec::new();
     let mut emitted: FxHashSet<Expr> = FxHashSet::default();
     let mut next = 1usize;
@@ -601,7 +628,7 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (syn::ItemFn, 
         function: spec.name.to_string(),
         ..OpStats::default()
     };
-    stats.nodes = post_order(&roots).len();
+    stats.nodes = em.present.len();
     stats.ops_tree = tree_ops(&roots);
 
     // Shared subexpressions of a root are bound just before the root needs them. A node is visited
@@ -611,7 +638,7 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (syn::ItemFn, 
     let mut visited: FxHashSet<Expr> = FxHashSet::default();
     let mut bind_shared =
         |root: Expr, include_root: bool, em: &mut Emitter, body: &mut Vec<syn::Stmt>| {
-            for e in unvisited_post_order(root, &mut visited) {
+            for e in unvisited_post_order(root, &mut visited, &em.present) {
                 if (e != root || include_root)
                     && counts.get(&e).copied().unwrap_or(0) >= 2
                     && worth_binding(e)

@@ -319,7 +319,7 @@ pub mod spherical_pendulum {
         let m_inv_det = 1.0 / m_det;
         let m_y1_1 = Fx + v_x - Cx * x_dot;
         let m_y1_2 = Fy + v_y - Cy * y_dot;
-        let s6 = g / s4
+        let s6 = g * s4 * s5
             + s5
                 * (X_dot
                     * (-((4.0 / 3.0) * X_dot)
@@ -384,7 +384,7 @@ pub mod spherical_pendulum {
         let m_x2_2 = -(m_x2_4) + s6;
         let m_y3_1 = v_x - Cx * x_dot;
         let m_y3_2 = v_y - Cy * y_dot;
-        let s7 = g / s4
+        let s7 = g * s4 * s5
             + s5
                 * (X_dot
                     * (-((4.0 / 3.0) * X_dot)
@@ -445,7 +445,7 @@ pub mod spherical_pendulum {
             });
         }
         let u_inv_det = 1.0 / u_det;
-        let s7 = g / s4
+        let s7 = g * s4 * s5
             + s5
                 * (X_dot
                     * (-((4.0 / 3.0) * X_dot)
@@ -500,7 +500,7 @@ pub mod spherical_pendulum {
             });
         }
         let u_inv_det = 1.0 / u_det;
-        let s7 = g / s4
+        let s7 = g * s4 * s5
             + s5
                 * (X_dot
                     * (-((4.0 / 3.0) * X_dot)
@@ -555,7 +555,7 @@ pub mod spherical_pendulum {
             });
         }
         let u_inv_det = 1.0 / u_det;
-        let s10 = 1.0 / s7;
+        let s10 = s7 * s8;
         let s11 = X * X_dot;
         let s12 = s11 + 2.0 * Y * Y_dot;
         let s13 = Y_dot.powi(2);
@@ -572,7 +572,7 @@ pub mod spherical_pendulum {
         let u_det_dX = u_s11 * u_s22_dX + u_s11_dX * u_s22 - 2.0 * u_s21 * u_s21_dX;
         let s16 = 1.0 / u_det.powi(2);
         let u_inv_det_dX = -(u_det_dX * s16);
-        let s17 = 1.0 / s7.powi(3);
+        let s17 = s7 * s15;
         let s18 = -((16.0 / 3.0) * X * s8 * s12);
         let s19 = X_dot.powi(2);
         let s20 = -((4.0 / 3.0) * (s19 + s13));

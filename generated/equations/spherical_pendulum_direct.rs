@@ -322,7 +322,7 @@ pub mod spherical_pendulum_direct {
         let m_inv_det = 1.0 / m_det;
         let m_y1_1 = Fx + v_x - Cx * x_dot;
         let m_y1_2 = Fy + v_y - Cy * y_dot;
-        let s10 = 1.0 / s7;
+        let s10 = s7 * s8;
         let s11 = -(s1);
         let s12 = s11 + s4;
         let m_y1_3 = v_X - m_y1_1 - CX * X_dot
@@ -406,7 +406,7 @@ pub mod spherical_pendulum_direct {
         let m_x2_2 = -(m_x2_4) + s10;
         let m_y3_1 = v_x - Cx * x_dot;
         let m_y3_2 = v_y - Cy * y_dot;
-        let s11 = 1.0 / s7;
+        let s11 = s7 * s8;
         let s12 = -(s1);
         let s13 = s12 + s4;
         let m_y3_3 = v_X - m_y3_1 - CX * X_dot
@@ -485,7 +485,7 @@ pub mod spherical_pendulum_direct {
             });
         }
         let u_inv_det = 1.0 / u_det;
-        let s10 = 1.0 / s7;
+        let s10 = s7 * s8;
         let s11 = -(s1);
         let s12 = s11 + s4;
         let u_y1_1 = v_X - CX * X_dot
@@ -558,7 +558,7 @@ pub mod spherical_pendulum_direct {
             });
         }
         let u_inv_det = 1.0 / u_det;
-        let s10 = 1.0 / s7;
+        let s10 = s7 * s8;
         let s11 = -(s1);
         let s12 = s11 + s4;
         let u_y1_1 = v_X - CX * X_dot
@@ -629,7 +629,7 @@ pub mod spherical_pendulum_direct {
             });
         }
         let u_inv_det = 1.0 / u_det;
-        let s11 = 1.0 / s7;
+        let s11 = s7 * s8;
         let s12 = X_dot.powi(2);
         let s13 = -(s1);
         let s14 = s13 + s4;
