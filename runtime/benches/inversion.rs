@@ -1,48 +1,51 @@
-//! Temporary micro-benchmark (replaced by the real one).
+//! Stable inversion of the paper's ellipse (35) on the spherical pendulum (Section 5.1) on a 1 ms
+//! grid with 15 s pre- and post-actuation windows: about 80,000 nodes. Prints the convergence
+//! report (iterations, change, midpoint residual) once before timing.
+
+use criterion::{Criterion, criterion_group, criterion_main};
 use runtime::MechanicalModel;
-use std::time::Instant;
-fn main() {
-    let mut m = generated::spherical_pendulum::Model::default();
+use runtime::inversion::{InversionSettings, invert};
+use runtime::trajectory::Trajectory;
+
+fn bench(c: &mut Criterion) {
+    let mut model = generated::spherical_pendulum::Model::default();
     for p in ["Cx", "Cy", "CX", "CY"] {
-        m.set_parameter(p, 0.0).unwrap();
+        model
+            .set_parameter(p, 0.0)
+            .unwrap_or_else(|e| panic!("{e}"));
     }
-    let dm: &dyn MechanicalModel = &m;
-    let n = 80_000;
-    let zeta: Vec<f64> = (0..4 * n)
-        .map(|i| 1e-3 * ((i as f64) * 0.37).sin())
-        .collect();
-    let xi = vec![0.0; 4];
-    let v: Vec<f64> = (0..2 * n).map(|i| ((i as f64) * 0.11).sin()).collect();
-    let vf = [0.0; 4];
-    let mut out = vec![0.0; 4 * n];
-    for _ in 0..3 {
-        let t = Instant::now();
-        for j in 0..n {
-            dm.internal_dynamics(
-                &zeta[4 * j..4 * j + 4],
-                &xi,
-                &v[2 * j..2 * j + 2],
-                &vf,
-                &mut out[4 * j..4 * j + 4],
-            )
-            .unwrap();
-        }
-        println!("dyn: {:?} per eval", t.elapsed() / n as u32);
-        let t = Instant::now();
-        let mut c = 0;
-        for j in 0..n {
-            let mut q = [0.0; 4];
-            q[2] = zeta[4 * j];
-            q[3] = zeta[4 * j + 2];
-            c += dm.in_domain(&q) as usize;
-        }
-        println!("in_domain: {:?} per eval {c}", t.elapsed() / n as u32);
-        let t = Instant::now();
-        let mut s = 0.0;
-        for j in 0..n {
-            let (a, b) = (j as f64 * 0.001).sin_cos();
-            s += a + b;
-        }
-        println!("sincos: {:?} per eval {s}", t.elapsed() / n as u32);
-    }
+    let traj = Trajectory::paper_ellipse();
+    let settings = InversionSettings {
+        step: 1e-3,
+        pre_window: 15.0,
+        post_window: 15.0,
+        ..InversionSettings::default()
+    };
+    let inv = invert(&model, &traj, &settings).unwrap_or_else(|e| panic!("{e}"));
+    let r = inv.report();
+    println!(
+        "paper ellipse, 1 ms grid: {} nodes, {} iterations, last change {:.2e}, \
+         midpoint residual {:.2e} at t = {:.3}",
+        r.nodes, r.iterations, r.change, r.residual, r.residual_t
+    );
+    let dynamic: &dyn MechanicalModel = &model;
+    let mut group = c.benchmark_group("inversion");
+    group.sample_size(30);
+    group.bench_function("paper_ellipse_1ms", |b| {
+        b.iter(|| invert(&model, &traj, &settings))
+    });
+    group.bench_function("paper_ellipse_1ms_dyn", |b| {
+        b.iter(|| invert(dynamic, &traj, &settings))
+    });
+    let no_residual = InversionSettings {
+        check_residual: false,
+        ..settings
+    };
+    group.bench_function("paper_ellipse_1ms_no_residual", |b| {
+        b.iter(|| invert(&model, &traj, &no_residual))
+    });
+    group.finish();
 }
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -8,7 +8,7 @@
 //! and the gain `K = R^-1 B^T P` of `v = -K z`, so that `A - B K` is Hurwitz (in (42) the same
 //! matrix is called kappa, applied as `kappa (z_d - z)`; see ERRATA item 4 for the signs).
 //!
-//! nalgebra has no Riccati solver, so this module builds one from LU factorizations only:
+//! nalgebra has no Riccati solver, so this module builds one:
 //!
 //! 1. the inputs are validated (shapes, finiteness, `Q = Q^T >= 0`, `R = R^T > 0`) and the pair is
 //!    checked by the Popov-Belevitch-Hautus test: every mode of `A` that is not strictly stable must
@@ -20,17 +20,20 @@
 //!    of `sign(H) + I`, which gives `P` by an overdetermined least-squares solve;
 //! 3. Newton-Kleinman refinement in correction form, `(A - G P)^T D + D (A - G P) = -Res(P)`,
 //!    `P <- P + D`, removes what the sign function left (it is limited by the conditioning of `H`,
-//!    the refinement by that of the CARE itself); each Lyapunov equation is solved by the matrix
-//!    sign function as well;
+//!    the refinement by that of the CARE itself); each Lyapunov equation is solved by
+//!    Bartels-Stewart on the complex Schur form of `A - G P` (backward stable, which matters for
+//!    the strongly non-normal closed loops of nearly uncontrollable systems), falling back to the
+//!    sign function of `[[A_c^T, C], [0, -A_c]]` if the Schur iteration fails;
 //! 4. the result is checked: `A - B K` must be Hurwitz and the relative residual (defined at
 //!    [`Lqr::residual`]) must be within [`LqrOptions::residual_tolerance`].
 //!
-//! Only the eigenvalue computations (the PBH test and the closed-loop spectrum) use nalgebra's
-//! Schur decomposition, always with an iteration cap so that a pathological matrix yields
-//! [`LqrError::NoConvergence`] instead of a hang.
-
-// A, B, Q, R, P, K, G, H are the names the control literature and the paper use.
-#![allow(non_snake_case)]
+//! nalgebra's Schur, symmetric eigen and SVD iterations are always called with an iteration cap,
+//! so that a pathological matrix yields [`LqrError::NoConvergence`] instead of a hang (their
+//! convenience methods iterate without one).
+//!
+//! On random systems the relative residual reaches 1e-13 or better when `||P|| / ||Q||` is
+//! moderate; it degrades like `eps ||P||` for nearly uncontrollable systems (1e-7 at
+//! `||P|| ~ 1e9`), which is the conditioning of the problem, not of the method.
 
 use nalgebra::{Complex, DMatrix, SVD, Schur, SymmetricEigen};
 
@@ -245,7 +248,7 @@ pub fn lqr_with(
         }
         let (cand_abs, cand_rel) = residual_norms(a, &g, &q, &candidate);
         newton_iterations += 1;
-        if !(cand_abs < 0.9 * abs_res) {
+        if cand_abs.is_nan() || cand_abs >= 0.9 * abs_res {
             if cand_abs < abs_res {
                 p = candidate;
                 abs_res = cand_abs;
@@ -261,10 +264,13 @@ pub fn lqr_with(
     let k = &r_inv * b.transpose() * &p;
     let a_cl = a - b * &k;
     let closed_loop_eigenvalues = eigenvalues(&a_cl, "closed-loop eigenvalues")?;
-    if let Some(bad) = closed_loop_eigenvalues.iter().find(|l| !(l.re < 0.0)) {
+    if let Some(bad) = closed_loop_eigenvalues
+        .iter()
+        .find(|l| l.re.is_nan() || l.re >= 0.0)
+    {
         return Err(LqrError::NotStabilizable { eigenvalue: *bad });
     }
-    if !(rel_res <= options.residual_tolerance) {
+    if rel_res.is_nan() || rel_res > options.residual_tolerance {
         return Err(LqrError::Inaccurate {
             residual: rel_res,
             tolerance: options.residual_tolerance,
@@ -360,7 +366,7 @@ fn lyapunov_schur(a: &DMatrix<f64>, c: &DMatrix<f64>) -> Option<DMatrix<f64>> {
                 acc -= y[(i, l)] * t[(l, j)];
             }
             let denom = t[(i, i)].conj() + t[(j, j)];
-            if !(denom.norm() > 0.0) {
+            if denom.norm().is_nan() || denom.norm() == 0.0 {
                 return None;
             }
             y[(i, j)] = acc / denom;
@@ -570,7 +576,7 @@ fn sign_step(z: &DMatrix<f64>) -> Option<(DMatrix<f64>, DMatrix<f64>, f64)> {
     let mut log_det = 0.0;
     for i in 0..z.nrows() {
         let d = u[(i, i)].abs();
-        if !(d > 0.0) {
+        if d.is_nan() || d == 0.0 {
             return None;
         }
         log_det += d.ln();
@@ -708,4 +714,44 @@ fn lyapunov_sign(
         stage: STAGE,
         iterations: max_iterations,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The two Lyapunov solvers agree, so that the fallback is as good as the main path.
+    #[test]
+    fn lyapunov_solvers_agree() {
+        #[rustfmt::skip]
+        let a = DMatrix::from_row_slice(4, 4, &[
+            -1.0, 2.0, 0.0, 0.3,
+            -3.0, -1.0, 1.0, 0.0,
+            0.0, 0.5, -2.0, 4.0,
+            0.1, 0.0, -4.0, -0.5,
+        ]);
+        let m = DMatrix::from_fn(4, 4, |i, j| ((i * 4 + j) as f64 * 0.7).sin());
+        let c = &m * m.transpose();
+        let x1 = lyapunov_schur(&a, &c).expect("Schur path");
+        let x2 = lyapunov_sign(&a, &c, 100).expect("sign path");
+        for x in [&x1, &x2] {
+            let res = a.transpose() * x + x * &a + &c;
+            assert!(res.amax() <= 1e-12 * x.amax(), "{res}");
+        }
+        assert!((&x1 - &x2).amax() <= 1e-11 * x1.amax());
+    }
+
+    /// The sign function of a matrix with eigenvalues on both sides of the axis.
+    #[test]
+    fn matrix_sign_of_a_diagonalizable_matrix() {
+        let t = DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 0.5, 0.0, 1.0, 0.0, 1.0, 0.0, 3.0]);
+        let d = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![-2.0, 0.5, 7.0]));
+        let t_inv = t.clone().try_inverse().unwrap();
+        let m = &t * d * &t_inv;
+        let s = matrix_sign(m, 100, "test").unwrap();
+        let want = &t
+            * DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![-1.0, 1.0, 1.0]))
+            * &t_inv;
+        assert!((&s - &want).amax() < 1e-10, "{s} vs {want}");
+    }
 }

@@ -30,7 +30,12 @@ pub struct SimSettings {
 
 impl Default for SimSettings {
     fn default() -> Self {
-        SimSettings { t0: 0.0, t_end: 10.0, sample_dt: 1e-2, integrator: integrate::Settings::with_tolerances(1e-9, 1e-12) }
+        SimSettings {
+            t0: 0.0,
+            t_end: 10.0,
+            sample_dt: 1e-2,
+            integrator: integrate::Settings::with_tolerances(1e-9, 1e-12),
+        }
     }
 }
 
@@ -54,7 +59,9 @@ impl std::fmt::Display for Termination {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Termination::Completed => write!(f, "completed"),
-            Termination::Fell { t, q, qd } => write!(f, "fell at t = {t:.4} s (q = {q:?}, q' = {qd:?})"),
+            Termination::Fell { t, q, qd } => {
+                write!(f, "fell at t = {t:.4} s (q = {q:?}, q' = {qd:?})")
+            }
         }
     }
 }
@@ -104,16 +111,22 @@ pub fn simulate(
     let info = plant.info();
     let (n, k) = (info.n(), info.k());
     if q0.len() != n || qd0.len() != n {
-        return Err(SimError::Setup(format!("the initial state needs {n} coordinates and {n} velocities")));
+        return Err(SimError::Setup(format!(
+            "the initial state needs {n} coordinates and {n} velocities"
+        )));
     }
-    if !(settings.sample_dt > 0.0 && settings.sample_dt.is_finite()) || !(settings.t_end > settings.t0) {
+    if !(settings.sample_dt > 0.0 && settings.sample_dt.is_finite())
+        || !(settings.t_end > settings.t0)
+    {
         return Err(SimError::Setup(format!(
             "need t_end > t0 and a positive sample step (t0 = {}, t_end = {}, sample_dt = {})",
             settings.t0, settings.t_end, settings.sample_dt
         )));
     }
     if margin(q0) <= 0.0 {
-        return Err(SimError::Setup("the initial state is outside the safe region".into()));
+        return Err(SimError::Setup(
+            "the initial state is outside the safe region".into(),
+        ));
     }
     let mut y0 = q0.to_vec();
     y0.extend_from_slice(qd0);
@@ -141,7 +154,10 @@ pub fn simulate(
     let observer = |step: &integrate::Step<'_>| -> Control {
         // A fall inside this step ends the run there, located on the dense output.
         let event = if margin(&step.y_end()[..n]) <= 0.0 {
-            step.find_event(|_, y| margin(&y[..n]), 8, 1e-10).ok().flatten().or(Some(step.t_end()))
+            step.find_event(|_, y| margin(&y[..n]), 8, 1e-10)
+                .ok()
+                .flatten()
+                .or(Some(step.t_end()))
         } else {
             None
         };
@@ -151,7 +167,10 @@ pub fn simulate(
             if t > step.t_end() + 1e-12 || t > stop {
                 break;
             }
-            if step.interpolate(t.clamp(step.t_start(), step.t_end()), &mut y).is_err() {
+            if step
+                .interpolate(t.clamp(step.t_start(), step.t_end()), &mut y)
+                .is_err()
+            {
                 break;
             }
             t_out.push(t);
@@ -169,16 +188,40 @@ pub fn simulate(
             None => Control::Continue,
         }
     };
-    let result = integrate::integrate(rhs, settings.t0, &y0, settings.t_end, &settings.integrator, observer);
+    let result = integrate::integrate(
+        rhs,
+        settings.t0,
+        &y0,
+        settings.t_end,
+        &settings.integrator,
+        observer,
+    );
     let (termination, stats) = match result {
         Ok(sol) => match fell.take() {
-            Some((t, ye)) => (Termination::Fell { t, q: ye[..n].to_vec(), qd: ye[n..].to_vec() }, sol.stats),
+            Some((t, ye)) => (
+                Termination::Fell {
+                    t,
+                    q: ye[..n].to_vec(),
+                    qd: ye[n..].to_vec(),
+                },
+                sol.stats,
+            ),
             None => (Termination::Completed, sol.stats),
         },
         // Leaving the model's domain between two accepted steps is a fall, not a failure.
-        Err(IntegrateError::Rhs { t, source: EvalError::OutOfDomain { .. } | EvalError::Singular { .. } }) => {
+        Err(IntegrateError::Rhs {
+            t,
+            source: EvalError::OutOfDomain { .. } | EvalError::Singular { .. },
+        }) => {
             let (_, y) = &last_good;
-            (Termination::Fell { t, q: y[..n].to_vec(), qd: y[n..].to_vec() }, integrate::Stats::default())
+            (
+                Termination::Fell {
+                    t,
+                    q: y[..n].to_vec(),
+                    qd: y[n..].to_vec(),
+                },
+                integrate::Stats::default(),
+            )
         }
         Err(e) => return Err(e.into()),
     };
@@ -192,12 +235,22 @@ pub fn simulate(
     for (i, &t) in t_out.iter().enumerate() {
         let yi = &y_out[i * 2 * n..(i + 1) * 2 * n];
         let (qi, qdi) = yi.split_at(n);
-        controller.input(t, qi, qdi, reference, &mut u).unwrap_or_else(|_| u.iter_mut().for_each(|x| *x = f64::NAN));
+        controller
+            .input(t, qi, qdi, reference, &mut u)
+            .unwrap_or_else(|_| u.iter_mut().for_each(|x| *x = f64::NAN));
         exogenous(t, qi, qdi, &mut vf);
         u_out.extend_from_slice(&u);
         vf_out.extend_from_slice(&vf);
         q.extend_from_slice(qi);
         qd.extend_from_slice(qdi);
     }
-    Ok(Run { t: t_out, q, qd, u: u_out, vf: vf_out, termination, stats })
+    Ok(Run {
+        t: t_out,
+        q,
+        qd,
+        u: u_out,
+        vf: vf_out,
+        termination,
+        stats,
+    })
 }

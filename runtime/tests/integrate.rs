@@ -39,8 +39,10 @@ fn step_is_eighth_order_on_decay() {
     let errors: Vec<f64> = hs
         .iter()
         .map(|&h| {
-            let sol = integrate(decay, 0.0, &[1.0], 4.0, &fixed_step(h), |_| Control::Continue)
-                .unwrap();
+            let sol = integrate(decay, 0.0, &[1.0], 4.0, &fixed_step(h), |_| {
+                Control::Continue
+            })
+            .unwrap();
             assert_eq!(sol.stats.accepted_steps, (4.0 / h).round() as usize);
             (sol.y[0] - (-4.0f64).exp()).abs()
         })
@@ -109,9 +111,14 @@ fn harmonic_oscillator_long_run_at_tight_tolerance() {
     let omega = 3.0;
     let t_end = 100.0 * 2.0 * std::f64::consts::PI / omega;
     let settings = Settings::with_tolerances(1e-10, 1e-12);
-    let sol = integrate(oscillator(omega), 0.0, &[1.0, 0.0], t_end, &settings, |_| {
-        Control::Continue
-    })
+    let sol = integrate(
+        oscillator(omega),
+        0.0,
+        &[1.0, 0.0],
+        t_end,
+        &settings,
+        |_| Control::Continue,
+    )
     .unwrap();
     let err = ((sol.y[0] - 1.0).powi(2) + (sol.y[1] / omega).powi(2)).sqrt();
     let energy = 0.5 * sol.y[1].powi(2) + 0.5 * omega * omega * sol.y[0].powi(2);
@@ -152,13 +159,22 @@ fn dense_output_is_accurate_and_of_order_seven() {
     }
     // At production tolerances the interpolant is as good as the steps.
     let grid: Vec<f64> = (0..=200).map(|i| i as f64 * 0.05).collect();
-    let sol = solve_on_grid(decay, &grid, &[1.0], &Settings::with_tolerances(1e-10, 1e-14)).unwrap();
+    let sol = solve_on_grid(
+        decay,
+        &grid,
+        &[1.0],
+        &Settings::with_tolerances(1e-10, 1e-14),
+    )
+    .unwrap();
     let worst = grid
         .iter()
         .zip(&sol.y)
         .map(|(t, y)| ((y[0] - (-t).exp()) / (-t).exp()).abs())
         .fold(0.0, f64::max);
-    eprintln!("grid output at rtol 1e-10: worst relative error {worst:e}, {:?}", sol.stats);
+    eprintln!(
+        "grid output at rtol 1e-10: worst relative error {worst:e}, {:?}",
+        sol.stats
+    );
     assert!(worst < 1e-9, "{worst}");
 }
 
@@ -177,14 +193,22 @@ fn arenstorf(_t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), Infallible> {
     Ok(())
 }
 
+// The published digits (Hairer, Norsett and Wanner I, (0.2)), beyond f64's precision.
+#[allow(clippy::excessive_precision)]
 const ARENSTORF_Y0: [f64; 4] = [0.994, 0.0, 0.0, -2.00158510637908252240537862224];
+#[allow(clippy::excessive_precision)]
 const ARENSTORF_PERIOD: f64 = 17.0652165601579625588917206249;
 
 fn arenstorf_error(rtol: f64) -> (f64, usize) {
     let settings = Settings::with_tolerances(rtol, rtol);
-    let sol = integrate(arenstorf, 0.0, &ARENSTORF_Y0, ARENSTORF_PERIOD, &settings, |_| {
-        Control::Continue
-    })
+    let sol = integrate(
+        arenstorf,
+        0.0,
+        &ARENSTORF_Y0,
+        ARENSTORF_PERIOD,
+        &settings,
+        |_| Control::Continue,
+    )
     .unwrap();
     let err = sol
         .y
@@ -235,9 +259,14 @@ fn tighter_tolerance_gives_proportionally_smaller_error() {
         .iter()
         .map(|&tol| {
             let t_end = 20.0 * std::f64::consts::PI;
-            let sol = integrate(oscillator(1.0), 0.0, &[1.0, 0.0], t_end, &Settings::with_tolerances(tol, tol), |_| {
-                Control::Continue
-            })
+            let sol = integrate(
+                oscillator(1.0),
+                0.0,
+                &[1.0, 0.0],
+                t_end,
+                &Settings::with_tolerances(tol, tol),
+                |_| Control::Continue,
+            )
             .unwrap();
             ((sol.y[0] - 1.0).powi(2) + sol.y[1].powi(2)).sqrt()
         })
@@ -335,7 +364,11 @@ fn observer_stop_ends_the_run() {
     let mut steps = 0;
     let sol = integrate(decay, 0.0, &[1.0], 100.0, &Settings::default(), |_| {
         steps += 1;
-        if steps == 3 { Control::Stop } else { Control::Continue }
+        if steps == 3 {
+            Control::Stop
+        } else {
+            Control::Continue
+        }
     })
     .unwrap();
     assert!(sol.stopped);
@@ -368,7 +401,9 @@ fn rhs_errors_and_nan_are_typed_errors() {
         dy[0] = -y[0];
         Ok(())
     };
-    match integrate(failing, 0.0, &[1.0], 1.0, &Settings::default(), |_| Control::Continue) {
+    match integrate(failing, 0.0, &[1.0], 1.0, &Settings::default(), |_| {
+        Control::Continue
+    }) {
         Err(IntegrateError::Rhs { t, source }) => {
             assert!(t > 0.5 && t <= 1.0);
             assert_eq!(source, Boom);
@@ -380,13 +415,21 @@ fn rhs_errors_and_nan_are_typed_errors() {
         dy[0] = if t > 0.25 { f64::NAN } else { -y[0] };
         Ok(())
     };
-    match integrate(nan, 0.0, &[1.0], 1.0, &Settings::default(), |_| Control::Continue) {
+    match integrate(nan, 0.0, &[1.0], 1.0, &Settings::default(), |_| {
+        Control::Continue
+    }) {
         Err(IntegrateError::NonFinite { t }) => assert!(t > 0.25),
         other => panic!("expected NonFinite, got {other:?}"),
     }
     // The message names the time.
-    let e: IntegrateError<Boom> = IntegrateError::Rhs { t: 0.75, source: Boom };
-    assert_eq!(e.to_string(), "the right-hand side failed at t = 0.75: boom");
+    let e: IntegrateError<Boom> = IntegrateError::Rhs {
+        t: 0.75,
+        source: Boom,
+    };
+    assert_eq!(
+        e.to_string(),
+        "the right-hand side failed at t = 0.75: boom"
+    );
 }
 
 #[test]
@@ -396,7 +439,9 @@ fn blow_up_is_a_step_size_underflow() {
         dy[0] = y[0] * y[0];
         Ok(())
     };
-    match integrate(rhs, 0.0, &[1.0], 2.0, &Settings::default(), |_| Control::Continue) {
+    match integrate(rhs, 0.0, &[1.0], 2.0, &Settings::default(), |_| {
+        Control::Continue
+    }) {
         Err(IntegrateError::StepSizeUnderflow { t, .. }) => assert!((t - 1.0).abs() < 1e-6),
         Err(IntegrateError::NonFinite { t }) => assert!((t - 1.0).abs() < 1e-6),
         other => panic!("expected a step size underflow, got {other:?}"),
@@ -410,27 +455,38 @@ fn too_many_steps_and_bad_settings() {
         ..Settings::default()
     };
     assert!(matches!(
-        integrate(oscillator(1.0), 0.0, &[1.0, 0.0], 100.0, &settings, |_| Control::Continue),
+        integrate(oscillator(1.0), 0.0, &[1.0, 0.0], 100.0, &settings, |_| {
+            Control::Continue
+        }),
         Err(IntegrateError::TooManySteps { steps: 5, .. })
     ));
-    let run = |s: Settings| {
-        integrate(decay, 0.0, &[1.0], 1.0, &s, |_| Control::Continue).map(|_| ())
-    };
+    let run =
+        |s: Settings| integrate(decay, 0.0, &[1.0], 1.0, &s, |_| Control::Continue).map(|_| ());
     let d = Settings::default();
     assert_eq!(
         run(Settings { rtol: -1.0, ..d }),
         Err(IntegrateError::Settings(SettingsError::Rtol(-1.0)))
     );
     assert!(matches!(
-        run(Settings { rtol: 0.0, atol: 0.0, ..d }),
+        run(Settings {
+            rtol: 0.0,
+            atol: 0.0,
+            ..d
+        }),
         Err(IntegrateError::Settings(SettingsError::Rtol(_)))
     ));
     assert!(matches!(
-        run(Settings { atol: f64::NAN, ..d }),
+        run(Settings {
+            atol: f64::NAN,
+            ..d
+        }),
         Err(IntegrateError::Settings(SettingsError::Atol(_)))
     ));
     assert!(matches!(
-        run(Settings { h_init: Some(0.0), ..d }),
+        run(Settings {
+            h_init: Some(0.0),
+            ..d
+        }),
         Err(IntegrateError::Settings(SettingsError::HInit(_)))
     ));
     assert!(matches!(
@@ -456,7 +512,10 @@ fn too_many_steps_and_bad_settings() {
     ));
     // Zero-length interval: the initial state back, no steps.
     let sol = integrate(decay, 1.0, &[2.0], 1.0, &d, |_| Control::Continue).unwrap();
-    assert_eq!((sol.t, sol.y.as_slice(), sol.stats.accepted_steps), (1.0, &[2.0][..], 0));
+    assert_eq!(
+        (sol.t, sol.y.as_slice(), sol.stats.accepted_steps),
+        (1.0, &[2.0][..], 0)
+    );
 }
 
 #[test]
@@ -478,7 +537,10 @@ fn interpolation_errors_are_typed() {
         let mut wrong = [0.0; 2];
         assert!(matches!(
             step.interpolate(mid, &mut wrong),
-            Err(DenseError::Dimension { expected: 1, got: 2 })
+            Err(DenseError::Dimension {
+                expected: 1,
+                got: 2
+            })
         ));
         seen = true;
         Control::Continue
@@ -486,8 +548,10 @@ fn interpolation_errors_are_typed() {
     .unwrap();
     assert!(seen);
     // Without dense output, 12 evaluations per accepted step (plus the start and HINIT's).
-    let dense = integrate(decay, 0.0, &[1.0], 1.0, &Settings::default(), |_| Control::Continue)
-        .unwrap();
+    let dense = integrate(decay, 0.0, &[1.0], 1.0, &Settings::default(), |_| {
+        Control::Continue
+    })
+    .unwrap();
     assert!(sol.stats.rhs_evaluations < dense.stats.rhs_evaluations);
 }
 

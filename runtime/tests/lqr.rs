@@ -35,6 +35,15 @@ fn paper_gain_matches_errata_item_4() {
     let (a, b) = paper_system();
     let (q, r) = paper_weights();
     let sol = lqr(&a, &b, &q, &r).expect("the paper's LQR problem is solvable");
+    eprintln!(
+        "K = {:.4}relative residual {:e}, ||res||_F / ||Q||_F = {:e}, Newton steps {}, \
+         closed-loop eigenvalues {:.4?}",
+        sol.k,
+        sol.residual,
+        sol.residual_norm / q.norm(),
+        sol.newton_iterations,
+        sol.closed_loop_eigenvalues
+    );
     // ERRATA item 4: (41) as printed lost its signs; these are the gains for v = -K z.
     #[rustfmt::skip]
     let expected = DMatrix::from_row_slice(2, 8, &[

@@ -190,7 +190,8 @@ fn basis_change(d: usize) -> Vec<f64> {
     let nc = d + 1;
     let mut t = vec![0.0; nc * nc];
     let fact = |n: usize| (1..=n).map(|k| k as f64).product::<f64>();
-    let binom = |n: usize, k: usize| (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64);
+    let binom =
+        |n: usize, k: usize| (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64);
     for r in 0..4 {
         t[r * nc + r] = 1.0 / fact(r);
     }

@@ -544,6 +544,7 @@ pub struct Trajectory {
     breakpoints: Vec<Breakpoint>,
 }
 
+#[derive(Clone, Copy, PartialEq, Eq)]
 enum Region {
     RestBefore,
     Piece(usize),
@@ -755,23 +756,36 @@ impl Trajectory {
             let t = t0 + j as f64 * h;
             finite(t, t0, "sample time")?;
             let region = self.region(t, side);
-            // The run of samples that share this region.
-            let mut len = 1;
-            if let Region::Piece(k) = region {
-                let p = &self.pieces[k];
-                while j + len < count {
-                    let tn = t0 + (j + len) as f64 * h;
-                    match self.region(tn, side) {
-                        Region::Piece(k2) if k2 == k => len += 1,
-                        _ => break,
-                    }
+            // The run of samples that share this region (regions are intervals, so a galloping
+            // then bisecting search finds its end in O(log count) lookups).
+            let same = |idx: usize| self.region(t0 + idx as f64 * h, side) == region;
+            let (mut lo, mut step) = (j, 1);
+            while lo + step < count && same(lo + step) {
+                lo += step;
+                step *= 2;
+            }
+            let mut hi = (lo + step).min(count);
+            while hi - lo > 1 {
+                let mid = lo + (hi - lo) / 2;
+                if same(mid) {
+                    lo = mid;
+                } else {
+                    hi = mid;
                 }
-                p.eval_uniform(t, h, len, order, &mut out[j * stride..(j + len) * stride]);
-            } else {
-                let o = &mut out[j * stride..(j + 1) * stride];
-                match region {
-                    Region::RestBefore => rest(&self.rest_before, order, o),
-                    _ => rest(&self.rest_after, order, o),
+            }
+            let len = lo + 1 - j;
+            let o = &mut out[j * stride..(j + len) * stride];
+            match region {
+                Region::Piece(k) => self.pieces[k].eval_uniform(t, h, len, order, o),
+                Region::RestBefore | Region::RestAfter => {
+                    let point = if region == Region::RestBefore {
+                        &self.rest_before
+                    } else {
+                        &self.rest_after
+                    };
+                    for chunk in o.chunks_exact_mut(stride) {
+                        rest(point, order, chunk);
+                    }
                 }
             }
             j += len;
