@@ -115,9 +115,9 @@ pub fn simulate(
             "the initial state needs {n} coordinates and {n} velocities"
         )));
     }
-    if !(settings.sample_dt > 0.0 && settings.sample_dt.is_finite())
-        || !(settings.t_end > settings.t0)
-    {
+    let valid =
+        settings.sample_dt > 0.0 && settings.sample_dt.is_finite() && settings.t_end > settings.t0;
+    if !valid {
         return Err(SimError::Setup(format!(
             "need t_end > t0 and a positive sample step (t0 = {}, t_end = {}, sample_dt = {})",
             settings.t0, settings.t_end, settings.sample_dt
