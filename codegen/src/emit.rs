@@ -367,8 +367,16 @@ impl Emitter {
             }
             Node::Sym(s) => (ast::var(self.symbol(s)), POSTFIX),
             Node::Add(ts) => {
+                // Lead with a term that is not negated, so that `a - b` costs no negation.
+                let negated =
+                    |t: Expr| coefficient(t).is_negative() && !self.names.contains_key(&t);
+                let mut order: Vec<Expr> = ts.to_vec();
+                if let Some(i) = order.iter().position(|&t| !negated(t)) {
+                    let lead = order.remove(i);
+                    order.insert(0, lead);
+                }
                 let mut acc: Option<syn::Expr> = None;
-                for &t in ts.iter() {
+                for &t in order.iter() {
                     let c = coefficient(t);
                     acc = Some(match acc {
                         None => self.at(t, SUM),

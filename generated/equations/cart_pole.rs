@@ -234,7 +234,7 @@ pub mod cart_pole {
         let m_s21 = l * m * s1;
         let s2 = theta.sin();
         let m_s22 = (4.0 / 3.0) * m * l.powi(2) * (s2.powi(2) + s1.powi(2));
-        let m_det = -(m_s21.powi(2)) + m_s11 * m_s22;
+        let m_det = m_s11 * m_s22 - m_s21.powi(2);
         if !(m_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_det",
@@ -243,7 +243,7 @@ pub mod cart_pole {
         let m_inv_det = 1.0 / m_det;
         let m_y1_1 = F + v_x - bx * x_dot + l * m * theta_dot.powi(2) * s2;
         let m_y1_2 = v_theta - btheta * theta_dot + g * l * m * s2;
-        let m_x1_1 = m_inv_det * (-(m_s21 * m_y1_2) + m_s22 * m_y1_1);
+        let m_x1_1 = m_inv_det * (m_s22 * m_y1_1 - m_s21 * m_y1_2);
         let m_x1_2 = m_inv_det * (m_s11 * m_y1_2 - m_s21 * m_y1_1);
         Ok([m_x1_1, m_x1_2])
     }
@@ -270,7 +270,7 @@ pub mod cart_pole {
         let m_s21 = l * m * s1;
         let s2 = theta.sin();
         let m_s22 = (4.0 / 3.0) * m * l.powi(2) * (s2.powi(2) + s1.powi(2));
-        let m_det = -(m_s21.powi(2)) + m_s11 * m_s22;
+        let m_det = m_s11 * m_s22 - m_s21.powi(2);
         if !(m_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_det",
@@ -281,7 +281,7 @@ pub mod cart_pole {
         let m_x1_2 = -(m_inv_det * m_s21);
         let m_y2_1 = v_x - bx * x_dot + l * m * theta_dot.powi(2) * s2;
         let m_y2_2 = v_theta - btheta * theta_dot + g * l * m * s2;
-        let m_x2_1 = m_inv_det * (-(m_s21 * m_y2_2) + m_s22 * m_y2_1);
+        let m_x2_1 = m_inv_det * (m_s22 * m_y2_1 - m_s21 * m_y2_2);
         let m_x2_2 = m_inv_det * (m_s11 * m_y2_2 - m_s21 * m_y2_1);
         Ok(([[m_x1_1]], [m_x2_1], [[m_x1_2]], [m_x2_2]))
     }
@@ -312,7 +312,7 @@ pub mod cart_pole {
         let u_y1_1 = v_theta - btheta * theta_dot + l * m * (g * s1 - v_x_ * s2);
         let u_x1_1 = u_y1_1 / u_d1;
         Ok([
-            -(v_x) + M * v_x_ + bx * x_dot
+            M * v_x_ - v_x + bx * x_dot
                 + m * (v_x_ + l * (u_x1_1 * s2 - theta_dot.powi(2) * s1)),
         ])
     }

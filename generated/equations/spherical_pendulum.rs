@@ -310,7 +310,7 @@ pub mod spherical_pendulum {
         }
         let m_s43 = (4.0 / 3.0) * m * X * Y * s5;
         let m_s44 = (1.0 / 3.0) * m * (1.0 + 4.0 * s2 * s5);
-        let m_det = -(m_s43.powi(2)) + m_s33 * m_s44;
+        let m_det = m_s33 * m_s44 - m_s43.powi(2);
         if !(m_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_det",
@@ -327,11 +327,11 @@ pub mod spherical_pendulum {
                     - (4.0 / 3.0) * Y_dot.powi(2) * (1.0 + s2 * s5));
         let m_y1_3 = v_X - m_y1_1 - CX * X_dot + m * X * s6;
         let m_y1_4 = v_Y - m_y1_2 - CY * Y_dot + m * Y * s6;
-        let m_x1_3 = m_inv_det * (-(m_s43 * m_y1_4) + m_s44 * m_y1_3);
+        let m_x1_3 = m_inv_det * (m_s44 * m_y1_3 - m_s43 * m_y1_4);
         let m_x1_4 = m_inv_det * (m_s33 * m_y1_4 - m_s43 * m_y1_3);
         let s7 = 1.0 / m;
-        let m_x1_2 = -(m_x1_4) + m_y1_2 * s7;
-        let m_x1_1 = -(m_x1_3) + m_y1_1 * s7;
+        let m_x1_2 = m_y1_2 * s7 - m_x1_4;
+        let m_x1_1 = m_y1_1 * s7 - m_x1_3;
         Ok([m_x1_1, m_x1_2, m_x1_3, m_x1_4])
     }
 
@@ -368,7 +368,7 @@ pub mod spherical_pendulum {
         }
         let m_s43 = (4.0 / 3.0) * m * X * Y * s5;
         let m_s44 = (1.0 / 3.0) * m * (1.0 + 4.0 * s2 * s5);
-        let m_det = -(m_s43.powi(2)) + m_s33 * m_s44;
+        let m_det = m_s33 * m_s44 - m_s43.powi(2);
         if !(m_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_det",
@@ -378,10 +378,10 @@ pub mod spherical_pendulum {
         let m_x1_3 = -(m_inv_det * m_s44);
         let m_x1_4 = m_inv_det * m_s43;
         let s6 = 1.0 / m;
-        let m_x1_1 = -(m_x1_3) + s6;
+        let m_x1_1 = s6 - m_x1_3;
         let m_x2_3 = m_inv_det * m_s43;
         let m_x2_4 = -(m_inv_det * m_s33);
-        let m_x2_2 = -(m_x2_4) + s6;
+        let m_x2_2 = s6 - m_x2_4;
         let m_y3_1 = v_x - Cx * x_dot;
         let m_y3_2 = v_y - Cy * y_dot;
         let s7 = g * s4 * s5
@@ -392,10 +392,10 @@ pub mod spherical_pendulum {
                     - (4.0 / 3.0) * Y_dot.powi(2) * (1.0 + s2 * s5));
         let m_y3_3 = v_X - m_y3_1 - CX * X_dot + m * X * s7;
         let m_y3_4 = v_Y - m_y3_2 - CY * Y_dot + m * Y * s7;
-        let m_x3_3 = m_inv_det * (-(m_s43 * m_y3_4) + m_s44 * m_y3_3);
+        let m_x3_3 = m_inv_det * (m_s44 * m_y3_3 - m_s43 * m_y3_4);
         let m_x3_4 = m_inv_det * (m_s33 * m_y3_4 - m_s43 * m_y3_3);
-        let m_x3_2 = -(m_x3_4) + m_y3_2 * s6;
-        let m_x3_1 = -(m_x3_3) + m_y3_1 * s6;
+        let m_x3_2 = m_y3_2 * s6 - m_x3_4;
+        let m_x3_1 = m_y3_1 * s6 - m_x3_3;
         Ok((
             [[m_x1_1, -(m_x2_3)], [-(m_x1_4), m_x2_2]],
             [m_x3_1, m_x3_2],
@@ -438,7 +438,7 @@ pub mod spherical_pendulum {
         let u_s21 = (4.0 / 3.0) * m * X * Y * s5;
         let s6 = 1.0 + s2 * s5;
         let u_s22 = (4.0 / 3.0) * m * s6;
-        let u_det = -(u_s21.powi(2)) + u_s11 * u_s22;
+        let u_det = u_s11 * u_s22 - u_s21.powi(2);
         if !(u_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_det",
@@ -451,13 +451,13 @@ pub mod spherical_pendulum {
                     * (-((4.0 / 3.0) * X_dot)
                         - (4.0 / 3.0) * X * s5 * (X * X_dot + 2.0 * Y * Y_dot))
                     - (4.0 / 3.0) * Y_dot.powi(2) * s6);
-        let u_y1_1 = v_X - CX * X_dot + m * (-(v_x_) + X * s7);
-        let u_y1_2 = v_Y - CY * Y_dot + m * (-(v_y_) + Y * s7);
-        let u_x1_1 = u_inv_det * (-(u_s21 * u_y1_2) + u_s22 * u_y1_1);
+        let u_y1_1 = v_X - CX * X_dot + m * (X * s7 - v_x_);
+        let u_y1_2 = v_Y - CY * Y_dot + m * (Y * s7 - v_y_);
+        let u_x1_1 = u_inv_det * (u_s22 * u_y1_1 - u_s21 * u_y1_2);
         let u_x1_2 = u_inv_det * (u_s11 * u_y1_2 - u_s21 * u_y1_1);
         Ok([
-            -(v_x) + Cx * x_dot + m * (u_x1_1 + v_x_),
-            -(v_y) + Cy * y_dot + m * (u_x1_2 + v_y_),
+            Cx * x_dot - v_x + m * (u_x1_1 + v_x_),
+            Cy * y_dot - v_y + m * (u_x1_2 + v_y_),
         ])
     }
 
@@ -493,7 +493,7 @@ pub mod spherical_pendulum {
         let u_s21 = (4.0 / 3.0) * m * X * Y * s5;
         let s6 = 1.0 + s2 * s5;
         let u_s22 = (4.0 / 3.0) * m * s6;
-        let u_det = -(u_s21.powi(2)) + u_s11 * u_s22;
+        let u_det = u_s11 * u_s22 - u_s21.powi(2);
         if !(u_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_det",
@@ -506,9 +506,9 @@ pub mod spherical_pendulum {
                     * (-((4.0 / 3.0) * X_dot)
                         - (4.0 / 3.0) * X * s5 * (X * X_dot + 2.0 * Y * Y_dot))
                     - (4.0 / 3.0) * Y_dot.powi(2) * s6);
-        let u_y1_1 = v_X - CX * X_dot + m * (-(v_x_) + X * s7);
-        let u_y1_2 = v_Y - CY * Y_dot + m * (-(v_y_) + Y * s7);
-        let u_x1_1 = u_inv_det * (-(u_s21 * u_y1_2) + u_s22 * u_y1_1);
+        let u_y1_1 = v_X - CX * X_dot + m * (X * s7 - v_x_);
+        let u_y1_2 = v_Y - CY * Y_dot + m * (Y * s7 - v_y_);
+        let u_x1_1 = u_inv_det * (u_s22 * u_y1_1 - u_s21 * u_y1_2);
         let u_x1_2 = u_inv_det * (u_s11 * u_y1_2 - u_s21 * u_y1_1);
         Ok([X_dot, u_x1_1, Y_dot, u_x1_2])
     }
@@ -548,7 +548,7 @@ pub mod spherical_pendulum {
         let u_s21 = (4.0 / 3.0) * m * X * Y * s8;
         let s9 = 1.0 + s4 * s8;
         let u_s22 = (4.0 / 3.0) * m * s9;
-        let u_det = -(u_s21.powi(2)) + u_s11 * u_s22;
+        let u_det = u_s11 * u_s22 - u_s21.powi(2);
         if !(u_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_det",
@@ -563,8 +563,8 @@ pub mod spherical_pendulum {
             + s8
                 * (X_dot * (-((4.0 / 3.0) * X_dot) - (4.0 / 3.0) * X * s8 * s12)
                     - (4.0 / 3.0) * s13 * s9);
-        let u_y1_1 = v_X - CX * X_dot + m * (-(v_x_) + X * s14);
-        let u_y1_2 = v_Y - CY * Y_dot + m * (-(v_y_) + Y * s14);
+        let u_y1_1 = v_X - CX * X_dot + m * (X * s14 - v_x_);
+        let u_y1_2 = v_Y - CY * Y_dot + m * (Y * s14 - v_y_);
         let s15 = 1.0 / s6.powi(2);
         let u_s11_dX = (8.0 / 3.0) * m * X * s15 * (s1 + s5);
         let u_s21_dX = (4.0 / 3.0) * m * Y * s15 * (s1 + s2 + s5);
@@ -582,7 +582,7 @@ pub mod spherical_pendulum {
                     * (s8
                         * (X
                             * (X
-                                * (X_dot * (-((20.0 / 3.0) * X_dot) + s18)
+                                * (X_dot * (s18 - (20.0 / 3.0) * X_dot)
                                     - (8.0 / 3.0) * s13 * (1.0 + 2.0 * s4 * s8))
                                 - (16.0 / 3.0) * X_dot * Y * Y_dot)
                             - (4.0 / 3.0) * s4 * s13) + s20));
@@ -594,19 +594,17 @@ pub mod spherical_pendulum {
             * (X
                 * (s22
                     + Y_dot
-                        * (-(8.0 * X * X_dot * Y)
-                            + (8.0 / 3.0) * Y_dot * (s23 + s2 + s5))
+                        * ((8.0 / 3.0) * Y_dot * (s23 + s2 + s5) - 8.0 * X * X_dot * Y)
                     + (16.0 / 3.0) * s19 * s24) + (8.0 / 3.0) * X_dot * Y * Y_dot * s24);
-        let s25 = -(u_s21 * u_y1_2) + u_s22 * u_y1_1;
+        let s25 = u_s22 * u_y1_1 - u_s21 * u_y1_2;
         let u_x1_1_dX = u_inv_det
-            * (-(u_s21 * u_y1_2_dX) - u_s21_dX * u_y1_2 + u_s22 * u_y1_1_dX
+            * (u_s22 * u_y1_1_dX - u_s21 * u_y1_2_dX - u_s21_dX * u_y1_2
                 + u_s22_dX * u_y1_1) + u_inv_det_dX * s25;
         let s26 = s11 + Y * Y_dot;
         let s27 = -((8.0 / 3.0) * X_dot) - (8.0 / 3.0) * X * s8 * s26;
-        let u_y1_1_dX_dot = -(CX) + m * X * s8 * s27;
+        let u_y1_1_dX_dot = m * X * s8 * s27 - CX;
         let u_y1_2_dX_dot = m * Y * s8 * s27;
-        let u_x1_1_dX_dot = u_inv_det
-            * (-(u_s21 * u_y1_2_dX_dot) + u_s22 * u_y1_1_dX_dot);
+        let u_x1_1_dX_dot = u_inv_det * (u_s22 * u_y1_1_dX_dot - u_s21 * u_y1_2_dX_dot);
         let u_s11_dY = (8.0 / 3.0) * m * Y * s2 * s15;
         let u_s21_dY = (4.0 / 3.0) * m * X * s15 * (s1 + s3 + s4);
         let u_s22_dY = (8.0 / 3.0) * m * Y * s15 * (s1 + s3);
@@ -618,27 +616,25 @@ pub mod spherical_pendulum {
                 + Y
                     * (s22
                         + X_dot
-                            * (-(8.0 * X * Y * Y_dot)
-                                + (8.0 / 3.0) * X_dot * (s23 + s3 + s4))
-                        + (16.0 / 3.0) * s13 * s28));
+                            * ((8.0 / 3.0) * X_dot * (s23 + s3 + s4)
+                                - 8.0 * X * Y * Y_dot) + (16.0 / 3.0) * s13 * s28));
         let u_y1_2_dY = m
             * (g * (s10 + s4 * s17)
                 + s8
                     * (s8
                         * (Y
-                            * (-((16.0 / 3.0) * X * X_dot * Y_dot)
-                                + Y
-                                    * (X_dot * (-((8.0 / 3.0) * X_dot) + s18)
-                                        - (4.0 / 3.0) * s13 * (5.0 + 4.0 * s4 * s8)))
+                            * (Y
+                                * (X_dot * (s18 - (8.0 / 3.0) * X_dot)
+                                    - (4.0 / 3.0) * s13 * (5.0 + 4.0 * s4 * s8))
+                                - (16.0 / 3.0) * X * X_dot * Y_dot)
                             - (4.0 / 3.0) * s2 * s19) + s20));
         let u_x1_1_dY = u_inv_det
-            * (-(u_s21 * u_y1_2_dY) - u_s21_dY * u_y1_2 + u_s22 * u_y1_1_dY
+            * (u_s22 * u_y1_1_dY - u_s21 * u_y1_2_dY - u_s21_dY * u_y1_2
                 + u_s22_dY * u_y1_1) + u_inv_det_dY * s25;
         let s29 = -((8.0 / 3.0) * Y_dot) - (8.0 / 3.0) * Y * s8 * s26;
         let u_y1_1_dY_dot = m * X * s8 * s29;
-        let u_y1_2_dY_dot = -(CY) + m * Y * s8 * s29;
-        let u_x1_1_dY_dot = u_inv_det
-            * (-(u_s21 * u_y1_2_dY_dot) + u_s22 * u_y1_1_dY_dot);
+        let u_y1_2_dY_dot = m * Y * s8 * s29 - CY;
+        let u_x1_1_dY_dot = u_inv_det * (u_s22 * u_y1_1_dY_dot - u_s21 * u_y1_2_dY_dot);
         let s30 = u_s11 * u_y1_2 - u_s21 * u_y1_1;
         let u_x1_2_dX = u_inv_det
             * (u_s11 * u_y1_2_dX + u_s11_dX * u_y1_2 - u_s21 * u_y1_1_dX

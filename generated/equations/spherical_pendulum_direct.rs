@@ -191,7 +191,7 @@ pub mod spherical_pendulum_direct {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
         }
-        Ok(g * m * (-(L) + s1))
+        Ok(g * m * (s1 - L))
     }
 
     /// The mass matrix D(q) of (19): `D_ij = d^2 T / dq'_i dq'_j`.
@@ -305,15 +305,15 @@ pub mod spherical_pendulum_direct {
         }
         let s8 = 1.0 / s6;
         let s9 = s1 + s5;
-        let m_s33 = m * (-1.0 + (4.0 / 3.0) * s8 * s9);
+        let m_s33 = m * ((4.0 / 3.0) * s8 * s9 - 1.0);
         if !(m_s33 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_s33",
             });
         }
         let m_s43 = (4.0 / 3.0) * m * X * Y * s8;
-        let m_s44 = m * (-1.0 + (4.0 / 3.0) * s8 * (s1 + s3));
-        let m_det = -(m_s43.powi(2)) + m_s33 * m_s44;
+        let m_s44 = m * ((4.0 / 3.0) * s8 * (s1 + s3) - 1.0);
+        let m_det = m_s33 * m_s44 - m_s43.powi(2);
         if !(m_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_det",
@@ -334,7 +334,7 @@ pub mod spherical_pendulum_direct {
                                 * (s8
                                     * ((4.0 / 3.0) * X * Y_dot * (s1 + s3 - 2.0 * s4)
                                         + (8.0 / 3.0) * X_dot * Y * s12)
-                                    + (8.0 / 3.0) * (-(X * Y_dot) + X_dot * Y))));
+                                    + (8.0 / 3.0) * (X_dot * Y - X * Y_dot))));
         let s13 = X * Y_dot - X_dot * Y;
         let m_y1_4 = v_Y - m_y1_2 - CY * Y_dot
             + m
@@ -345,11 +345,11 @@ pub mod spherical_pendulum_direct {
                                 * (X * ((8.0 / 3.0) * X * s13 - (8.0 / 3.0) * Y_dot * s1)
                                     + (4.0 / 3.0) * X_dot * Y * s9) + (8.0 / 3.0) * s13)
                             + (4.0 / 3.0) * Y * Y_dot.powi(2) * s8 * (s11 + s2)));
-        let m_x1_3 = m_inv_det * (-(m_s43 * m_y1_4) + m_s44 * m_y1_3);
+        let m_x1_3 = m_inv_det * (m_s44 * m_y1_3 - m_s43 * m_y1_4);
         let m_x1_4 = m_inv_det * (m_s33 * m_y1_4 - m_s43 * m_y1_3);
         let s14 = 1.0 / m;
-        let m_x1_2 = -(m_x1_4) + m_y1_2 * s14;
-        let m_x1_1 = -(m_x1_3) + m_y1_1 * s14;
+        let m_x1_2 = m_y1_2 * s14 - m_x1_4;
+        let m_x1_1 = m_y1_1 * s14 - m_x1_3;
         Ok([m_x1_1, m_x1_2, m_x1_3, m_x1_4])
     }
 
@@ -382,15 +382,15 @@ pub mod spherical_pendulum_direct {
         }
         let s8 = 1.0 / s6;
         let s9 = s1 + s5;
-        let m_s33 = m * (-1.0 + (4.0 / 3.0) * s8 * s9);
+        let m_s33 = m * ((4.0 / 3.0) * s8 * s9 - 1.0);
         if !(m_s33 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_s33",
             });
         }
         let m_s43 = (4.0 / 3.0) * m * X * Y * s8;
-        let m_s44 = m * (-1.0 + (4.0 / 3.0) * s8 * (s1 + s3));
-        let m_det = -(m_s43.powi(2)) + m_s33 * m_s44;
+        let m_s44 = m * ((4.0 / 3.0) * s8 * (s1 + s3) - 1.0);
+        let m_det = m_s33 * m_s44 - m_s43.powi(2);
         if !(m_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_det",
@@ -400,10 +400,10 @@ pub mod spherical_pendulum_direct {
         let m_x1_3 = -(m_inv_det * m_s44);
         let m_x1_4 = m_inv_det * m_s43;
         let s10 = 1.0 / m;
-        let m_x1_1 = -(m_x1_3) + s10;
+        let m_x1_1 = s10 - m_x1_3;
         let m_x2_3 = m_inv_det * m_s43;
         let m_x2_4 = -(m_inv_det * m_s33);
-        let m_x2_2 = -(m_x2_4) + s10;
+        let m_x2_2 = s10 - m_x2_4;
         let m_y3_1 = v_x - Cx * x_dot;
         let m_y3_2 = v_y - Cy * y_dot;
         let s11 = s7 * s8;
@@ -418,7 +418,7 @@ pub mod spherical_pendulum_direct {
                                 * (s8
                                     * ((4.0 / 3.0) * X * Y_dot * (s1 + s3 - 2.0 * s4)
                                         + (8.0 / 3.0) * X_dot * Y * s13)
-                                    + (8.0 / 3.0) * (-(X * Y_dot) + X_dot * Y))));
+                                    + (8.0 / 3.0) * (X_dot * Y - X * Y_dot))));
         let s14 = X * Y_dot - X_dot * Y;
         let m_y3_4 = v_Y - m_y3_2 - CY * Y_dot
             + m
@@ -429,10 +429,10 @@ pub mod spherical_pendulum_direct {
                                 * (X * ((8.0 / 3.0) * X * s14 - (8.0 / 3.0) * Y_dot * s1)
                                     + (4.0 / 3.0) * X_dot * Y * s9) + (8.0 / 3.0) * s14)
                             + (4.0 / 3.0) * Y * Y_dot.powi(2) * s8 * (s12 + s2)));
-        let m_x3_3 = m_inv_det * (-(m_s43 * m_y3_4) + m_s44 * m_y3_3);
+        let m_x3_3 = m_inv_det * (m_s44 * m_y3_3 - m_s43 * m_y3_4);
         let m_x3_4 = m_inv_det * (m_s33 * m_y3_4 - m_s43 * m_y3_3);
-        let m_x3_2 = -(m_x3_4) + m_y3_2 * s10;
-        let m_x3_1 = -(m_x3_3) + m_y3_1 * s10;
+        let m_x3_2 = m_y3_2 * s10 - m_x3_4;
+        let m_x3_1 = m_y3_1 * s10 - m_x3_3;
         Ok((
             [[m_x1_1, -(m_x2_3)], [-(m_x1_4), m_x2_2]],
             [m_x3_1, m_x3_2],
@@ -478,7 +478,7 @@ pub mod spherical_pendulum_direct {
         }
         let u_s21 = (4.0 / 3.0) * m * X * Y * s8;
         let u_s22 = (4.0 / 3.0) * m * s8 * (s1 + s3);
-        let u_det = -(u_s21.powi(2)) + u_s11 * u_s22;
+        let u_det = u_s11 * u_s22 - u_s21.powi(2);
         if !(u_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_det",
@@ -490,29 +490,29 @@ pub mod spherical_pendulum_direct {
         let s12 = s11 + s4;
         let u_y1_1 = v_X - CX * X_dot
             + m
-                * (-(v_x_) + g * X * s10
+                * (g * X * s10 - v_x_
                     + s8
                         * ((4.0 / 3.0) * X * X_dot.powi(2) * s8 * s12
                             + Y_dot
                                 * (s8
                                     * ((4.0 / 3.0) * X * Y_dot * (s1 + s3 - 2.0 * s4)
                                         + (8.0 / 3.0) * X_dot * Y * s12)
-                                    + (8.0 / 3.0) * (-(X * Y_dot) + X_dot * Y))));
+                                    + (8.0 / 3.0) * (X_dot * Y - X * Y_dot))));
         let s13 = X * Y_dot - X_dot * Y;
         let u_y1_2 = v_Y - CY * Y_dot
             + m
-                * (-(v_y_) + g * Y * s10
+                * (g * Y * s10 - v_y_
                     + s8
                         * (X_dot
                             * (s8
                                 * (X * ((8.0 / 3.0) * X * s13 - (8.0 / 3.0) * Y_dot * s1)
                                     + (4.0 / 3.0) * X_dot * Y * s9) + (8.0 / 3.0) * s13)
                             + (4.0 / 3.0) * Y * Y_dot.powi(2) * s8 * (s11 + s2)));
-        let u_x1_1 = u_inv_det * (-(u_s21 * u_y1_2) + u_s22 * u_y1_1);
+        let u_x1_1 = u_inv_det * (u_s22 * u_y1_1 - u_s21 * u_y1_2);
         let u_x1_2 = u_inv_det * (u_s11 * u_y1_2 - u_s21 * u_y1_1);
         Ok([
-            -(v_x) + Cx * x_dot + m * (u_x1_1 + v_x_),
-            -(v_y) + Cy * y_dot + m * (u_x1_2 + v_y_),
+            Cx * x_dot - v_x + m * (u_x1_1 + v_x_),
+            Cy * y_dot - v_y + m * (u_x1_2 + v_y_),
         ])
     }
 
@@ -551,7 +551,7 @@ pub mod spherical_pendulum_direct {
         }
         let u_s21 = (4.0 / 3.0) * m * X * Y * s8;
         let u_s22 = (4.0 / 3.0) * m * s8 * (s1 + s3);
-        let u_det = -(u_s21.powi(2)) + u_s11 * u_s22;
+        let u_det = u_s11 * u_s22 - u_s21.powi(2);
         if !(u_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_det",
@@ -563,25 +563,25 @@ pub mod spherical_pendulum_direct {
         let s12 = s11 + s4;
         let u_y1_1 = v_X - CX * X_dot
             + m
-                * (-(v_x_) + g * X * s10
+                * (g * X * s10 - v_x_
                     + s8
                         * ((4.0 / 3.0) * X * X_dot.powi(2) * s8 * s12
                             + Y_dot
                                 * (s8
                                     * ((4.0 / 3.0) * X * Y_dot * (s1 + s3 - 2.0 * s4)
                                         + (8.0 / 3.0) * X_dot * Y * s12)
-                                    + (8.0 / 3.0) * (-(X * Y_dot) + X_dot * Y))));
+                                    + (8.0 / 3.0) * (X_dot * Y - X * Y_dot))));
         let s13 = X * Y_dot - X_dot * Y;
         let u_y1_2 = v_Y - CY * Y_dot
             + m
-                * (-(v_y_) + g * Y * s10
+                * (g * Y * s10 - v_y_
                     + s8
                         * (X_dot
                             * (s8
                                 * (X * ((8.0 / 3.0) * X * s13 - (8.0 / 3.0) * Y_dot * s1)
                                     + (4.0 / 3.0) * X_dot * Y * s9) + (8.0 / 3.0) * s13)
                             + (4.0 / 3.0) * Y * Y_dot.powi(2) * s8 * (s11 + s2)));
-        let u_x1_1 = u_inv_det * (-(u_s21 * u_y1_2) + u_s22 * u_y1_1);
+        let u_x1_1 = u_inv_det * (u_s22 * u_y1_1 - u_s21 * u_y1_2);
         let u_x1_2 = u_inv_det * (u_s11 * u_y1_2 - u_s21 * u_y1_1);
         Ok([X_dot, u_x1_1, Y_dot, u_x1_2])
     }
@@ -622,7 +622,7 @@ pub mod spherical_pendulum_direct {
         let u_s21 = (4.0 / 3.0) * m * X * Y * s8;
         let s10 = s1 + s3;
         let u_s22 = (4.0 / 3.0) * m * s8 * s10;
-        let u_det = -(u_s21.powi(2)) + u_s11 * u_s22;
+        let u_det = u_s11 * u_s22 - u_s21.powi(2);
         if !(u_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_det",
@@ -635,21 +635,21 @@ pub mod spherical_pendulum_direct {
         let s14 = s13 + s4;
         let u_y1_1 = v_X - CX * X_dot
             + m
-                * (-(v_x_) + g * X * s11
+                * (g * X * s11 - v_x_
                     + s8
                         * ((4.0 / 3.0) * X * s12 * s8 * s14
                             + Y_dot
                                 * (s8
                                     * ((4.0 / 3.0) * X * Y_dot * (s1 + s3 - 2.0 * s4)
                                         + (8.0 / 3.0) * X_dot * Y * s14)
-                                    + (8.0 / 3.0) * (-(X * Y_dot) + X_dot * Y))));
+                                    + (8.0 / 3.0) * (X_dot * Y - X * Y_dot))));
         let s15 = X * Y_dot - X_dot * Y;
         let s16 = (8.0 / 3.0) * X * s15 - (8.0 / 3.0) * Y_dot * s1;
         let s17 = Y_dot.powi(2);
         let s18 = s13 + s2;
         let u_y1_2 = v_Y - CY * Y_dot
             + m
-                * (-(v_y_) + g * Y * s11
+                * (g * Y * s11 - v_y_
                     + s8
                         * (X_dot
                             * (s8 * (X * s16 + (4.0 / 3.0) * X_dot * Y * s9)
@@ -671,8 +671,7 @@ pub mod spherical_pendulum_direct {
         let u_y1_1_dX = m * s21
             * (X
                 * (X
-                    * (s23
-                        + X_dot * (-((16.0 / 3.0) * X * Y * Y_dot) + 4.0 * X_dot * s14)
+                    * (s23 + X_dot * (4.0 * X_dot * s14 - (16.0 / 3.0) * X * Y * Y_dot)
                         + (4.0 / 3.0) * s17 * (s2 + s24))
                     + (16.0 / 3.0) * X_dot * Y * Y_dot * s14)
                 + s1 * (s25 + (4.0 / 3.0) * s4 * (2.0 * s12 + s17))
@@ -681,23 +680,20 @@ pub mod spherical_pendulum_direct {
             * (X
                 * (s23
                     + Y_dot
-                        * (-(8.0 * X * X_dot * Y)
-                            + (8.0 / 3.0) * Y_dot * (s13 + s2 + s5))
+                        * ((8.0 / 3.0) * Y_dot * (s13 + s2 + s5) - 8.0 * X * X_dot * Y)
                     + (16.0 / 3.0) * s12 * s14) + (8.0 / 3.0) * X_dot * Y * Y_dot * s14);
-        let s28 = -(u_s21 * u_y1_2) + u_s22 * u_y1_1;
+        let s28 = u_s22 * u_y1_1 - u_s21 * u_y1_2;
         let u_x1_1_dX = u_inv_det
-            * (-(u_s21 * u_y1_2_dX) - u_s21_dX * u_y1_2 + u_s22 * u_y1_1_dX
+            * (u_s22 * u_y1_1_dX - u_s21 * u_y1_2_dX - u_s21_dX * u_y1_2
                 + u_s22_dX * u_y1_1) + u_inv_det_dX * s28;
-        let u_y1_1_dX_dot = -(CX)
-            + m * s8
-                * (-((8.0 / 3.0) * X * X_dot * s1 * s8)
-                    + Y
-                        * ((8.0 / 3.0) * X * X_dot * Y * s8
-                            + Y_dot * ((8.0 / 3.0) + (8.0 / 3.0) * s8 * s14)));
+        let u_y1_1_dX_dot = m * s8
+            * (Y
+                * ((8.0 / 3.0) * X * X_dot * Y * s8
+                    + Y_dot * ((8.0 / 3.0) + (8.0 / 3.0) * s8 * s14))
+                - (8.0 / 3.0) * X * X_dot * s1 * s8) - CX;
         let u_y1_2_dX_dot = m * Y * s19
-            * (-((8.0 / 3.0) * X * Y * Y_dot) + (8.0 / 3.0) * X_dot * s14);
-        let u_x1_1_dX_dot = u_inv_det
-            * (-(u_s21 * u_y1_2_dX_dot) + u_s22 * u_y1_1_dX_dot);
+            * ((8.0 / 3.0) * X_dot * s14 - (8.0 / 3.0) * X * Y * Y_dot);
+        let u_x1_1_dX_dot = u_inv_det * (u_s22 * u_y1_1_dX_dot - u_s21 * u_y1_2_dX_dot);
         let u_s11_dY = (8.0 / 3.0) * m * Y * s2 * s19;
         let u_s21_dY = (4.0 / 3.0) * m * X * s19 * (s1 + s3 + s4);
         let u_s22_dY = (8.0 / 3.0) * m * Y * s19 * s10;
@@ -708,9 +704,8 @@ pub mod spherical_pendulum_direct {
                 + Y
                     * (s23
                         + X_dot
-                            * (-(8.0 * X * Y * Y_dot)
-                                + (8.0 / 3.0) * X_dot * (s13 + s3 + s4))
-                        + (16.0 / 3.0) * s17 * s18));
+                            * ((8.0 / 3.0) * X_dot * (s13 + s3 + s4)
+                                - 8.0 * X * Y * Y_dot) + (16.0 / 3.0) * s17 * s18));
         let u_y1_2_dY = m * s21
             * (g * (s26 + s4 * s22)
                 + X
@@ -722,17 +717,15 @@ pub mod spherical_pendulum_direct {
                         - (16.0 / 3.0) * X_dot * Y * Y_dot * (s1 + s4))
                 + s1 * (s25 - 4.0 * s4 * s17) + (4.0 / 3.0) * s12 * s27);
         let u_x1_1_dY = u_inv_det
-            * (-(u_s21 * u_y1_2_dY) - u_s21_dY * u_y1_2 + u_s22 * u_y1_1_dY
+            * (u_s22 * u_y1_1_dY - u_s21 * u_y1_2_dY - u_s21_dY * u_y1_2
                 + u_s22_dY * u_y1_1) + u_inv_det_dY * s28;
         let u_y1_1_dY_dot = m * X * s19 * s16;
-        let u_y1_2_dY_dot = -(CY)
-            + m * s8
-                * (X
-                    * ((8.0 / 3.0) * X * Y * Y_dot * s8
-                        + X_dot * ((8.0 / 3.0) + (8.0 / 3.0) * s8 * s18))
-                    - (8.0 / 3.0) * Y * Y_dot * s1 * s8);
-        let u_x1_1_dY_dot = u_inv_det
-            * (-(u_s21 * u_y1_2_dY_dot) + u_s22 * u_y1_1_dY_dot);
+        let u_y1_2_dY_dot = m * s8
+            * (X
+                * ((8.0 / 3.0) * X * Y * Y_dot * s8
+                    + X_dot * ((8.0 / 3.0) + (8.0 / 3.0) * s8 * s18))
+                - (8.0 / 3.0) * Y * Y_dot * s1 * s8) - CY;
+        let u_x1_1_dY_dot = u_inv_det * (u_s22 * u_y1_1_dY_dot - u_s21 * u_y1_2_dY_dot);
         let s29 = u_s11 * u_y1_2 - u_s21 * u_y1_1;
         let u_x1_2_dX = u_inv_det
             * (u_s11 * u_y1_2_dX + u_s11_dX * u_y1_2 - u_s21 * u_y1_1_dX
