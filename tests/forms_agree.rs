@@ -13,22 +13,58 @@ fn both_forms_give_the_same_generated_equations() {
     for _ in 0..300 {
         let (x, y) = rng.in_disc(0.95 * pb.L);
         let q = [rng.uniform(-2.0, 2.0), rng.uniform(-2.0, 2.0), x, y];
-        let qd = [rng.uniform(-2.0, 2.0), rng.uniform(-2.0, 2.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)];
+        let qd = [
+            rng.uniform(-2.0, 2.0),
+            rng.uniform(-2.0, 2.0),
+            rng.uniform(-1.0, 1.0),
+            rng.uniform(-1.0, 1.0),
+        ];
         let u = [rng.uniform(-5.0, 5.0), rng.uniform(-5.0, 5.0)];
-        let vf = [rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1)];
+        let vf = [
+            rng.uniform(-0.1, 0.1),
+            rng.uniform(-0.1, 0.1),
+            rng.uniform(-0.1, 0.1),
+            rng.uniform(-0.1, 0.1),
+        ];
         let close = |p: &[f64], r: &[f64], what: &str| {
             let scale = r.iter().fold(1e-6_f64, |m, v| m.max(v.abs()));
             for (i, (x, w)) in p.iter().zip(r).enumerate() {
-                assert!(rel_err(*x, *w, scale) <= 1e-12, "{what}[{i}]: form (a) {x} vs form (b) {w}");
+                assert!(
+                    rel_err(*x, *w, scale) <= 1e-12,
+                    "{what}[{i}]: form (a) {x} vs form (b) {w}"
+                );
             }
         };
-        close(&a::accelerations(&pa, &q, &qd, &u, &vf).unwrap(), &b::accelerations(&pb, &q, &qd, &u, &vf).unwrap(), "q''");
-        let (ma, mb) = (a::mass_matrix(&pa, &q).unwrap(), b::mass_matrix(&pb, &q).unwrap());
+        close(
+            &a::accelerations(&pa, &q, &qd, &u, &vf).unwrap(),
+            &b::accelerations(&pb, &q, &qd, &u, &vf).unwrap(),
+            "q''",
+        );
+        let (ma, mb) = (
+            a::mass_matrix(&pa, &q).unwrap(),
+            b::mass_matrix(&pb, &q).unwrap(),
+        );
         close(ma.as_flattened(), mb.as_flattened(), "D");
-        close(&a::coriolis(&pa, &q, &qd).unwrap(), &b::coriolis(&pb, &q, &qd).unwrap(), "C q'");
-        close(&a::gravity(&pa, &q).unwrap(), &b::gravity(&pb, &q).unwrap(), "G");
-        let (zeta, xi, v) = ([q[2], qd[2], q[3], qd[3]], [q[0], qd[0], q[1], qd[1]], [u[0] / 3.0, u[1] / 3.0]);
-        close(&a::internal_dynamics(&pa, &zeta, &xi, &v, &vf).unwrap(), &b::internal_dynamics(&pb, &zeta, &xi, &v, &vf).unwrap(), "s");
+        close(
+            &a::coriolis(&pa, &q, &qd).unwrap(),
+            &b::coriolis(&pb, &q, &qd).unwrap(),
+            "C q'",
+        );
+        close(
+            &a::gravity(&pa, &q).unwrap(),
+            &b::gravity(&pb, &q).unwrap(),
+            "G",
+        );
+        let (zeta, xi, v) = (
+            [q[2], qd[2], q[3], qd[3]],
+            [q[0], qd[0], q[1], qd[1]],
+            [u[0] / 3.0, u[1] / 3.0],
+        );
+        close(
+            &a::internal_dynamics(&pa, &zeta, &xi, &v, &vf).unwrap(),
+            &b::internal_dynamics(&pb, &zeta, &xi, &v, &vf).unwrap(),
+            "s",
+        );
         let ta = a::kinetic_energy(&pa, &q, &qd).unwrap();
         let tb = b::kinetic_energy(&pb, &q, &qd).unwrap();
         assert!(rel_err(ta, tb, 1e-9) <= 1e-12);

@@ -184,9 +184,20 @@ fn the_paper_ellipse_has_transients_at_its_kinks() {
 #[ignore]
 fn case1_stats() {
     let d = design();
-    let inversion = invert(d.as_ref(), &Trajectory::paper_ellipse(), &InversionSettings::default()).unwrap();
+    let inversion = invert(
+        d.as_ref(),
+        &Trajectory::paper_ellipse(),
+        &InversionSettings::default(),
+    )
+    .unwrap();
     let plant = generated::by_name("spherical_pendulum").unwrap();
     let dist = Disturbances::paper(0.01, 0.02, 0).unwrap();
-    let r = run(&inversion, Law::Tracking, plant.as_ref(), &dist, [-1.0, -1.0, 0.0, 0.0]);
+    let r = run(
+        &inversion,
+        Law::Tracking,
+        plant.as_ref(),
+        &dist,
+        [-1.0, -1.0, 0.0, 0.0],
+    );
     println!("{:?}", r.stats);
 }
