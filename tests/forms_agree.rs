@@ -11,21 +11,7 @@ fn both_forms_give_the_same_generated_equations() {
     let mut rng = Rng::new(31);
     let (pa, pb) = (a::Params::default(), b::Params::default());
     for _ in 0..300 {
-        let (x, y) = rng.in_disc(0.95 * pb.L);
-        let q = [rng.uniform(-2.0, 2.0), rng.uniform(-2.0, 2.0), x, y];
-        let qd = [
-            rng.uniform(-2.0, 2.0),
-            rng.uniform(-2.0, 2.0),
-            rng.uniform(-1.0, 1.0),
-            rng.uniform(-1.0, 1.0),
-        ];
-        let u = [rng.uniform(-5.0, 5.0), rng.uniform(-5.0, 5.0)];
-        let vf = [
-            rng.uniform(-0.1, 0.1),
-            rng.uniform(-0.1, 0.1),
-            rng.uniform(-0.1, 0.1),
-            rng.uniform(-0.1, 0.1),
-        ];
+        let (q, qd, u, vf) = rng.pendulum_point(pb.L);
         let close = |p: &[f64], r: &[f64], what: &str| {
             let scale = r.iter().fold(1e-6_f64, |m, v| m.max(v.abs()));
             for (i, (x, w)) in p.iter().zip(r).enumerate() {

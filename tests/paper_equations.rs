@@ -12,24 +12,8 @@ use generated::spherical_pendulum as sp;
 const POINTS: usize = 250;
 const TOL: f64 = 1e-12;
 
-/// A random state inside U (up to 0.95 L from upright), random velocities, inputs and disturbances.
 fn random_point(rng: &mut Rng, p: &sp::Params) -> ([f64; 4], [f64; 4], [f64; 2], [f64; 4]) {
-    let (X, Y) = rng.in_disc(0.95 * p.L);
-    let q = [rng.uniform(-3.0, 3.0), rng.uniform(-3.0, 3.0), X, Y];
-    let qd = [
-        rng.uniform(-2.0, 2.0),
-        rng.uniform(-2.0, 2.0),
-        rng.uniform(-1.0, 1.0),
-        rng.uniform(-1.0, 1.0),
-    ];
-    let u = [rng.uniform(-5.0, 5.0), rng.uniform(-5.0, 5.0)];
-    let vf = [
-        rng.uniform(-0.5, 0.5),
-        rng.uniform(-0.5, 0.5),
-        rng.uniform(-0.1, 0.1),
-        rng.uniform(-0.1, 0.1),
-    ];
-    (q, qd, u, vf)
+    rng.pendulum_point(p.L)
 }
 
 fn paper(p: &sp::Params) -> Pendulum {

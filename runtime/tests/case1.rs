@@ -179,25 +179,3 @@ fn the_paper_ellipse_has_transients_at_its_kinks() {
     assert!(start.settling_duration(0.0).is_some_and(|d| d < 10.0));
     assert!(stop.settling_duration(end).is_some_and(|d| d < 15.0));
 }
-
-#[test]
-#[ignore]
-fn case1_stats() {
-    let d = design();
-    let inversion = invert(
-        d.as_ref(),
-        &Trajectory::paper_ellipse(),
-        &InversionSettings::default(),
-    )
-    .unwrap();
-    let plant = generated::by_name("spherical_pendulum").unwrap();
-    let dist = Disturbances::paper(0.01, 0.02, 0).unwrap();
-    let r = run(
-        &inversion,
-        Law::Tracking,
-        plant.as_ref(),
-        &dist,
-        [-1.0, -1.0, 0.0, 0.0],
-    );
-    println!("{:?}", r.stats);
-}

@@ -29,6 +29,28 @@ impl Rng {
             }
         }
     }
+
+    /// A random pendulum state inside U (up to 0.95 L from upright) with random velocities,
+    /// inputs and disturbance channels: `(q, q', u, v_f)`.
+    #[allow(clippy::type_complexity)]
+    pub fn pendulum_point(&mut self, l: f64) -> ([f64; 4], [f64; 4], [f64; 2], [f64; 4]) {
+        let (x, y) = self.in_disc(0.95 * l);
+        let q = [self.uniform(-3.0, 3.0), self.uniform(-3.0, 3.0), x, y];
+        let qd = [
+            self.uniform(-2.0, 2.0),
+            self.uniform(-2.0, 2.0),
+            self.uniform(-1.0, 1.0),
+            self.uniform(-1.0, 1.0),
+        ];
+        let u = [self.uniform(-5.0, 5.0), self.uniform(-5.0, 5.0)];
+        let vf = [
+            self.uniform(-0.5, 0.5),
+            self.uniform(-0.5, 0.5),
+            self.uniform(-0.1, 0.1),
+            self.uniform(-0.1, 0.1),
+        ];
+        (q, qd, u, vf)
+    }
 }
 
 /// Relative error with an absolute floor of `scale` (for entries that are near zero).
