@@ -1,6 +1,6 @@
 //! Stable inversion of the paper's ellipse (35) on the spherical pendulum (Section 5.1) on a 1 ms
 //! grid with 15 s pre- and post-actuation windows: about 80,000 nodes. Prints the convergence
-//! report (iterations, change, midpoint residual) once before timing.
+//! report (iterations, estimated error, midpoint residual) once before timing.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use runtime::MechanicalModel;
@@ -24,25 +24,39 @@ fn bench(c: &mut Criterion) {
     let inv = invert(&model, &traj, &settings).unwrap_or_else(|e| panic!("{e}"));
     let r = inv.report();
     println!(
-        "paper ellipse, 1 ms grid: {} nodes, {} iterations, last change {:.2e}, \
-         midpoint residual {:.2e} at t = {:.3}",
-        r.nodes, r.iterations, r.change, r.residual, r.residual_t
+        "paper ellipse, 1 ms grid: {} nodes; {} coarse + {} fine iterations (rate {:.1e}); \
+         last change {:.2e}, estimated error {:.1e}; midpoint residual {:.2e} at t = {:.3}",
+        r.nodes,
+        r.coarse_iterations,
+        r.iterations,
+        r.rate.unwrap_or(f64::NAN),
+        r.change,
+        r.error_estimate,
+        r.residual,
+        r.residual_t
     );
     let dynamic: &dyn MechanicalModel = &model;
-    let mut group = c.benchmark_group("inversion");
-    group.sample_size(30);
-    group.bench_function("paper_ellipse_1ms", |b| {
-        b.iter(|| invert(&model, &traj, &settings))
-    });
-    group.bench_function("paper_ellipse_1ms_dyn", |b| {
-        b.iter(|| invert(dynamic, &traj, &settings))
-    });
     let no_residual = InversionSettings {
         check_residual: false,
         ..settings
     };
-    group.bench_function("paper_ellipse_1ms_no_residual", |b| {
+    let two_threads = InversionSettings {
+        threads: 2,
+        ..settings
+    };
+    let mut group = c.benchmark_group("inversion");
+    group.sample_size(40);
+    group.bench_function("paper_ellipse_1ms", |b| {
+        b.iter(|| invert(&model, &traj, &settings))
+    });
+    group.bench_function("paper_ellipse_1ms_no_residual_check", |b| {
         b.iter(|| invert(&model, &traj, &no_residual))
+    });
+    group.bench_function("paper_ellipse_1ms_dyn", |b| {
+        b.iter(|| invert(dynamic, &traj, &settings))
+    });
+    group.bench_function("paper_ellipse_1ms_2_threads", |b| {
+        b.iter(|| invert(&model, &traj, &two_threads))
     });
     group.finish();
 }

@@ -1,9 +1,15 @@
 //! The time grid of the iteration: the window cut at every breakpoint into segments, each evenly
 //! divided; `Y_d` sampled on it (right limits at the nodes, left limits at segment ends); the
-//! per-segment integration coefficients; and the cubic Hermite interpolant of a solution.
+//! per-segment integration coefficients; the iterate itself; and its cubic Hermite interpolant.
+//!
+//! Everything kept per node lives in one array of records `[t, xi, v, zeta, s]`: the passes over
+//! the grid touch a node's fields together, and one allocation instead of five keeps the
+//! allocator from returning the memory to the system between inversions (whose page faults
+//! cost more than the arithmetic of a whole iteration).
 
 use nalgebra::DMatrix;
 
+use super::par::for_chunks;
 use super::split::{HyperbolicSplit, exp_phi};
 use super::{InversionError, Layout, MAX_NODES};
 use crate::trajectory::{Side, Trajectory};
@@ -19,9 +25,20 @@ pub(crate) struct Segment {
     pub h: f64,
 }
 
-/// Per-segment coefficients of the exact convolution steps, row-major: `es = e^(A_s h)`,
-/// `cs0 = h (phi_1 - phi_2)(A_s h)`, `cs1 = h phi_2(A_s h)`, and with `B = -A_u`:
-/// `eu = e^(B h)`, `du0 = h phi_2(B h)`, `du1 = h (phi_1 - phi_2)(B h)`.
+impl Segment {
+    /// The interval of this segment containing `t` (clamped to the segment).
+    #[inline(always)]
+    pub fn interval(&self, t: f64) -> usize {
+        // `as` truncates (and maps NaN and negatives to 0): floor for t >= t0, without a libm
+        // call.
+        (((t - self.t0) / self.h) as usize).min(self.n - 1)
+    }
+}
+
+/// Per-segment coefficients of the exact convolution steps, column-major (the kernels add up
+/// columns, which vectorizes): `es = e^(A_s h)`, `cs0 = h (phi_1 - phi_2)(A_s h)`,
+/// `cs1 = h phi_2(A_s h)`, and with `B = -A_u`: `eu = e^(B h)`, `du0 = -h phi_2(B h)`,
+/// `du1 = -h (phi_1 - phi_2)(B h)` (negated, as the backward step subtracts them).
 #[derive(Clone, Debug)]
 pub(crate) struct Coefficients {
     pub es: Vec<f64>,
@@ -32,44 +49,72 @@ pub(crate) struct Coefficients {
     pub du1: Vec<f64>,
 }
 
-pub(crate) fn row_major(m: &DMatrix<f64>) -> Vec<f64> {
-    let mut v = Vec::with_capacity(m.len());
-    for i in 0..m.nrows() {
-        for j in 0..m.ncols() {
-            v.push(m[(i, j)]);
-        }
-    }
-    v
+/// The entries of `m` column by column (nalgebra's own storage order).
+pub(crate) fn col_major(m: &DMatrix<f64>) -> Vec<f64> {
+    m.as_slice().to_vec()
 }
 
 fn coefficients(split: &HyperbolicSplit, h: f64) -> Coefficients {
     let (es, p1, p2) = exp_phi(&(&split.a_s * h));
     let (eu, q1, q2) = exp_phi(&(&split.a_u * -h));
     Coefficients {
-        es: row_major(&es),
-        cs0: row_major(&((&p1 - &p2) * h)),
-        cs1: row_major(&(&p2 * h)),
-        eu: row_major(&eu),
-        du0: row_major(&(&q2 * h)),
-        du1: row_major(&((&q1 - &q2) * h)),
+        es: col_major(&es),
+        cs0: col_major(&((&p1 - &p2) * h)),
+        cs1: col_major(&(&p2 * h)),
+        eu: col_major(&eu),
+        du0: col_major(&(&q2 * -h)),
+        du1: col_major(&((&q1 - &q2) * -h)),
     }
 }
 
-/// The grid with `Y_d` on it: `xi` (`2k` per node) and `v` (`k` per node) are right limits
-/// except at the last node; `xi_end`, `v_end` are the left limits at each segment's end.
+/// Where the fields of a node record are.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Fields {
+    /// Record length.
+    pub len: usize,
+    /// `xi` (`nx` values) starts here; `v` (`k` values) follows.
+    pub yd: usize,
+    pub nx: usize,
+    pub k: usize,
+    /// `zeta` (`nz` values).
+    pub zeta: usize,
+    /// `s` (`nz` values): `zeta'` at the node once evaluated; during a sweep, scratch.
+    pub s: usize,
+    pub nz: usize,
+}
+
+impl Fields {
+    fn new(k: usize, nz: usize) -> Fields {
+        let nx = 2 * k;
+        Fields {
+            len: 1 + nx + k + 2 * nz,
+            yd: 1,
+            nx,
+            k,
+            zeta: 1 + nx + k,
+            s: 1 + nx + k + nz,
+            nz,
+        }
+    }
+}
+
+/// The grid with `Y_d` and an iterate on it. Node records hold right limits at breakpoints
+/// (the last node, the left limit); the left limits at each segment's end are in `yd_end` and
+/// `s_end`.
 #[derive(Clone, Debug)]
 pub(crate) struct Grid {
     pub segments: Vec<Segment>,
-    pub nodes: Vec<f64>,
-    pub xi: Vec<f64>,
-    pub v: Vec<f64>,
-    pub xi_end: Vec<f64>,
-    pub v_end: Vec<f64>,
     pub coefs: Vec<Coefficients>,
+    pub f: Fields,
+    pub rec: Vec<f64>,
+    /// `(xi, v)` per segment end.
+    pub yd_end: Vec<f64>,
+    /// `s` per segment end.
+    pub s_end: Vec<f64>,
 }
 
 /// Copies `(y, y', y'')` of the outputs into `xi` and `v` in actuated order.
-#[inline]
+#[inline(always)]
 pub(crate) fn fill(layout: &Layout, m: usize, y: &[f64], xi: &mut [f64], v: &mut [f64]) {
     for (a, &o) in layout.out_of.iter().enumerate() {
         xi[2 * a] = y[o];
@@ -78,17 +123,57 @@ pub(crate) fn fill(layout: &Layout, m: usize, y: &[f64], xi: &mut [f64], v: &mut
     }
 }
 
+/// Samples per trajectory call (bounds the scratch buffer).
+const BATCH: usize = 512;
+
+/// Calls `each(index, y)` with `(y, y', y'')` at `t0 + (index - first + offset) h` for every
+/// index in `range` that lies in the segment's `[first, first + n)`. The trajectory is sampled
+/// in batches aligned to multiples of `BATCH` from `first`, whatever `range` is, so that the
+/// samples (which [`Trajectory::eval_uniform`] computes incrementally) are bit-for-bit the same
+/// however the nodes are split between threads.
+pub(crate) fn sample_segment(
+    trajectory: &Trajectory,
+    seg: &Segment,
+    offset: f64,
+    range: &std::ops::Range<usize>,
+    buf: &mut Vec<f64>,
+    mut each: impl FnMut(usize, &[f64]),
+) -> Result<(), InversionError> {
+    let stride = 3 * trajectory.dim();
+    let end = seg.first + seg.n;
+    let (lo, hi) = (range.start.max(seg.first), range.end.min(end));
+    if lo >= hi {
+        return Ok(());
+    }
+    let mut batch = seg.first + (lo - seg.first) / BATCH * BATCH;
+    while batch < hi {
+        let count = (end - batch).min(BATCH);
+        buf.resize(count * stride, 0.0);
+        let t = seg.t0 + ((batch - seg.first) as f64 + offset) * seg.h;
+        trajectory.eval_uniform(t, seg.h, count, Side::After, 2, buf)?;
+        let skip = lo.saturating_sub(batch);
+        let take = hi.min(batch + count) - batch - skip;
+        for (c, y) in buf.chunks_exact(stride).enumerate().skip(skip).take(take) {
+            each(batch + c, y);
+        }
+        batch += count;
+    }
+    Ok(())
+}
+
 impl Grid {
-    /// The grid on `[marks[0], marks[last]]` cut at every mark, with steps of at most `step`.
+    /// The grid on `[marks[0], marks[last]]` cut at every mark, with steps of at most `step`,
+    /// with `Y_d` sampled and `zeta = 0`.
     pub fn new(
         trajectory: &Trajectory,
         layout: &Layout,
         split: &HyperbolicSplit,
         marks: &[f64],
         step: f64,
+        threads: usize,
     ) -> Result<Grid, InversionError> {
-        let (k, m) = (layout.k, trajectory.dim());
-        let nx = 2 * k;
+        let (k, m, nz) = (layout.k, trajectory.dim(), layout.nz);
+        let f = Fields::new(k, nz);
         let mut segments = Vec::new();
         let mut total = 0usize;
         for w in marks.windows(2) {
@@ -111,52 +196,68 @@ impl Grid {
             });
             total += steps;
         }
-        let nn = total + 1;
-        let mut nodes = Vec::with_capacity(nn);
-        for s in &segments {
-            nodes.extend((0..s.n).map(|j| s.t0 + j as f64 * s.h));
-        }
-        nodes.push(marks[marks.len() - 1]);
-
         let nseg = segments.len();
-        let (mut xi, mut v) = (vec![0.0; nn * nx], vec![0.0; nn * k]);
-        let (mut xi_end, mut v_end) = (vec![0.0; nseg * nx], vec![0.0; nseg * k]);
-        let stride = 3 * m;
-        let most = segments.iter().map(|s| s.n).max().unwrap_or(1);
-        let mut buf = vec![0.0; most * stride];
-        for (si, s) in segments.iter().enumerate() {
-            let b = &mut buf[..s.n * stride];
-            trajectory.eval_uniform(s.t0, s.h, s.n, Side::After, 2, b)?;
-            for ((y, x), vv) in b
-                .chunks_exact(stride)
-                .zip(xi[s.first * nx..].chunks_exact_mut(nx))
-                .zip(v[s.first * k..].chunks_exact_mut(k))
-            {
-                fill(layout, m, y, x, vv);
-            }
-            let e = &mut buf[..stride];
-            trajectory.eval_into(s.t1, Side::Before, 2, e)?;
-            fill(
-                layout,
-                m,
-                e,
-                &mut xi_end[si * nx..(si + 1) * nx],
-                &mut v_end[si * k..(si + 1) * k],
-            );
+        let st = f.nx + k;
+        let mut yd_end = vec![0.0; nseg * st];
+        let mut e = vec![0.0; 3 * m];
+        for (s, out) in segments.iter().zip(yd_end.chunks_exact_mut(st)) {
+            trajectory.eval_into(s.t1, Side::Before, 2, &mut e)?;
+            let (xi, v) = out.split_at_mut(f.nx);
+            fill(layout, m, &e, xi, v);
         }
-        let last = nseg - 1;
-        xi[total * nx..].copy_from_slice(&xi_end[last * nx..]);
-        v[total * k..].copy_from_slice(&v_end[last * k..]);
+        let mut rec = vec![0.0; (total + 1) * f.len];
+        let results = for_chunks(threads, total, &mut rec, f.len, |range, chunk| {
+            let mut buf = Vec::new();
+            for s in &segments {
+                sample_segment(trajectory, s, 0.0, &range, &mut buf, |i, y| {
+                    let r = &mut chunk[(i - range.start) * f.len..(i - range.start + 1) * f.len];
+                    r[0] = s.t0 + (i - s.first) as f64 * s.h;
+                    let (xi, v) = r[f.yd..f.zeta].split_at_mut(f.nx);
+                    fill(layout, m, y, xi, v);
+                })?;
+            }
+            Ok(())
+        });
+        results
+            .into_iter()
+            .collect::<Result<(), InversionError>>()?;
+        let last = &mut rec[total * f.len..];
+        last[0] = marks[marks.len() - 1];
+        last[f.yd..f.zeta].copy_from_slice(&yd_end[(nseg - 1) * st..]);
         let coefs = segments.iter().map(|s| coefficients(split, s.h)).collect();
         Ok(Grid {
             segments,
-            nodes,
-            xi,
-            v,
-            xi_end,
-            v_end,
             coefs,
+            f,
+            rec,
+            yd_end,
+            s_end: vec![0.0; nseg * nz],
         })
+    }
+
+    /// Number of nodes.
+    pub fn len(&self) -> usize {
+        self.rec.len() / self.f.len
+    }
+
+    /// Time of node `j`.
+    #[inline(always)]
+    pub fn t(&self, j: usize) -> f64 {
+        self.rec[j * self.f.len]
+    }
+
+    /// `zeta` at node `j`.
+    #[inline(always)]
+    pub fn zeta(&self, j: usize) -> &[f64] {
+        let b = j * self.f.len + self.f.zeta;
+        &self.rec[b..b + self.f.nz]
+    }
+
+    /// `s` (`zeta'`) at node `j` (right limit).
+    #[inline(always)]
+    pub fn s(&self, j: usize) -> &[f64] {
+        let b = j * self.f.len + self.f.s;
+        &self.rec[b..b + self.f.nz]
     }
 
     /// The segment and the interval within it that contain `t` (one-sided at segment ends);
@@ -167,109 +268,97 @@ impl Grid {
             Side::Before => self.segments.partition_point(|s| s.t0 < t),
         };
         let si = count.saturating_sub(1);
-        let s = &self.segments[si];
-        let j = ((t - s.t0) / s.h).floor();
-        let j = if j > 0.0 {
-            (j as usize).min(s.n - 1)
-        } else {
-            0
-        };
-        (si, j)
+        (si, self.segments[si].interval(t))
     }
-}
 
-/// `zeta_d` on a grid with its derivative `s` at the nodes (right limits) and at the segment
-/// ends (left limits).
-#[derive(Clone, Debug)]
-pub(crate) struct Solution {
-    pub zeta: Vec<f64>,
-    pub zeta_dot: Vec<f64>,
-    pub zeta_dot_end: Vec<f64>,
-}
-
-impl Solution {
-    /// The interpolant's values on the nodes of `fine`, a grid with the same segment marks.
-    pub fn resample(&self, coarse: &Grid, fine: &Grid, nz: usize) -> Vec<f64> {
-        let mut zeta = vec![0.0; fine.nodes.len() * nz];
-        let mut zd = [0.0; super::MAX_STATE];
-        for (si, (fs, cs)) in fine.segments.iter().zip(&coarse.segments).enumerate() {
-            let out = &mut zeta[fs.first * nz..(fs.first + fs.n) * nz];
-            for (j, z) in out.chunks_exact_mut(nz).enumerate() {
-                let t = fine.nodes[fs.first + j];
-                let jc = ((t - cs.t0) / cs.h).floor();
-                let jc = if jc > 0.0 {
-                    (jc as usize).min(cs.n - 1)
-                } else {
-                    0
-                };
-                self.hermite_at(coarse, nz, si, jc, t, z, &mut zd[..nz]);
-            }
+    /// `zeta'` at the right end of interval `j` of segment `si` (a left limit there).
+    #[inline(always)]
+    fn s_right(&self, si: usize, j: usize) -> &[f64] {
+        let s = &self.segments[si];
+        let nz = self.f.nz;
+        if j + 1 == s.n {
+            &self.s_end[si * nz..(si + 1) * nz]
+        } else {
+            self.s(s.first + j + 1)
         }
-        let last = fine.nodes.len() - 1;
-        let clast = coarse.nodes.len() - 1;
-        zeta[last * nz..].copy_from_slice(&self.zeta[clast * nz..]);
-        zeta
     }
 
     /// The Hermite interpolant on interval `j` of segment `si` at `t`: value and derivative.
-    #[allow(clippy::too_many_arguments)]
-    #[inline(always)]
-    pub fn hermite_at(
-        &self,
-        grid: &Grid,
-        nz: usize,
-        si: usize,
-        j: usize,
-        t: f64,
-        z: &mut [f64],
-        zd: &mut [f64],
-    ) {
-        let s = &grid.segments[si];
+    pub fn hermite_at(&self, si: usize, j: usize, t: f64, z: &mut [f64], zd: &mut [f64]) {
+        let s = &self.segments[si];
         let node = s.first + j;
-        let d1 = if j + 1 == s.n {
-            &self.zeta_dot_end[si * nz..(si + 1) * nz]
-        } else {
-            &self.zeta_dot[(node + 1) * nz..(node + 2) * nz]
-        };
-        let u = ((t - grid.nodes[node]) / s.h).clamp(0.0, 1.0);
-        hermite(
-            &self.zeta[node * nz..(node + 1) * nz],
-            &self.zeta[(node + 1) * nz..(node + 2) * nz],
-            &self.zeta_dot[node * nz..(node + 1) * nz],
-            d1,
-            s.h,
-            u,
-            z,
-            zd,
+        let u = ((t - self.t(node)) / s.h).clamp(0.0, 1.0);
+        let (y0, y1) = (self.zeta(node), self.zeta(node + 1));
+        let (d0, d1) = (self.s(node), self.s_right(si, j));
+        let h = s.h;
+        let (u2, u3) = (u * u, u * u * u);
+        let h00 = 2.0 * u3 - 3.0 * u2 + 1.0;
+        let h10 = (u3 - 2.0 * u2 + u) * h;
+        let h01 = -2.0 * u3 + 3.0 * u2;
+        let h11 = (u3 - u2) * h;
+        let g00 = (6.0 * u2 - 6.0 * u) / h;
+        let g10 = 3.0 * u2 - 4.0 * u + 1.0;
+        let g11 = 3.0 * u2 - 2.0 * u;
+        for i in 0..z.len() {
+            z[i] = h00 * y0[i] + h10 * d0[i] + h01 * y1[i] + h11 * d1[i];
+            zd[i] = g00 * (y0[i] - y1[i]) + g10 * d0[i] + g11 * d1[i];
+        }
+    }
+
+    /// Sets `zeta` on the nodes of `self` from the Hermite interpolant of `coarse`'s solution,
+    /// a grid with the same segment marks.
+    pub fn resample_from(&mut self, coarse: &Grid, threads: usize) {
+        let total = self.len() - 1;
+        let (f, segments) = (self.f, &self.segments);
+        for_chunks(
+            threads,
+            total,
+            &mut self.rec,
+            f.len,
+            |range, chunk| match f.nz {
+                2 => resample_range::<2>(coarse, segments, f, &range, chunk),
+                4 => resample_range::<4>(coarse, segments, f, &range, chunk),
+                6 => resample_range::<6>(coarse, segments, f, &range, chunk),
+                _ => resample_range::<0>(coarse, segments, f, &range, chunk),
+            },
         );
+        let nz = f.nz;
+        let b = total * f.len + f.zeta;
+        self.rec[b..b + nz].copy_from_slice(coarse.zeta(coarse.len() - 1));
     }
 }
 
-/// Cubic Hermite interpolation on `[0, h]` at `u = tau / h`: value and derivative.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-pub(crate) fn hermite(
-    y0: &[f64],
-    y1: &[f64],
-    d0: &[f64],
-    d1: &[f64],
-    h: f64,
-    u: f64,
-    y: &mut [f64],
-    dy: &mut [f64],
+/// [`Grid::resample_from`] for the fine nodes in `range`, into their records `chunk`; `NZ` is
+/// `nz` when nonzero (so that the loops unroll).
+fn resample_range<const NZ: usize>(
+    coarse: &Grid,
+    segments: &[Segment],
+    f: Fields,
+    range: &std::ops::Range<usize>,
+    chunk: &mut [f64],
 ) {
-    let (u2, u3) = (u * u, u * u * u);
-    let h00 = 2.0 * u3 - 3.0 * u2 + 1.0;
-    let h10 = (u3 - 2.0 * u2 + u) * h;
-    let h01 = -2.0 * u3 + 3.0 * u2;
-    let h11 = (u3 - u2) * h;
-    let g00 = (6.0 * u2 - 6.0 * u) / h;
-    let g10 = 3.0 * u2 - 4.0 * u + 1.0;
-    let g11 = 3.0 * u2 - 2.0 * u;
-    let n = y.len();
-    let (y0, y1, d0, d1, dy) = (&y0[..n], &y1[..n], &d0[..n], &d1[..n], &mut dy[..n]);
-    for i in 0..n {
-        y[i] = h00 * y0[i] + h10 * d0[i] + h01 * y1[i] + h11 * d1[i];
-        dy[i] = g00 * (y0[i] - y1[i]) + g10 * d0[i] + g11 * d1[i];
+    let nz = if NZ > 0 { NZ } else { f.nz };
+    for (si, (fs, cs)) in segments.iter().zip(&coarse.segments).enumerate() {
+        let (lo, hi) = (range.start.max(fs.first), range.end.min(fs.first + fs.n));
+        let inv_h = 1.0 / cs.h;
+        for i in lo..hi {
+            // Offsets within the segment, multiplied rather than divided.
+            let tau = (i - fs.first) as f64 * fs.h;
+            let jc = ((tau * inv_h) as usize).min(cs.n - 1);
+            let u = (tau - jc as f64 * cs.h) * inv_h;
+            let node = cs.first + jc;
+            let (u2, u3) = (u * u, u * u * u);
+            let h00 = 2.0 * u3 - 3.0 * u2 + 1.0;
+            let h10 = (u3 - 2.0 * u2 + u) * cs.h;
+            let h01 = -2.0 * u3 + 3.0 * u2;
+            let h11 = (u3 - u2) * cs.h;
+            let (y0, y1) = (&coarse.zeta(node)[..nz], &coarse.zeta(node + 1)[..nz]);
+            let (d0, d1) = (&coarse.s(node)[..nz], &coarse.s_right(si, jc)[..nz]);
+            let b = (i - range.start) * f.len + f.zeta;
+            let out = &mut chunk[b..b + nz];
+            for l in 0..nz {
+                out[l] = h00 * y0[l] + h10 * d0[l] + h01 * y1[l] + h11 * d1[l];
+            }
+        }
     }
 }

@@ -25,12 +25,25 @@
 //!    `eta_s(T0) = -A_s^-1 psi_s(T0)` and `eta_u(T1) = -A_u^-1 psi_u(T1)` (both 0 at rest).
 //! 4. Grid nodes sit exactly on the trajectory's breakpoints; at a breakpoint `Y_d` (and so `psi`
 //!    and `zeta_d'`) has two one-sided values and each interval uses its own side's.
+//! 5. Convergence: the map is a contraction with rate `rho` (Theorem 2.1; about 5e-3 for the
+//!    paper's ellipse), so the distance of an iterate from the fixed point is at most
+//!    `rho / (1 - rho)` times its last change; the iteration stops when that estimate (with `rho`
+//!    measured from consecutive changes) is below the tolerance. It first converges on a grid
+//!    [`InversionSettings::coarsening`] times coarser, to the tolerance scaled by the square of
+//!    that factor (the coarse grid's discretization error is no smaller), and starts the fine
+//!    iteration from its Hermite interpolant: one fine iteration then usually suffices where five
+//!    would from zero.
+//! 6. Failures are typed and carry the iteration count: leaving the model's domain (from the
+//!    model, or `in_domain` on `q` built from `xi_d` and `zeta_d`), growth beyond
+//!    [`InversionSettings::max_state`] or non-finite values, a change that stops decreasing
+//!    (stalls or cycles), or running out of iterations. Nothing returns NaN.
 //!
 //! The result interpolates `zeta_d` by cubic Hermite polynomials through the node values with
 //! the node derivatives `zeta_d' = s(zeta_d, xi_d, v_ff)`, and reports the residual of the
 //! internal dynamics at every interval midpoint, where nothing forces it to vanish.
 
 mod grid;
+mod par;
 mod picard;
 mod split;
 
@@ -39,7 +52,7 @@ use nalgebra::DMatrix;
 use crate::model::{EvalError, MechanicalModel};
 use crate::trajectory::{Side, Trajectory, TrajectoryError};
 
-use grid::{Grid, Solution, fill};
+use grid::{Grid, fill, sample_segment};
 use picard::{Matrices, Work, model_error};
 pub use split::HyperbolicSplit;
 
@@ -181,11 +194,16 @@ pub struct InversionSettings {
     /// whose Hermite interpolant starts the iteration on the fine grid (which then needs one or
     /// two iterations instead of four or five). 1 iterates on the fine grid only.
     pub coarsening: usize,
+    /// Threads for the per-node passes (model evaluations, sampling, checks); the two sweeps
+    /// are sequential by nature. 0: as many as the machine offers (at most 8). The default is 1:
+    /// on the two shared cores this was tuned on, a second thread did not pay for itself. The
+    /// result does not depend on it, bit for bit.
+    pub threads: usize,
 }
 
 impl Default for InversionSettings {
-    /// 1 ms steps, `1e-9` tolerance, 100 iterations, 10 s windows, coarsening 8 (`e^(-4.95 * 10) ~ 3e-22`
-    /// for the pendulum).
+    /// 1 ms steps, `1e-9` tolerance, 100 iterations, 10 s windows (`e^(-4.95 * 10) ~ 3e-22` for
+    /// the pendulum), coarsening 8, one thread, residual checked.
     fn default() -> Self {
         InversionSettings {
             step: 1e-3,
@@ -198,6 +216,7 @@ impl Default for InversionSettings {
             stall_iterations: 5,
             check_residual: true,
             coarsening: 8,
+            threads: 1,
         }
     }
 }
@@ -246,6 +265,9 @@ impl InversionSettings {
         }
         if self.stall_iterations == 0 {
             return bad("stall_iterations", 0.0, "must be at least 1");
+        }
+        if self.threads > 256 {
+            return bad("threads", self.threads as f64, "must be at most 256");
         }
         if self.coarsening == 0 || self.coarsening > 1000 {
             return bad(
@@ -298,7 +320,6 @@ pub(crate) struct Layout {
     pub unactuated: Vec<usize>,
     pub n: usize,
 }
-
 
 fn layout_of<M: MechanicalModel + ?Sized>(
     model: &M,
@@ -380,7 +401,6 @@ impl HyperbolicSplit {
     }
 }
 
-
 /// Solves the stable inversion problem of Section 2.3 for `model` (its design form: set friction
 /// parameters to zero first; disturbance channels are zero, (20)) and the desired outputs
 /// `trajectory` (in `info.outputs` order), by the iteration (33)-(34) described in the module
@@ -394,7 +414,6 @@ pub fn invert<M: MechanicalModel + ?Sized>(
     let layout = layout_of(model, trajectory)?;
     let split = HyperbolicSplit::of_model(model, settings.hyperbolicity_tolerance)?;
     let mats = Matrices::new(&split)?;
-    let nz = layout.nz;
 
     // Grid marks: the window ends and every breakpoint.
     let t_start = trajectory.start() - settings.pre_window;
@@ -404,59 +423,32 @@ pub fn invert<M: MechanicalModel + ?Sized>(
     marks.push(t_end);
     marks.dedup();
 
-    let __t = std::time::Instant::now();
-    let grid = Grid::new(trajectory, &layout, &split, &marks, settings.step)?;
-    eprintln!("grid {:?}", __t.elapsed());
+    let threads = par::resolve(settings.threads);
+    let mut grid = Grid::new(trajectory, &layout, &split, &marks, settings.step, threads)?;
     let mut coarse_level = None;
-    let mut start = None;
     if settings.coarsening > 1 {
         let step = settings.step * settings.coarsening as f64;
-        let coarse = Grid::new(trajectory, &layout, &split, &marks, step)?;
-        let mut cw = Work::new(model, &coarse, &mats, &layout, None);
-        let level = cw.converge(settings, 1, None)?;
-        let sol = cw.finish(level.iterations + 1)?;
-        eprintln!("coarse {:?}", __t.elapsed());
-        start = Some(sol.resample(&coarse, &grid, nz));
-        eprintln!("resample {:?}", __t.elapsed());
+        let mut coarse = Grid::new(trajectory, &layout, &split, &marks, step, threads)?;
+        let mut cw = Work::new(model, &mut coarse, &mats, &layout, threads);
+        // The coarse solution need not be closer to its fixed point than its discretization
+        // error is to the fine grid's (it scales like the step squared): the fine iteration
+        // corrects both.
+        let factor = settings.coarsening as f64;
+        let level = cw.converge(settings, settings.tolerance * factor * factor, 1, None)?;
+        cw.finish(level.iterations + 1, None)?;
+        grid.resample_from(&coarse, threads);
         coarse_level = Some(level);
     }
-    let mut work = Work::new(model, &grid, &mats, &layout, start);
     let first = coarse_level.as_ref().map_or(0, |l| l.iterations) + 1;
     let prior = coarse_level.as_ref().and_then(|l| l.rate);
-    let level = work.converge(settings, first, prior)?;
+    let mut work = Work::new(model, &mut grid, &mats, &layout, threads);
+    let level = work.converge(settings, settings.tolerance, first, prior)?;
     let iteration = first + level.iterations - 1;
-    eprintln!("fine {:?}", __t.elapsed());
-    let sol = work.finish(iteration + 1)?;
-    eprintln!("finish {:?}", __t.elapsed());
+    work.finish(iteration + 1, Some(&layout))?;
 
-    // The domain along the result.
-    let (nx, n) = (2 * layout.k, layout.n);
-    let mut q = vec![0.0; n];
-    for (j, (x, z)) in grid
-        .xi
-        .chunks_exact(nx)
-        .zip(sol.zeta.chunks_exact(nz))
-        .enumerate()
-    {
-        for (a, &c) in layout.actuated.iter().enumerate() {
-            q[c] = x[2 * a];
-        }
-        for (b, &c) in layout.unactuated.iter().enumerate() {
-            q[c] = z[2 * b];
-        }
-        if !model.in_domain(&q) {
-            return Err(InversionError::OutOfDomain {
-                t: grid.nodes[j],
-                iteration,
-                constraint: model.info().domain.first().copied().unwrap_or("in_domain"),
-            });
-        }
-    }
-
-    eprintln!("domain {:?}", __t.elapsed());
-    let last = grid.nodes.len() - 1;
+    let last = grid.len() - 1;
     let sup = |z: &[f64]| z.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-    let boundary = (sup(&sol.zeta[..nz]), sup(&sol.zeta[last * nz..]));
+    let boundary = (sup(grid.zeta(0)), sup(grid.zeta(last)));
     let (coarse_iterations, coarse_history) = coarse_level
         .map(|l| (l.iterations, l.history))
         .unwrap_or_default();
@@ -465,7 +457,6 @@ pub fn invert<M: MechanicalModel + ?Sized>(
         layout,
         split,
         grid,
-        sol,
         report: ConvergenceReport {
             iterations: level.iterations,
             coarse_iterations,
@@ -481,11 +472,10 @@ pub fn invert<M: MechanicalModel + ?Sized>(
         },
     };
     if settings.check_residual {
-        let (r, t) = inv.midpoint_residual(model, iteration + 1)?;
+        let (r, t) = inv.midpoint_residual(model, iteration + 1, threads)?;
         inv.report.residual = r;
         inv.report.residual_t = t;
     }
-    eprintln!("residual {:?}", __t.elapsed());
     Ok(inv)
 }
 
@@ -496,7 +486,6 @@ pub struct Inversion {
     layout: Layout,
     split: HyperbolicSplit,
     grid: Grid,
-    sol: Solution,
     report: ConvergenceReport,
 }
 
@@ -511,16 +500,15 @@ impl Inversion {
         &self.split
     }
 
-    /// The grid nodes.
-    pub fn nodes(&self) -> &[f64] {
-        &self.grid.nodes
+    /// The grid nodes' times (a copy; there is one node on every breakpoint).
+    pub fn nodes(&self) -> Vec<f64> {
+        (0..self.grid.len()).map(|j| self.grid.t(j)).collect()
     }
 
     /// The window `[T0, T1]` the grid covers (the trajectory's span plus the pre- and
     /// post-actuation windows). Outside it `zeta_d` is held at its end value.
     pub fn window(&self) -> (f64, f64) {
-        let nodes = &self.grid.nodes;
-        (nodes[0], nodes[nodes.len() - 1])
+        (self.grid.t(0), self.grid.t(self.grid.len() - 1))
     }
 
     /// The desired outputs this inversion is for.
@@ -530,8 +518,7 @@ impl Inversion {
 
     /// `zeta_d` at node `j` (`2(n-k)` entries), if there is such a node.
     pub fn node_zeta(&self, j: usize) -> Option<&[f64]> {
-        let nz = self.layout.nz;
-        self.sol.zeta.get(j * nz..(j + 1) * nz)
+        (j < self.grid.len()).then(|| self.grid.zeta(j))
     }
 
     /// Dimension of `z_d = (xi_d, zeta_d)`: `2n`.
@@ -572,17 +559,16 @@ impl Inversion {
             return Err(TrajectoryError::NotFinite { t, what: "time" }.into());
         }
         let (t0, t1) = self.window();
-        let last = self.grid.nodes.len() - 1;
+        let last = self.grid.len() - 1;
         if t < t0 || (t == t0 && side == Side::Before) {
-            zeta.copy_from_slice(&self.sol.zeta[..nz]);
+            zeta.copy_from_slice(self.grid.zeta(0));
             zeta_dot.fill(0.0);
         } else if t > t1 || (t == t1 && side == Side::After) {
-            zeta.copy_from_slice(&self.sol.zeta[last * nz..]);
+            zeta.copy_from_slice(self.grid.zeta(last));
             zeta_dot.fill(0.0);
         } else {
             let (si, j) = self.grid.locate(t, side);
-            self.sol
-                .hermite_at(&self.grid, nz, si, j, t, zeta, zeta_dot);
+            self.grid.hermite_at(si, j, t, zeta, zeta_dot);
         }
         Ok(())
     }
@@ -651,36 +637,82 @@ impl Inversion {
         &self,
         model: &M,
         iteration: usize,
+        threads: usize,
     ) -> Result<(f64, f64), InversionError> {
-        let (k, nz, n) = (self.layout.k, self.layout.nz, self.layout.n);
+        let intervals = self.grid.len() - 1;
+        let parts = par::for_ranges(threads, intervals, |range| match self.layout.nz {
+            2 => self.residual_range::<2, M>(model, iteration, &range),
+            4 => self.residual_range::<4, M>(model, iteration, &range),
+            6 => self.residual_range::<6, M>(model, iteration, &range),
+            _ => self.residual_range::<0, M>(model, iteration, &range),
+        });
+        let mut worst = (-1.0f64, f64::NAN);
+        for part in parts {
+            let (r, t) = part?;
+            if !(r <= worst.0) {
+                worst = (r, t);
+            }
+        }
+        Ok(worst)
+    }
+
+    /// [`midpoint_residual`](Self::midpoint_residual) over the intervals in `range` (interval
+    /// `i` starts at node `i`); `NZ` is `nz` when nonzero, so that the loops unroll.
+    fn residual_range<const NZ: usize, M: MechanicalModel + ?Sized>(
+        &self,
+        model: &M,
+        iteration: usize,
+        range: &std::ops::Range<usize>,
+    ) -> Result<(f64, f64), InversionError> {
+        let (k, n) = (self.layout.k, self.layout.n);
+        let nz = if NZ > 0 { NZ } else { self.layout.nz };
         let nx = 2 * k;
         let m = self.trajectory.dim();
-        let stride = 3 * m;
         let g = &self.grid;
-        let most = g.segments.iter().map(|s| s.n).max().unwrap_or(1);
-        let mut buf = vec![0.0; most * stride];
+        let mut buf = Vec::new();
         let vf = vec![0.0; n];
         let (mut xi, mut v) = (vec![0.0; nx], vec![0.0; k]);
         let (mut z, mut zd, mut s) = (vec![0.0; nz], vec![0.0; nz], vec![0.0; nz]);
-        let mut worst = (0.0f64, f64::NAN);
+        let mut worst = (-1.0f64, f64::NAN);
+        let mut failure = None;
         for (si, seg) in g.segments.iter().enumerate() {
-            let b = &mut buf[..seg.n * stride];
-            self.trajectory
-                .eval_uniform(seg.t0 + 0.5 * seg.h, seg.h, seg.n, Side::After, 2, b)?;
-            for (j, y) in b.chunks_exact(stride).enumerate() {
+            if seg.first + seg.n <= range.start || seg.first >= range.end {
+                continue;
+            }
+            let h = seg.h;
+            sample_segment(&self.trajectory, seg, 0.5, range, &mut buf, |i, y| {
+                if failure.is_some() {
+                    return;
+                }
                 fill(&self.layout, m, y, &mut xi, &mut v);
-                let t = seg.t0 + (j as f64 + 0.5) * seg.h;
-                self.sol.hermite_at(g, nz, si, j, t, &mut z, &mut zd);
-                model
-                    .internal_dynamics(&z, &xi, &v, &vf, &mut s)
-                    .map_err(|e| model_error(e, t, iteration))?;
-                for (a, b) in zd.iter().zip(&s) {
+                // The Hermite interpolant at the midpoint, u = 1/2.
+                let j = i - seg.first;
+                let d1 = if j + 1 == seg.n {
+                    &g.s_end[si * nz..(si + 1) * nz]
+                } else {
+                    g.s(i + 1)
+                };
+                let (y0, y1) = (&g.zeta(i)[..nz], &g.zeta(i + 1)[..nz]);
+                let (d0, d1) = (&g.s(i)[..nz], &d1[..nz]);
+                let (z, zd) = (&mut z[..nz], &mut zd[..nz]);
+                for l in 0..nz {
+                    z[l] = 0.5 * (y0[l] + y1[l]) + 0.125 * h * (d0[l] - d1[l]);
+                    zd[l] = 1.5 * (y1[l] - y0[l]) / h - 0.25 * (d0[l] + d1[l]);
+                }
+                if let Err(e) = model.internal_dynamics(z, &xi, &v, &vf, &mut s) {
+                    failure = Some(model_error(e, seg.t0 + (j as f64 + 0.5) * h, iteration));
+                    return;
+                }
+                for (a, b) in zd.iter().zip(&s[..nz]) {
                     let r = (a - b).abs();
                     // `!(r <= worst)` also catches NaN.
                     if !(r <= worst.0) {
-                        worst = (r, t);
+                        worst = (r, seg.t0 + (j as f64 + 0.5) * h);
                     }
                 }
+            })?;
+            if let Some(e) = failure.take() {
+                return Err(e);
             }
         }
         Ok(worst)

@@ -1,17 +1,18 @@
 //! The Picard-like iteration (33)-(34) on one grid: model evaluations, the two exact convolution
 //! sweeps, and the convergence control.
 
-use super::grid::{Grid, Solution, row_major};
+use super::grid::{Grid, col_major};
+use super::par::for_chunks;
 use super::split::HyperbolicSplit;
 use super::{InversionError, InversionSettings, Layout, MAX_STATE};
 use crate::model::{EvalError, MechanicalModel};
 
-/// The constant matrices of the iteration, row-major.
+/// The constant matrices of the iteration, column-major.
 pub(crate) struct Matrices {
     p: Vec<f64>,
     p_inv: Vec<f64>,
-    a_s: Vec<f64>,
-    a_u: Vec<f64>,
+    /// `A_eta P^-1`, so that `psi = P^-1 s - (A_eta P^-1) zeta` (30) without forming `eta`.
+    q: Vec<f64>,
     /// `-A_s^-1` and `-A_u^-1`: the steady states for constant `psi` outside the window.
     bs: Vec<f64>,
     bu: Vec<f64>,
@@ -24,14 +25,13 @@ impl Matrices {
         let neg_inv = |a: &nalgebra::DMatrix<f64>, reason| {
             a.clone()
                 .try_inverse()
-                .map(|m| row_major(&(-m)))
+                .map(|m| col_major(&(-m)))
                 .ok_or(InversionError::Split { reason })
         };
         Ok(Matrices {
-            p: row_major(&split.p),
-            p_inv: row_major(&split.p_inv),
-            a_s: row_major(&split.a_s),
-            a_u: row_major(&split.a_u),
+            p: col_major(&split.p),
+            p_inv: col_major(&split.p_inv),
+            q: col_major(&(split.a_eta() * &split.p_inv)),
             bs: neg_inv(&split.a_s, "A_s is singular")?,
             bu: neg_inv(&split.a_u, "A_u is singular")?,
             nz: split.p.nrows(),
@@ -40,21 +40,29 @@ impl Matrices {
     }
 }
 
-/// The iterate on one grid. `eta`, `zeta`, `sv` (= s) hold `nz` values per node (right limits
-/// at breakpoints); `s_end` the left limits at each segment's end.
+/// `y += A x` for a column-major `A` of `y.len()` rows: a sum of scaled columns, which the
+/// compiler vectorizes once the sizes are constants.
+#[inline(always)]
+fn gemv(a: &[f64], x: &[f64], y: &mut [f64]) {
+    let rows = y.len();
+    for (col, &xl) in a.chunks_exact(rows.max(1)).zip(x) {
+        for (yi, ai) in y.iter_mut().zip(col) {
+            *yi += ai * xl;
+        }
+    }
+}
+
+/// The iterate on one grid (whose records hold `zeta` and `s`); `psi_u_end` the left-limit
+/// `psi_u` at each segment's end, between the sweeps.
 pub(crate) struct Work<'a, M: ?Sized> {
     model: &'a M,
-    grid: &'a Grid,
+    grid: &'a mut Grid,
     mats: &'a Matrices,
     nz: usize,
     ns: usize,
-    nx: usize,
-    k: usize,
+    threads: usize,
     vf: Vec<f64>,
-    eta: Vec<f64>,
-    zeta: Vec<f64>,
-    sv: Vec<f64>,
-    s_end: Vec<f64>,
+    psi_u_end: Vec<f64>,
 }
 
 /// A dimension that is the constant `N` when `N > 0` (so that loops over it unroll) and the
@@ -85,68 +93,61 @@ struct Change {
     finite: bool,
 }
 
-/// `zeta_j = P eta_j`, stored, with the change from the previous `zeta_j`.
+/// `zeta_j = P eta_j`, stored in `z`, with the change from the previous `zeta_j`.
 #[inline(always)]
-fn store<const NZ: usize>(
+fn store<const NZ: usize, const CAP: usize>(
     p: &[f64],
     nz: usize,
     j: usize,
     eta_j: &[f64],
-    zeta: &mut [f64],
+    z: &mut [f64],
     acc: &mut Change,
 ) {
     let nz = dim::<NZ>(nz);
-    let (p, eta_j) = (&p[..nz * nz], &eta_j[..nz]);
-    let z = &mut zeta[j * nz..(j + 1) * nz];
+    let mut new = [0.0f64; CAP];
+    gemv(&p[..nz * nz], &eta_j[..nz], &mut new[..nz]);
+    let z = &mut z[..nz];
     let mut big = 0.0f64;
-    for i in 0..nz {
-        let mut sum = 0.0;
-        for l in 0..nz {
-            sum += p[i * nz + l] * eta_j[l];
-        }
+    let mut change = acc.change;
+    let mut finite = true;
+    for (zi, &ni) in z.iter_mut().zip(&new[..nz]) {
         // Plain comparisons (not `f64::max`, whose NaN handling is slow); NaN is caught by
         // `finite`.
-        let d = (sum - z[i]).abs();
-        if d > acc.change {
-            acc.change = d;
+        let d = (ni - *zi).abs();
+        if d > change {
+            change = d;
         }
-        if sum.abs() > big {
-            big = sum.abs();
+        if ni.abs() > big {
+            big = ni.abs();
         }
-        acc.finite &= sum.is_finite();
-        z[i] = sum;
+        finite &= ni.is_finite();
+        *zi = ni;
     }
+    acc.change = change;
+    acc.finite &= finite;
     if big > acc.biggest {
         acc.biggest = big;
         acc.at = j;
     }
 }
 
-/// Rows `r0 .. r0 + w` of `psi = P^-1 s - A_eta eta` (30), with `a` the `w x w` diagonal block
-/// of those rows and `eta_part` the matching part of `eta`.
-#[allow(clippy::too_many_arguments)]
+/// `psi = P^-1 s - (A_eta P^-1) zeta` (30) at one node, into `out`.
 #[inline(always)]
-fn psi_rows<const NZ: usize>(
+fn psi_into<const NZ: usize, const CAP: usize>(
     p_inv: &[f64],
-    a: &[f64],
-    r0: usize,
-    w: usize,
+    q: &[f64],
     nz: usize,
     s: &[f64],
-    eta_part: &[f64],
-    out: &mut [f64],
+    z: &[f64],
+    out: &mut [f64; CAP],
 ) {
     let nz = dim::<NZ>(nz);
-    let (p_inv, a, s, eta_part) = (&p_inv[..nz * nz], &a[..w * w], &s[..nz], &eta_part[..w]);
-    for i in 0..w {
-        let mut acc = 0.0;
-        for l in 0..nz {
-            acc += p_inv[(r0 + i) * nz + l] * s[l];
-        }
-        for l in 0..w {
-            acc -= a[i * w + l] * eta_part[l];
-        }
-        out[i] = acc;
+    *out = [0.0; CAP];
+    gemv(&p_inv[..nz * nz], &s[..nz], &mut out[..nz]);
+    let mut lin = [0.0f64; CAP];
+    gemv(&q[..nz * nz], &z[..nz], &mut lin[..nz]);
+    for (o, l) in out[..nz].iter_mut().zip(&lin[..nz]) {
+        *o -= l;
     }
 }
 
@@ -160,50 +161,36 @@ pub(crate) struct Level {
 }
 
 impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
-    /// The iterate on `grid`, starting from `zeta` (`nz` per node) or from 0 (the `eta_0 = 0`
-    /// of Section 2.4).
+    /// The iteration on `grid`, starting from the `zeta` in its records (0 when fresh: the
+    /// `eta_0 = 0` of Section 2.4).
     pub fn new(
         model: &'a M,
-        grid: &'a Grid,
+        grid: &'a mut Grid,
         mats: &'a Matrices,
         layout: &Layout,
-        zeta: Option<Vec<f64>>,
+        threads: usize,
     ) -> Self {
-        let nn = grid.nodes.len();
         let nz = mats.nz;
-        let (zeta, eta) = match zeta {
-            Some(zeta) => {
-                let mut eta = Vec::with_capacity(nn * nz);
-                for z in zeta.chunks_exact(nz) {
-                    eta.extend((0..nz).map(|i| {
-                        (0..nz).map(|l| mats.p_inv[i * nz + l] * z[l]).sum::<f64>()
-                    }));
-                }
-                (zeta, eta)
-            }
-            None => (vec![0.0; nn * nz], vec![0.0; nn * nz]),
-        };
+        let nseg = grid.segments.len();
         Work {
             model,
             grid,
             mats,
             nz,
             ns: mats.ns,
-            nx: 2 * layout.k,
-            k: layout.k,
+            threads,
             vf: vec![0.0; layout.n],
-            eta,
-            zeta,
-            sv: vec![0.0; nn * nz],
-            s_end: vec![0.0; grid.segments.len() * nz],
+            psi_u_end: vec![0.0; nseg * (nz - mats.ns)],
         }
     }
 
-    /// Iterates to convergence (or a typed failure). `first` numbers the first iteration;
-    /// `prior_rate` is a contraction rate observed on a coarser grid.
+    /// Iterates until the estimated distance from the fixed point is below `tolerance` (or a
+    /// typed failure). `first` numbers the first iteration; `prior_rate` is a contraction rate
+    /// observed on a coarser grid.
     pub fn converge(
         &mut self,
         settings: &InversionSettings,
+        tolerance: f64,
         first: usize,
         prior_rate: Option<f64>,
     ) -> Result<Level, InversionError> {
@@ -225,7 +212,12 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
             // A contraction with rate rho leaves the iterate within rho / (1 - rho) times its
             // last change of the fixed point. rho is the larger of the last two observed rates
             // (on this grid, or the coarser grid's), trusted only when both are below 1/2.
-            let mut rates: Vec<f64> = history.windows(2).rev().take(2).map(|w| w[1] / w[0]).collect();
+            let mut rates: Vec<f64> = history
+                .windows(2)
+                .rev()
+                .take(2)
+                .map(|w| w[1] / w[0])
+                .collect();
             while rates.len() < 2 && prior_rate.is_some() {
                 rates.extend(prior_rate);
             }
@@ -234,7 +226,7 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
                 _ => None,
             };
             let estimate = rate.map_or(change, |r| (change * r / (1.0 - r)).min(change));
-            if estimate <= settings.tolerance {
+            if estimate <= tolerance {
                 return Ok(Level {
                     iterations: iteration + 1 - first,
                     history,
@@ -271,113 +263,140 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
         }
     }
 
-    /// `s` at the final iterate and the solution for the Hermite interpolant.
-    pub fn finish(mut self, iteration: usize) -> Result<Solution, InversionError> {
-        self.evaluate(iteration)?;
-        Ok(Solution {
-            zeta: self.zeta,
-            zeta_dot: self.sv,
-            zeta_dot_end: self.s_end,
-        })
+    /// `s` at the final iterate (the node derivatives of the Hermite interpolant); with
+    /// `layout`, also checks `in_domain` on `q` built from `xi_d` and `zeta_d` at every node.
+    pub fn finish(
+        mut self,
+        iteration: usize,
+        domain: Option<&Layout>,
+    ) -> Result<(), InversionError> {
+        self.evaluate(iteration, domain)
     }
 
     /// One Picard iteration (34): `s` at the current iterate, then the two sweeps, which form
     /// `psi` on the fly and the new `zeta`. Returns the sup-norm change, the largest `|zeta|` and
     /// where, and whether everything stayed finite.
     fn iterate(&mut self, iteration: usize) -> Result<(f64, (f64, f64), bool), InversionError> {
-        self.evaluate(iteration)?;
+        self.evaluate(iteration, None)?;
         Ok(specialized!(self, sweep()))
     }
 
     /// `s(zeta, xi_d, v_ff)` on every node (right limits) and every segment end (left limits):
     /// one model evaluation per node, in a pass of its own so that reading `s` back never waits
     /// on the model's stores.
-    fn evaluate(&mut self, iteration: usize) -> Result<(), InversionError> {
-        let (nz, nx, k) = (self.nz, self.nx, self.k);
-        let g = self.grid;
-        for (j, ((z, x), (v, s))) in self
-            .zeta
-            .chunks_exact(nz)
-            .zip(g.xi.chunks_exact(nx))
-            .zip(g.v.chunks_exact(k).zip(self.sv.chunks_exact_mut(nz)))
+    fn evaluate(
+        &mut self,
+        iteration: usize,
+        domain: Option<&Layout>,
+    ) -> Result<(), InversionError> {
+        let g = &mut *self.grid;
+        let f = g.f;
+        let nn = g.len();
+        let (model, vf) = (self.model, &self.vf[..]);
+        let results = for_chunks(self.threads, nn, &mut g.rec, f.len, |_, recs| {
+            let mut q = vec![0.0; domain.map_or(0, |l| l.n)];
+            for r in recs.chunks_exact_mut(f.len) {
+                let (head, s) = r.split_at_mut(f.s);
+                let t = head[0];
+                let (x, rest) = head[f.yd..].split_at(f.nx);
+                let (v, z) = rest.split_at(f.k);
+                model
+                    .internal_dynamics(z, x, v, vf, &mut s[..f.nz])
+                    .map_err(|e| model_error(e, t, iteration))?;
+                if let Some(layout) = domain {
+                    for (a, &c) in layout.actuated.iter().enumerate() {
+                        q[c] = x[2 * a];
+                    }
+                    for (b, &c) in layout.unactuated.iter().enumerate() {
+                        q[c] = z[2 * b];
+                    }
+                    if !model.in_domain(&q) {
+                        return Err(InversionError::OutOfDomain {
+                            t,
+                            iteration,
+                            constraint: model.info().domain.first().copied().unwrap_or("in_domain"),
+                        });
+                    }
+                }
+            }
+            Ok(())
+        });
+        results
+            .into_iter()
+            .collect::<Result<(), InversionError>>()?;
+        let (nz, st) = (f.nz, f.nx + f.k);
+        for (si, (seg, s)) in g
+            .segments
+            .iter()
+            .zip(g.s_end.chunks_exact_mut(nz))
             .enumerate()
         {
-            self.model
-                .internal_dynamics(z, x, v, &self.vf, s)
-                .map_err(|e| model_error(e, g.nodes[j], iteration))?;
-        }
-        for (si, seg) in g.segments.iter().enumerate() {
             let node = seg.first + seg.n;
+            let (x, v) = g.yd_end[si * st..(si + 1) * st].split_at(f.nx);
+            let b = node * f.len + f.zeta;
             self.model
-                .internal_dynamics(
-                    &self.zeta[node * nz..(node + 1) * nz],
-                    &g.xi_end[si * nx..(si + 1) * nx],
-                    &g.v_end[si * k..(si + 1) * k],
-                    &self.vf,
-                    &mut self.s_end[si * nz..(si + 1) * nz],
-                )
+                .internal_dynamics(&g.rec[b..b + nz], x, v, &self.vf, s)
                 .map_err(|e| model_error(e, seg.t1, iteration))?;
         }
         Ok(())
     }
 
     /// The exact convolutions of (34) for piecewise-linear `psi`: `eta_s` forward from
-    /// `-A_s^-1 psi_s(T0)`, `eta_u` backward from `-A_u^-1 psi_u(T1)`, in place (each sweep reads
-    /// the old value at a node just before overwriting it; the old value at a segment boundary,
-    /// needed once more from the other side, is kept aside). The backward sweep also forms
-    /// `zeta = P eta`, measures the change and stores it.
+    /// `-A_s^-1 psi_s(T0)`, `eta_u` backward from `-A_u^-1 psi_u(T1)`.
+    ///
+    /// `eta` is not kept: the old `eta = P^-1 zeta` enters `psi` through `A_eta P^-1 zeta`. The
+    /// forward sweep reads `s` from each record and overwrites it with `(eta_s new, psi_u)`; the
+    /// backward sweep reads those, forms `zeta = P eta` and stores it, measuring the change. At
+    /// segment ends the left-limit `psi_u` goes to a small array of its own.
     fn sweep<const NZ: usize, const NS: usize, const CAP: usize>(
         &mut self,
     ) -> (f64, (f64, f64), bool) {
         let (nz, ns) = (dim::<NZ>(self.nz), dim::<NS>(self.ns));
         let nu = nz - ns;
-        let g = self.grid;
+        let g = &mut *self.grid;
         let m = self.mats;
+        let f = g.f;
+        let (fl, oz, os) = (f.len, f.zeta, f.s);
         let nseg = g.segments.len();
-        let total = g.nodes.len() - 1;
-        let (p, p_inv) = (&m.p[..nz * nz], &m.p_inv[..nz * nz]);
-        let (a_s, a_u) = (&m.a_s[..ns * ns], &m.a_u[..nu * nu]);
-        let (sv, s_end) = (&self.sv[..], &self.s_end[..]);
-        let eta = &mut self.eta[..];
+        let total = g.len() - 1;
+        let (p, p_inv, q) = (&m.p[..nz * nz], &m.p_inv[..nz * nz], &m.q[..nz * nz]);
+        let psi = |s: &[f64], z: &[f64], out: &mut [f64; CAP]| {
+            psi_into::<NZ, CAP>(p_inv, q, nz, s, z, out)
+        };
+        let (segments, coefs, s_end, rec) = (&g.segments, &g.coefs, &g.s_end, &mut g.rec);
+        let psi_u_end = &mut self.psi_u_end[..];
         // Carried values live in local arrays (registers once the loops unroll): reading them
         // back from memory right after storing them would stall on store forwarding.
         let mut cur = [0.0f64; CAP];
-        let (mut now, mut next, mut kept) = ([0.0f64; CAP], [0.0f64; CAP], [0.0f64; CAP]);
-        if ns > 0 {
-            psi_rows::<NZ>(p_inv, a_s, 0, ns, nz, &sv[..nz], &eta[..ns], &mut now);
-            for i in 0..ns {
-                cur[i] = (0..ns).map(|j| m.bs[i * ns + j] * now[j]).sum();
-            }
-            eta[..ns].copy_from_slice(&cur[..ns]);
-            for (si, seg) in g.segments.iter().enumerate() {
-                let c = &g.coefs[si];
-                let (es, c0, c1) = (&c.es[..ns * ns], &c.cs0[..ns * ns], &c.cs1[..ns * ns]);
-                let (f, end) = (seg.first, seg.first + seg.n);
-                if si > 0 {
-                    psi_rows::<NZ>(p_inv, a_s, 0, ns, nz, &sv[f * nz..], &kept, &mut now);
+        let (mut now, mut next, mut right) = ([0.0f64; CAP], [0.0f64; CAP], [0.0f64; CAP]);
+        psi(&rec[os..], &rec[oz..], &mut now);
+        gemv(&m.bs[..ns * ns], &now[..ns], &mut cur[..ns]);
+        rec[os..os + ns].copy_from_slice(&cur[..ns]);
+        rec[os + ns..os + nz].copy_from_slice(&now[ns..nz]);
+        for (si, seg) in segments.iter().enumerate() {
+            let c = &coefs[si];
+            let (es, c0, c1) = (&c.es[..ns * ns], &c.cs0[..ns * ns], &c.cs1[..ns * ns]);
+            let (first, end) = (seg.first, seg.first + seg.n);
+            for j in first..end {
+                let b = (j + 1) * fl;
+                let at_end = j + 1 == end;
+                if at_end {
+                    // Left limit for this segment, right limit for the next.
+                    psi(&s_end[si * nz..], &rec[b + oz..], &mut next);
+                    psi_u_end[si * nu..(si + 1) * nu].copy_from_slice(&next[ns..nz]);
+                    psi(&rec[b + os..], &rec[b + oz..], &mut right);
+                } else {
+                    psi(&rec[b + os..], &rec[b + oz..], &mut next);
                 }
-                for j in f..end {
-                    let old_next = &eta[(j + 1) * nz..(j + 1) * nz + ns];
-                    if j + 1 == end {
-                        psi_rows::<NZ>(p_inv, a_s, 0, ns, nz, &s_end[si * nz..], old_next, &mut next);
-                        kept[..ns].copy_from_slice(old_next);
-                    } else {
-                        psi_rows::<NZ>(p_inv, a_s, 0, ns, nz, &sv[(j + 1) * nz..], old_next, &mut next);
-                    }
-                    let mut new = [0.0f64; CAP];
-                    for i in 0..ns {
-                        let mut acc = 0.0;
-                        for l in 0..ns {
-                            acc += es[i * ns + l] * cur[l]
-                                + c0[i * ns + l] * now[l]
-                                + c1[i * ns + l] * next[l];
-                        }
-                        new[i] = acc;
-                    }
-                    cur[..ns].copy_from_slice(&new[..ns]);
-                    now[..ns].copy_from_slice(&next[..ns]);
-                    eta[(j + 1) * nz..(j + 1) * nz + ns].copy_from_slice(&cur[..ns]);
-                }
+                let mut new = [0.0f64; CAP];
+                gemv(es, &cur[..ns], &mut new[..ns]);
+                gemv(c0, &now[..ns], &mut new[..ns]);
+                gemv(c1, &next[..ns], &mut new[..ns]);
+                cur = new;
+                now = if at_end { right } else { next };
+                let out = &mut rec[b + os..b + os + nz];
+                out[..ns].copy_from_slice(&cur[..ns]);
+                out[ns..].copy_from_slice(&now[ns..nz]);
             }
         }
 
@@ -387,43 +406,36 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
             at: 0,
             finite: true,
         };
-        let zeta = &mut self.zeta[..];
         let last = nseg - 1;
-        kept[..nu].copy_from_slice(&eta[total * nz + ns..(total + 1) * nz]);
-        psi_rows::<NZ>(p_inv, a_u, ns, nu, nz, &s_end[last * nz..], &kept, &mut next);
-        for i in 0..nu {
-            cur[i] = (0..nu).map(|j| m.bu[i * nu + j] * next[j]).sum();
-        }
-        eta[total * nz + ns..(total + 1) * nz].copy_from_slice(&cur[..nu]);
-        store::<NZ>(p, nz, total, &eta[total * nz..], zeta, &mut acc);
-        for (si, seg) in g.segments.iter().enumerate().rev() {
-            let c = &g.coefs[si];
+        let mut eta_j = [0.0f64; CAP];
+        next[..nu].copy_from_slice(&psi_u_end[last * nu..(last + 1) * nu]);
+        cur = [0.0; CAP];
+        gemv(&m.bu[..nu * nu], &next[..nu], &mut cur[..nu]);
+        let b = total * fl;
+        eta_j[..ns].copy_from_slice(&rec[b + os..b + os + ns]);
+        eta_j[ns..nz].copy_from_slice(&cur[..nu]);
+        store::<NZ, CAP>(p, nz, total, &eta_j, &mut rec[b + oz..], &mut acc);
+        for (si, seg) in segments.iter().enumerate().rev() {
+            let c = &coefs[si];
             let (eu, d0, d1) = (&c.eu[..nu * nu], &c.du0[..nu * nu], &c.du1[..nu * nu]);
-            let (f, end) = (seg.first, seg.first + seg.n);
-            psi_rows::<NZ>(p_inv, a_u, ns, nu, nz, &s_end[si * nz..], &kept, &mut next);
-            for j in (f..end).rev() {
-                let e = &mut eta[j * nz..(j + 1) * nz];
-                psi_rows::<NZ>(p_inv, a_u, ns, nu, nz, &sv[j * nz..], &e[ns..], &mut now);
-                if j == f {
-                    kept[..nu].copy_from_slice(&e[ns..]);
-                }
+            let (first, end) = (seg.first, seg.first + seg.n);
+            next[..nu].copy_from_slice(&psi_u_end[si * nu..(si + 1) * nu]);
+            for j in (first..end).rev() {
+                let b = j * fl;
+                now[..nu].copy_from_slice(&rec[b + os + ns..b + os + nz]);
                 let mut new = [0.0f64; CAP];
-                for i in 0..nu {
-                    let mut acc = 0.0;
-                    for l in 0..nu {
-                        acc += eu[i * nu + l] * cur[l]
-                            - d0[i * nu + l] * now[l]
-                            - d1[i * nu + l] * next[l];
-                    }
-                    new[i] = acc;
-                }
-                cur[..nu].copy_from_slice(&new[..nu]);
-                next[..nu].copy_from_slice(&now[..nu]);
-                e[ns..].copy_from_slice(&cur[..nu]);
-                store::<NZ>(p, nz, j, e, zeta, &mut acc);
+                gemv(eu, &cur[..nu], &mut new[..nu]);
+                gemv(d0, &now[..nu], &mut new[..nu]);
+                gemv(d1, &next[..nu], &mut new[..nu]);
+                cur = new;
+                next = now;
+                eta_j[..ns].copy_from_slice(&rec[b + os..b + os + ns]);
+                eta_j[ns..nz].copy_from_slice(&cur[..nu]);
+                store::<NZ, CAP>(p, nz, j, &eta_j, &mut rec[b + oz..], &mut acc);
             }
         }
-        (acc.change, (acc.biggest, g.nodes[acc.at]), acc.finite)
+        let at = g.t(acc.at);
+        (acc.change, (acc.biggest, at), acc.finite)
     }
 }
 

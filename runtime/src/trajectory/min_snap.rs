@@ -88,13 +88,8 @@ fn equality_rows(k_pieces: usize, d: usize, h: &[f64], w: &[f64]) -> (Vec<Row>, 
     let deriv_at = |k: usize, s1: bool, r: usize, scale: f64| -> Row {
         (r..=d)
             .filter_map(|j| {
-                let v = if s1 {
-                    falling(j, r)
-                } else if j == r {
-                    falling(j, r)
-                } else {
-                    0.0
-                };
+                // At s = 1 every power contributes, at s = 0 only s^r.
+                let v = if s1 || j == r { falling(j, r) } else { 0.0 };
                 (v != 0.0).then_some((k * nc + j, v * scale))
             })
             .collect()
@@ -168,18 +163,14 @@ impl Band {
     fn solve(&self, x: &mut [f64]) {
         let (n, bw) = (self.n, self.bw);
         for i in 0..n {
-            let mut s = x[i];
-            for k in i.saturating_sub(bw)..i {
-                s -= self.at(i, k) * x[k];
-            }
-            x[i] = s / self.at(i, i);
+            let lo = i.saturating_sub(bw);
+            let s: f64 = (lo..i).map(|k| self.at(i, k) * x[k]).sum();
+            x[i] = (x[i] - s) / self.at(i, i);
         }
         for i in (0..n).rev() {
-            let mut s = x[i];
-            for k in i + 1..(i + bw + 1).min(n) {
-                s -= self.at(k, i) * x[k];
-            }
-            x[i] = s / self.at(i, i);
+            let hi = (i + bw + 1).min(n);
+            let s: f64 = (i + 1..hi).map(|k| self.at(k, i) * x[k]).sum();
+            x[i] = (x[i] - s) / self.at(i, i);
         }
     }
 }
@@ -322,12 +313,12 @@ impl Trajectory {
         let tmat = basis_change(d);
         let hmin = h.iter().copied().fold(f64::INFINITY, f64::min);
         let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
-        for k in 0..kp {
+        for (k, hk) in h.iter().enumerate() {
             for i in 0..m {
                 for j in 4..=d {
                     pi.push(var(k, i, j));
                     pj.push(var(k, i, j));
-                    pv.push(2.0 * (hmin / h[k]).powi(7));
+                    pv.push(2.0 * (hmin / hk).powi(7));
                 }
             }
         }
@@ -357,11 +348,11 @@ impl Trajectory {
         if let Some(bound) = options.acceleration_bound {
             let ns = bound.samples_per_piece;
             let mut n_nonneg = 0;
-            for k in 0..kp {
+            for (k, dk) in dur.iter().enumerate() {
                 for sq in 0..ns {
                     let s = sq as f64 / (ns - 1) as f64;
                     let mono: Row = (2..=d)
-                        .map(|j| (j, falling(j, 2) * s.powi(j as i32 - 2) / (dur[k] * dur[k])))
+                        .map(|j| (j, falling(j, 2) * s.powi(j as i32 - 2) / (dk * dk)))
                         .collect();
                     let acc = to_qp_row(&mono, &tmat, nc);
                     match bound.norm {

@@ -447,10 +447,11 @@ impl Piece {
             && phase.len() <= 2
         {
             let rate = phase.get(1).copied().unwrap_or(0.0) / unit;
-            let th = [0.0, rate, 0.0, 0.0, 0.0];
+            let r2 = rate * rate;
             let (dsn, dcs) = (rate * h).sin_cos();
             let (mut sn, mut cs) = (0.0, 1.0);
-            for j in 0..count {
+            let (cen, ca, sa) = (&center[..m], &cos[..m], &sin[..m]);
+            for (j, o) in out.chunks_exact_mut(stride).take(count).enumerate() {
                 if j % 64 == 0 {
                     let t = t0 + j as f64 * h;
                     let theta = phase[0] + rate * (t - origin);
@@ -458,9 +459,23 @@ impl Piece {
                 } else {
                     (sn, cs) = (sn * dcs + cs * dsn, cs * dcs - sn * dsn);
                 }
-                let o = &mut out[j * stride..(j + 1) * stride];
+                // Constant angular speed: the r-th derivative is f^(r)(theta) rate^r.
                 for i in 0..m {
-                    harmonic_derivs(center[i], cos[i], sin[i], cs, sn, &th, order, m, i, o);
+                    let f0 = ca[i] * cs + sa[i] * sn;
+                    let f1 = sa[i] * cs - ca[i] * sn;
+                    o[i] = cen[i] + f0;
+                    if order >= 1 {
+                        o[m + i] = f1 * rate;
+                    }
+                    if order >= 2 {
+                        o[2 * m + i] = -f0 * r2;
+                    }
+                    if order >= 3 {
+                        o[3 * m + i] = -f1 * rate * r2;
+                    }
+                    if order >= 4 {
+                        o[4 * m + i] = f0 * r2 * r2;
+                    }
                 }
             }
             return;
@@ -475,10 +490,34 @@ impl Piece {
     }
 }
 
-/// Falling factorial `j (j - 1) ... (j - r + 1)`.
+/// Falling factorial `j (j - 1) ... (j - r + 1)` (0 for `r > j`).
 fn falling(j: usize, r: usize) -> f64 {
-    (0..r).map(|k| (j - k) as f64).product()
+    if r > j {
+        return 0.0;
+    }
+    match FALLING.get(j) {
+        Some(row) if r <= MAX_ORDER => row[r],
+        _ => (0..r).map(|k| (j - k) as f64).product(),
+    }
 }
+
+/// `FALLING[j][r] = j! / (j - r)!` for the degrees pieces use, so that evaluating a derivative
+/// does not recompute it per coefficient.
+const FALLING: [[f64; MAX_ORDER + 1]; 24] = {
+    let mut t = [[0.0; MAX_ORDER + 1]; 24];
+    let mut j = 0;
+    while j < 24 {
+        let mut r = 0;
+        let mut acc = 1.0;
+        while r <= MAX_ORDER && r <= j {
+            t[j][r] = acc;
+            acc *= (j - r) as f64;
+            r += 1;
+        }
+        j += 1;
+    }
+    t
+};
 
 /// Derivatives `0..=order` in `t` of `sum_j c_j s^j`, `s = (t - origin) * inv_unit`.
 fn poly_derivs(c: &[f64], s: f64, inv_unit: f64, order: usize, out: &mut [f64; MAX_ORDER + 1]) {
@@ -685,8 +724,8 @@ impl Trajectory {
         &self.pieces
     }
 
-    /// The smallest `k` such that the trajectory is C^k everywhere (`MAX_ORDER` if C^4 or
-    /// better); `None` if the position itself jumps somewhere.
+    /// The largest `k <= MAX_ORDER` such that the trajectory is C^k everywhere (`Some(0)` for
+    /// the paper's ellipse, whose velocity jumps); `None` if the position itself jumps.
     pub fn continuity(&self) -> Option<usize> {
         self.breakpoints
             .iter()

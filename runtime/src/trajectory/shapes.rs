@@ -21,15 +21,19 @@ fn positive(x: f64, what: &'static str, t: f64) -> Result<f64, TrajectoryError> 
     }
 }
 
+/// One piece of a phase: `(start, end, origin, unit, coefficients)` of the polynomial phase
+/// `theta = sum_j c_j ((t - origin) / unit)^j` on `[start, end]`.
+type PhasePiece = (f64, f64, f64, f64, Vec<f64>);
+
 /// The phase `theta(t)` of a path traversed at angular speed `omega` for `duration` seconds of
-/// full-speed-equivalent time from `t0`, as pieces `(start, end, origin, unit, phase coeffs)`.
+/// full-speed-equivalent time from `t0`.
 fn phase_pieces(
     omega: f64,
     phase0: f64,
     t0: f64,
     duration: f64,
     ease: Ease,
-) -> Result<Vec<(f64, f64, f64, f64, Vec<f64>)>, TrajectoryError> {
+) -> Result<Vec<PhasePiece>, TrajectoryError> {
     match ease {
         Ease::Abrupt => Ok(vec![(t0, t0 + duration, t0, 1.0, vec![phase0, omega])]),
         Ease::Smooth { ramp } => {
