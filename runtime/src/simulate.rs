@@ -232,18 +232,23 @@ pub fn simulate(
     let mut u_out = Vec::with_capacity(count * k);
     let mut vf_out = Vec::with_capacity(count * n);
     let (mut q, mut qd) = (Vec::with_capacity(count * n), Vec::with_capacity(count * n));
+    let mut kept = 0;
     for (i, &t) in t_out.iter().enumerate() {
         let yi = &y_out[i * 2 * n..(i + 1) * 2 * n];
         let (qi, qdi) = yi.split_at(n);
-        controller
-            .input(t, qi, qdi, reference, &mut u)
-            .unwrap_or_else(|_| u.iter_mut().for_each(|x| *x = f64::NAN));
+        // A sample the law cannot be evaluated at (only possible on the very edge of a fall)
+        // ends the record rather than putting a NaN in it.
+        if controller.input(t, qi, qdi, reference, &mut u).is_err() {
+            break;
+        }
+        kept = i + 1;
         exogenous(t, qi, qdi, &mut vf);
         u_out.extend_from_slice(&u);
         vf_out.extend_from_slice(&vf);
         q.extend_from_slice(qi);
         qd.extend_from_slice(qdi);
     }
+    t_out.truncate(kept);
     Ok(Run {
         t: t_out,
         q,
