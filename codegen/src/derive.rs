@@ -3,7 +3,7 @@
 //! dynamics (7), (24)-(26) with their Jacobians.
 
 use model_dsl::{Model, ModelError};
-use symbolic::{Expr, Symbol, SymbolKind, depends_on, free_symbols, partial, product, sum, zero};
+use symbolic::{Expr, Symbol, SymbolKind, depends_on, free_symbols, partial, sum, zero};
 
 use crate::program::Program;
 
@@ -350,14 +350,6 @@ impl Equations {
         self.actuated
             .iter()
             .map(|&i| Symbol::free(&format!("v_{}", self.model.coords[i].name)))
-            .collect()
-    }
-
-    /// The product `B u` for inputs `u` (used by tests).
-    pub fn input_forces(&self, u: &[Expr]) -> Vec<Expr> {
-        self.input_matrix
-            .iter()
-            .map(|row| sum(row.iter().zip(u).map(|(&b, &x)| product([b, x]))))
             .collect()
     }
 }

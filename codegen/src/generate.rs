@@ -52,8 +52,8 @@ pub fn generate(eq: &Equations, source: &str) -> Result<Generated, DeriveError> 
     let (p_acc, acc) = eq.accelerations();
     let (p_h, h) = eq.h_blocks();
     let (p_in, u_for) = eq.input_for(&v_exprs);
-    let (p_s, _, [jz, jx, jv]) = eq.internal_jacobians(&v);
-    let (p_s_only, s_only) = eq.internal_dynamics(&v_exprs);
+    // One program serves both functions: emission keeps only the temporaries each output needs.
+    let (p_s, s, [jz, jx, jv]) = eq.internal_jacobians(&v);
     let specs = vec![
 
     FunctionSpec {
@@ -144,8 +144,8 @@ pub fn generate(eq: &Equations, source: &str) -> Result<Generated, DeriveError> 
         name: "internal_dynamics",
         doc: " The internal dynamics `zeta' = s(zeta, xi, v)` of (7) and (24)-(26): the unactuated\n coordinates with `q''_a = v` imposed, `q''_u = -D_uu^-1 (D_ua v + b_u - Q_u)`.".into(),
         args: vec![arg("zeta", &zeta), arg("xi", &xi), arg("v", &v), arg("vf", &vf)],
-        program: p_s_only,
-        output: Output::Vector(s_only),
+        program: p_s.clone(),
+        output: Output::Vector(s),
         domain: domain.clone(),
     },
     FunctionSpec {

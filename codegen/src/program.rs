@@ -198,23 +198,6 @@ impl Program {
         sum(terms)
     }
 
-    /// Evaluates the program and then `outputs` in `f64`, with input symbol values from `value`
-    /// (an interpreter for tests and for checking emitted code).
-    pub fn eval(
-        &self,
-        outputs: &[Expr],
-        value: &dyn Fn(Symbol) -> Option<f64>,
-    ) -> Result<Vec<f64>, symbolic::EvalError> {
-        let mut temps: FxHashMap<Symbol, f64> = FxHashMap::default();
-        for t in &self.temps {
-            let v =
-                symbolic::eval_many(&[t.value], &|s| temps.get(&s).copied().or_else(|| value(s)))?
-                    [0];
-            temps.insert(t.symbol, v);
-        }
-        symbolic::eval_many(outputs, &|s| temps.get(&s).copied().or_else(|| value(s)))
-    }
-
     fn temp_derivative(&mut self, temp: Symbol, var: Symbol) -> Expr {
         if let Some(&d) = self.derivatives.get(&(temp, var)) {
             return d;
