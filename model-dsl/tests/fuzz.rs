@@ -129,8 +129,19 @@ fn parse_checked(text: &str) -> Result<(), TestCaseError> {
     Ok(())
 }
 
+/// A fixed seed, so that CI runs the same cases every time; `PROPTEST_RNG_SEED=<u64>` explores
+/// others.
+fn fixed_seed() -> proptest::test_runner::RngSeed {
+    match proptest::test_runner::Config::default().rng_seed {
+        proptest::test_runner::RngSeed::Random => {
+            proptest::test_runner::RngSeed::Fixed(0x5eed_1996)
+        }
+        chosen => chosen,
+    }
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 1500, failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 1500, failure_persistence: None, rng_seed: fixed_seed(), ..ProptestConfig::default() })]
 
     #[test]
     fn mutated_models_do_not_panic(which in 0usize..3, mutations in prop::collection::vec(mutation(), 1..5)) {

@@ -134,8 +134,19 @@ fn gen_strategy() -> impl Strategy<Value = Gen> {
     })
 }
 
+/// A fixed seed, so that CI runs the same cases every time; `PROPTEST_RNG_SEED=<u64>` explores
+/// others.
+fn fixed_seed() -> proptest::test_runner::RngSeed {
+    match proptest::test_runner::Config::default().rng_seed {
+        proptest::test_runner::RngSeed::Random => {
+            proptest::test_runner::RngSeed::Fixed(0x5eed_1996)
+        }
+        chosen => chosen,
+    }
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 2000, failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 2000, failure_persistence: None, rng_seed: fixed_seed(), ..ProptestConfig::default() })]
 
     #[test]
     fn print_then_parse_is_the_identity(g in gen_strategy()) {

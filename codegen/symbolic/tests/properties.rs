@@ -27,6 +27,7 @@ fn config(cases: u32) -> Config {
         cases,
         max_global_rejects: 1_000_000,
         failure_persistence: None,
+        rng_seed: fixed_seed(),
         ..Config::default()
     }
 }
@@ -292,6 +293,17 @@ fn poly_naive(p: &Poly, x: &[f64; NVARS], s: f64) -> Option<f64> {
         Poly::Pow(a, n) => poly_naive(a, x, s)?.powi(*n as i32),
         Poly::Neg(a) => -poly_naive(a, x, s)?,
     })
+}
+
+/// A fixed seed, so that CI runs the same cases every time; `PROPTEST_RNG_SEED=<u64>` explores
+/// others.
+fn fixed_seed() -> proptest::test_runner::RngSeed {
+    match proptest::test_runner::Config::default().rng_seed {
+        proptest::test_runner::RngSeed::Random => {
+            proptest::test_runner::RngSeed::Fixed(0x5eed_1996)
+        }
+        chosen => chosen,
+    }
 }
 
 proptest! {
