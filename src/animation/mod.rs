@@ -1,0 +1,1 @@
+//! The pendulum animation (placeholder).
