@@ -6,4 +6,7 @@
 
 pub mod animation;
 pub mod figures;
+pub mod progress;
 pub mod scenario;
+pub mod study;
+pub mod table;

@@ -126,7 +126,7 @@ fn eval_refuses_points_outside_u_and_bad_arguments() {
 }
 
 #[test]
-fn models_codegen_and_the_default_job_run() {
+fn models_codegen_and_equations_run() {
     let (ok, stdout, _) = upright(&["models"]);
     assert!(ok && stdout.contains("spherical_pendulum") && stdout.contains("cart_pole"));
     assert!(stdout.contains("Fx -> x"));
@@ -134,7 +134,7 @@ fn models_codegen_and_the_default_job_run() {
     assert!(ok && stdout.contains("accelerations") && stdout.contains("internal_jacobian"));
     let (ok, stdout, _) = upright(&["codegen", "cart_pole"]);
     assert!(ok && stdout.contains("pub fn accelerations") && stdout.starts_with("// @generated"));
-    let (ok, stdout, _) = upright(&[]);
+    let (ok, stdout, _) = upright(&["equations"]);
     assert!(
         ok && stdout.contains("D[X,X] = 4 * m / 3 + 4 * m * X^2 / (3 * (L^2 - X^2 - Y^2))"),
         "{stdout}"

@@ -2,7 +2,7 @@
 
 use serde_json::{Value, json};
 
-use super::CliError;
+use super::{CliError, model_with, parse_list};
 
 /// Arguments of `upright eval`.
 #[derive(clap::Args, Debug)]
@@ -29,51 +29,13 @@ pub struct Args {
     pub set: Vec<String>,
 }
 
-fn parse_list(flag: &str, text: &str, expected: usize) -> Result<Vec<f64>, CliError> {
-    let values: Result<Vec<f64>, _> = text.split(',').map(|s| s.trim().parse::<f64>()).collect();
-    let values = values.map_err(|e| {
-        CliError::Usage(format!(
-            "--{flag} `{text}`: {e}; give {expected} comma-separated numbers"
-        ))
-    })?;
-    if values.len() != expected {
-        return Err(CliError::Usage(format!(
-            "--{flag} has {} values; this model needs {expected}",
-            values.len()
-        )));
-    }
-    if let Some(bad) = values.iter().find(|v| !v.is_finite()) {
-        return Err(CliError::Usage(format!(
-            "--{flag} contains {bad}, which is not a finite number"
-        )));
-    }
-    Ok(values)
-}
-
 fn matrix(data: &[f64], cols: usize) -> Value {
     Value::Array(data.chunks(cols.max(1)).map(|r| json!(r)).collect())
 }
 
 /// Evaluates every generated function of the model at the point and prints one JSON object.
 pub fn run(args: &Args) -> Result<(), CliError> {
-    let mut model = generated::by_name(&args.model).ok_or_else(|| {
-        CliError::Usage(format!(
-            "no generated model `{}` (models: {})",
-            args.model,
-            generated::MODEL_NAMES.join(", ")
-        ))
-    })?;
-    for s in &args.set {
-        let (name, value) = s
-            .split_once('=')
-            .ok_or_else(|| CliError::Usage(format!("--set `{s}`: expected NAME=VALUE")))?;
-        let value: f64 = value.trim().parse().map_err(|e| {
-            CliError::Usage(format!("--set `{s}`: the value is not a number ({e})"))
-        })?;
-        model
-            .set_parameter(name.trim(), value)
-            .map_err(|e| CliError::Usage(e.to_string()))?;
-    }
+    let model = model_with(&args.model, &args.set)?;
     let info = model.info();
     let (n, k, u) = (info.n(), info.k(), info.u());
     let q = parse_list("q", &args.q, n)?;
