@@ -54,15 +54,22 @@ pub const PALETTE: [(u8, u8, u8); 8] = [
     (240, 228, 66),  // yellow
 ];
 
-/// The figure's height: its rows of panels plus the title band.
+/// The figure's height: its rows of panels plus the title band. Rows holding equal-aspect
+/// panels (top views) are as tall as a panel is wide, so that the paths are not squeezed.
 fn height(fig: &Figure) -> u32 {
-    let rows = fig.panels.len().div_ceil(fig.columns.max(1)) as u32;
+    let columns = fig.columns.max(1);
+    let rows = fig.panels.len().div_ceil(columns) as u32;
+    let row = if fig.panels.iter().any(|p| p.equal_aspect) {
+        (WIDTH / columns as u32).max(ROW_HEIGHT)
+    } else {
+        ROW_HEIGHT
+    };
     let title = if fig.title.is_empty() {
         0
     } else {
         TITLE_HEIGHT
     };
-    title + rows * ROW_HEIGHT
+    title + rows * row
 }
 
 fn ensure_font() -> Result<(), FigureError> {

@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use super::figs::Plate;
-use super::summary::{ERRATA_GAIN, RunSummary, Summary};
+use super::summary::{ERRATA_GAIN, RunSummary, Summary, TransientSummary};
 use super::{StudyError, write_file};
 use crate::scenario::Setup;
 
@@ -50,11 +50,23 @@ fn fell(r: &RunSummary) -> String {
         .map_or("stayed up".into(), |t| format!("fell at t = {t:.2} s"))
 }
 
-fn transient(t: Option<(f64, Option<f64>)>) -> String {
+fn transient(t: &Option<TransientSummary>) -> String {
     match t {
         None => "-".into(),
-        Some((peak, None)) => format!("peak {peak:.3} m, not below 1 mm before the end"),
-        Some((peak, Some(d))) => format!("peak {peak:.3} m, below 1 mm after {d:.2} s"),
+        Some(t) => match t.settles_after {
+            None => format!(
+                "peak {:.3} m at {:.2} s, not back within {:.1} mm before the end",
+                t.peak,
+                t.peak_time,
+                1e3 * t.threshold
+            ),
+            Some(d) => format!(
+                "peak {:.3} m at {:.2} s, back within {:.1} mm (2 RMS) after {d:.2} s",
+                t.peak,
+                t.peak_time,
+                1e3 * t.threshold
+            ),
+        },
     }
 }
 
@@ -237,13 +249,13 @@ fn markdown(s: &Summary, plates: &[Plate], setups: &[&Setup]) -> String {
             row(
                 w,
                 &format!("{case}, {}: transient after t = 0", r.law),
-                transient(r.transient_start),
+                transient(&r.transient_start),
                 "visible (Fig. 8/11)",
             );
             row(
                 w,
                 &format!("{case}, {}: transient after t = 16 pi", r.law),
-                transient(r.transient_kink),
+                transient(&r.transient_kink),
                 "visible (Fig. 8/11)",
             );
         }
@@ -251,27 +263,33 @@ fn markdown(s: &Summary, plates: &[Plate], setups: &[&Setup]) -> String {
     let sw = &s.sweep;
     row(
         w,
-        "sweep: slope of RMS_xe_ye below 0.9 N (m/N)",
+        "sweep: slope of RMS_xe_ye against RMS_Delta12,22 (47), below 0.9 N (m/N)",
         opt(sw.slope_outputs, 3),
         "about 0.75",
     );
     row(
         w,
-        "sweep: slope of RMS_Xe_Ye below 0.9 N (m/N)",
+        "sweep: slope of RMS_Xe_Ye against RMS_Delta12,22 (47), below 0.9 N (m/N)",
         opt(sw.slope_tilt, 4),
         "about 0.046",
     );
     row(
         w,
-        "sweep: lowest level at which a run fell (N)",
+        "sweep: lowest RMS_Delta12,22 at which a run fell (N)",
         opt(sw.first_fall, 3),
         "about 1.6",
     );
     row(
         w,
-        "sweep: level from which every run fell (N)",
+        "sweep: RMS_Delta12,22 from which every run fell (N)",
         opt(sw.all_fall, 3),
         "-",
+    );
+    row(
+        w,
+        "sweep: largest RMS_Xe_Ye of a run that stayed up (m)",
+        opt(sw.largest_tilt_standing, 4),
+        "about 0.074 (0.046 m/N x 1.6 N)",
     );
     row(
         w,

@@ -154,12 +154,27 @@ pub struct RunSummary {
     pub rms_inputs: Option<f64>,
     /// When it fell, if it did (s).
     pub fell_at: Option<f64>,
-    /// Peak output error after `t = 0` (m) and how long until it stays below 1 mm (s).
-    pub transient_start: Option<(f64, Option<f64>)>,
+    /// The output-error transient after `t = 0`.
+    pub transient_start: Option<TransientSummary>,
     /// The same after the kink at `16 pi`.
-    pub transient_kink: Option<(f64, Option<f64>)>,
+    pub transient_kink: Option<TransientSummary>,
     /// Right-hand side evaluations the integrator spent.
     pub rhs_evaluations: usize,
+}
+
+/// A transient of the output error `|(x_e, y_e)|` (Figures 8, 11).
+#[derive(Clone, Debug, Serialize)]
+pub struct TransientSummary {
+    /// Its peak (m).
+    pub peak: f64,
+    /// When the peak occurs (s).
+    pub peak_time: f64,
+    /// The band it must return to (m): twice the run's `RMS_xe_ye`, at least 1 mm, because
+    /// under disturbances the error never settles to zero.
+    pub threshold: f64,
+    /// How long after the instant it is first back inside the band after its peak (s), if it
+    /// is (later disturbance bursts may leave the band again; that is not the transient).
+    pub settles_after: Option<f64>,
 }
 
 /// A case under both laws.
@@ -180,20 +195,29 @@ impl CaseSummary {
     pub fn of(case: &Case) -> CaseSummary {
         let window = case.setup.window;
         let t_end = case.setup.sim.t_end;
-        let one = |r: &super::tracked::Tracked| RunSummary {
-            law: r.name.clone(),
-            rms_outputs: r.rms_actuated(window),
-            rms_tilt: r.rms_unactuated(window),
-            rms_inputs: r.rms_inputs(window),
-            fell_at: r.fell_at(),
-            transient_start: r
-                .output_transient((0, 2), 0.0, KINK.min(t_end))
-                .map(|tr| (tr.peak, tr.settling_duration(0.0))),
-            transient_kink: (t_end > KINK)
-                .then(|| r.output_transient((0, 2), KINK, t_end))
-                .flatten()
-                .map(|tr| (tr.peak, tr.settling_duration(KINK))),
-            rhs_evaluations: r.rhs_evaluations,
+        let one = |r: &super::tracked::Tracked| {
+            let threshold = r.rms_actuated(window).map_or(1e-3, |x| (2.0 * x).max(1e-3));
+            let transient = |after: f64, until: f64| {
+                (until > after)
+                    .then(|| r.output_transient((0, 2), after, until, threshold))
+                    .flatten()
+                    .map(|tr| TransientSummary {
+                        peak: tr.peak,
+                        peak_time: tr.peak_time,
+                        threshold,
+                        settles_after: tr.below_after_peak.map(|t| t - after),
+                    })
+            };
+            RunSummary {
+                law: r.name.clone(),
+                rms_outputs: r.rms_actuated(window),
+                rms_tilt: r.rms_unactuated(window),
+                rms_inputs: r.rms_inputs(window),
+                fell_at: r.fell_at(),
+                transient_start: transient(0.0, KINK.min(t_end)),
+                transient_kink: transient(KINK, t_end),
+                rhs_evaluations: r.rhs_evaluations,
+            }
         };
         CaseSummary {
             scenario: case.setup.scenario.name.clone(),

@@ -150,13 +150,14 @@ impl Tracked {
         Some(sum.sqrt())
     }
 
-    /// The transient of the output-error magnitude after `after` (until `until`), with the
-    /// 1 mm settling threshold used throughout the report.
+    /// The transient of the output-error magnitude after `after` (until `until`): its peak and
+    /// when it is back below `threshold` for good.
     pub fn output_transient(
         &self,
         outputs: (usize, usize),
         after: f64,
         until: f64,
+        threshold: f64,
     ) -> Option<metrics::Transient> {
         let magnitude: Vec<f64> = self
             .error(outputs.0)
@@ -164,7 +165,7 @@ impl Tracked {
             .zip(self.error(outputs.1))
             .map(|(a, b)| a.hypot(b))
             .collect();
-        metrics::transient(&self.t, &magnitude, after, until, 1e-3).ok()
+        metrics::transient(&self.t, &magnitude, after, until, threshold).ok()
     }
 
     fn covers(&self, window: (f64, f64)) -> Option<()> {
