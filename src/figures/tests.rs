@@ -131,7 +131,8 @@ fn two_panel_figure_renders_svg_and_png() {
     }
     let png = std::fs::read(&paths[1]).expect("png written");
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
-    assert_eq!(png_size(&png), (WIDTH, 44 + ROW_HEIGHT));
+    // One row; it holds a top view, so it is as tall as a panel is wide.
+    assert_eq!(png_size(&png), (WIDTH, 44 + (WIDTH / 2).max(ROW_HEIGHT)));
     if let Ok(keep) = std::env::var("UPRIGHT_FIGS_CHECK_DIR") {
         render(&fig, std::path::Path::new(&keep)).expect("renders for a look");
     }
