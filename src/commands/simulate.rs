@@ -36,10 +36,9 @@ pub struct Args {
     pub law: Option<LawArg>,
 }
 
-/// Where a scenario's outputs go unless `--out` says otherwise.
+/// Where a scenario's outputs go: `--out`, else the file's `output.dir`, else `out/<name>`.
 pub fn out_dir(out: &Option<PathBuf>, scenario: &Scenario) -> PathBuf {
-    out.clone()
-        .unwrap_or_else(|| PathBuf::from("out").join(&scenario.name))
+    out.clone().unwrap_or_else(|| scenario.output_dir.clone())
 }
 
 /// The run as a table: time, state, desired state, inputs and exogenous forces.

@@ -61,6 +61,10 @@
 //! [sweep]                         # only for the robustness study of Figure 12
 //! levels = { from = 0.05, to = 2.5, count = 30 }  # per-channel RMS of Delta_12 = Delta_22 (N)
 //! seeds = [0, 1, 2]               # default [0]
+//!
+//! [output]
+//! dir = "out/case1"               # where simulate/invert/sweep write; default out/<name>;
+//!                                 #   the command line's --out wins
 //! ```
 //!
 //! The rules behind the defaults are in [`defaults`]. Every error about the file names its key

@@ -32,6 +32,15 @@ pub(crate) struct RawScenario {
     #[serde(default)]
     pub metrics: RawMetrics,
     pub sweep: Option<RawSweep>,
+    #[serde(default)]
+    pub output: RawOutput,
+}
+
+/// `[output]`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawOutput {
+    pub dir: Option<std::path::PathBuf>,
 }
 
 /// `[design]`.

@@ -59,6 +59,9 @@ pub struct Scenario {
     pub metrics: MetricsSpec,
     /// `[sweep]`: the robustness study of Figure 12, if the file has one.
     pub sweep: Option<SweepSpec>,
+    /// `output.dir`: where `simulate`, `invert` and `sweep` write (default `out/<name>`; the
+    /// command line's `--out` wins).
+    pub output_dir: std::path::PathBuf,
     source: Arc<Source>,
 }
 
@@ -977,6 +980,10 @@ fn resolve(raw: RawScenario, source: Arc<Source>) -> Result<Scenario, ScenarioEr
         }
     });
 
+    let output_dir = raw
+        .output
+        .dir
+        .unwrap_or_else(|| std::path::Path::new("out").join(&name));
     Ok(Scenario {
         name,
         description: raw.description.unwrap_or_default(),
@@ -991,6 +998,7 @@ fn resolve(raw: RawScenario, source: Arc<Source>) -> Result<Scenario, ScenarioEr
         simulation,
         metrics: MetricsSpec { window },
         sweep,
+        output_dir,
         source,
     })
 }

@@ -199,6 +199,12 @@ fn the_defaults_are_the_papers_for_the_pendulum() {
     assert_eq!(s.initial.q, [0.0; 4]);
     assert_eq!(s.disturbances.rms_additive, 0.0);
     assert!(s.sweep.is_none());
+    assert_eq!(s.output_dir, Path::new("out").join("minimal"));
+    let text = format!("{MINIMAL}[output]\ndir = \"elsewhere/run\"\n");
+    let s = Scenario::from_toml(&text, "o.toml").unwrap();
+    assert_eq!(s.output_dir, Path::new("elsewhere/run"));
+    let text = format!("{MINIMAL}[output]\nfolder = \"x\"\n");
+    assert_points_at(&text, "output.folder", 5, 1);
 
     // An explicit ellipse defaults to the paper's.
     let text = MINIMAL.replace("paper_ellipse", "ellipse");
