@@ -43,10 +43,13 @@ fn case1(c: &mut Criterion) {
         t0: 0.0,
         t_end: 70.0,
         sample_dt: 0.01,
-        integrator: runtime::integrate::Settings::with_tolerances(1e-9, 1e-12),
+        // rtol = atol = 1e-9: against a reference at rtol 1e-12, atol 1e-14 the samples of the
+        // 70 s run differ by at most 1.4e-9 m in position and 1.2e-8 m/s in velocity (atol 1e-12
+        // costs twice the evaluations for 1e-10 m).
+        integrator: runtime::integrate::Settings::with_tolerances(1e-9, 1e-9),
     };
     let mut controller = Controller::new(design(), k, Law::Tracking).expect("controller");
-    c.bench_function("case1 70 s closed loop, rtol 1e-9 (42)", |bench| {
+    c.bench_function("case1 70 s closed loop, rtol = atol = 1e-9 (42)", |bench| {
         bench.iter(|| {
             simulate(
                 plant.as_ref(),

@@ -5,13 +5,12 @@ use std::path::PathBuf;
 
 use runtime::trajectory::Side;
 use serde_json::json;
-use upright::scenario::Scenario;
+use upright::study::StudyError;
 use upright::study::figs::generic_labels;
-use upright::study::{StudyError, create_dir};
 use upright::table::Table;
 
 use super::CliError;
-use super::simulate::out_dir;
+use super::simulate::prepare;
 
 /// Arguments of `upright invert`.
 #[derive(clap::Args, Debug)]
@@ -34,11 +33,8 @@ pub fn run(args: &Args) -> Result<(), CliError> {
             args.dt
         )));
     }
-    let scenario = Scenario::load(&args.scenario)?;
-    let out = out_dir(&args.out, &scenario);
-    create_dir(&out)?;
-    let setup = scenario.build()?;
-    let inversion = setup.invert()?;
+    let (out, setup, inversion) = prepare(&args.scenario, &args.out)?;
+    let scenario = &setup.scenario;
     let (t0, t1) = inversion.window();
     let steps = ((t1 - t0) / args.dt).ceil().max(1.0) as usize;
     let t: Vec<f64> = (0..=steps)

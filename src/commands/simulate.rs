@@ -1,12 +1,13 @@
 //! `upright simulate SCENARIO.toml`: one closed-loop run of a scenario, written as CSV, figures
 //! and a JSON summary.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use runtime::control::Law;
+use runtime::inversion::Inversion;
 use serde_json::json;
 use upright::figures::render;
-use upright::scenario::Scenario;
+use upright::scenario::{Scenario, Setup};
 use upright::study::figs::{generic_labels, states};
 use upright::study::tracked::Tracked;
 use upright::study::{StudyError, create_dir, write_file};
@@ -36,9 +37,18 @@ pub struct Args {
     pub law: Option<LawArg>,
 }
 
-/// Where a scenario's outputs go: `--out`, else the file's `output.dir`, else `out/<name>`.
-pub fn out_dir(out: &Option<PathBuf>, scenario: &Scenario) -> PathBuf {
-    out.clone().unwrap_or_else(|| scenario.output_dir.clone())
+/// What every scenario command starts with: the scenario loaded and built, its output folder
+/// (`--out`, else the file's `output.dir`, else `out/<name>`) created, its trajectory inverted.
+pub fn prepare(
+    path: &Path,
+    out: &Option<PathBuf>,
+) -> Result<(PathBuf, Setup, Inversion), CliError> {
+    let scenario = Scenario::load(path)?;
+    let out = out.clone().unwrap_or_else(|| scenario.output_dir.clone());
+    create_dir(&out)?;
+    let setup = scenario.build()?;
+    let inversion = setup.invert()?;
+    Ok((out, setup, inversion))
 }
 
 /// The run as a table: time, state, desired state, inputs and exogenous forces.
@@ -66,11 +76,8 @@ pub fn run_table(
 
 /// Runs the scenario and prints a JSON summary.
 pub fn run(args: &Args) -> Result<(), CliError> {
-    let scenario = Scenario::load(&args.scenario)?;
-    let out = out_dir(&args.out, &scenario);
-    create_dir(&out)?;
-    let setup = scenario.build()?;
-    let inversion = setup.invert()?;
+    let (out, setup, inversion) = prepare(&args.scenario, &args.out)?;
+    let scenario = &setup.scenario;
     let law = match args.law {
         Some(LawArg::Tracking) => Law::Tracking,
         Some(LawArg::FeedbackOnly) => Law::FeedbackOnly,

@@ -4,12 +4,11 @@ use std::path::PathBuf;
 
 use upright::figures::render;
 use upright::progress::Progress;
-use upright::scenario::Scenario;
 use upright::study::summary::SweepSummary;
-use upright::study::{StudyError, create_dir, figs, sweep, write_file};
+use upright::study::{StudyError, figs, sweep, write_file};
 
 use super::CliError;
-use super::simulate::out_dir;
+use super::simulate::prepare;
 
 /// Arguments of `upright sweep`.
 #[derive(clap::Args, Debug)]
@@ -27,11 +26,7 @@ pub struct Args {
 /// Runs every level and seed in parallel, writes `fig12_robustness.{svg,png,csv}` and
 /// `summary.json`, and prints the summary.
 pub fn run(args: &Args) -> Result<(), CliError> {
-    let scenario = Scenario::load(&args.scenario)?;
-    let out = out_dir(&args.out, &scenario);
-    create_dir(&out)?;
-    let setup = scenario.build()?;
-    let inversion = setup.invert()?;
+    let (out, setup, inversion) = prepare(&args.scenario, &args.out)?;
     let (levels, seeds) = upright::study::sweep_plan(&setup)?;
     let progress = if args.quiet {
         Progress::Quiet
