@@ -588,13 +588,29 @@ impl Inversion {
         self.buffers("z", nx + nz, z.len())?;
         self.buffers("v_ff", k, v_ff.len())?;
         let m = self.trajectory.dim();
-        let mut y = [0.0; 3 * 32];
-        let y = &mut y[..3 * m];
+        // This runs in every right-hand side evaluation of a closed loop: zeroing the
+        // worst-case scratch (1.3 kB) there cost more than the interpolation itself, so small
+        // models get small scratch.
+        let mut y_small = [0.0; 12];
+        let mut y_large: [f64; 3 * 32];
+        let y: &mut [f64] = if 3 * m <= y_small.len() {
+            &mut y_small[..3 * m]
+        } else {
+            y_large = [0.0; 3 * 32];
+            &mut y_large[..3 * m]
+        };
         self.trajectory.eval_into(t, side, 2, y)?;
         let (xi, zeta) = z.split_at_mut(nx);
         fill(&self.layout, m, y, xi, v_ff);
-        let mut zd = [0.0; MAX_STATE];
-        self.zeta_into(t, side, zeta, &mut zd[..nz])
+        let mut zd_small = [0.0; 16];
+        let mut zd_large: [f64; MAX_STATE];
+        let zd: &mut [f64] = if nz <= zd_small.len() {
+            &mut zd_small[..nz]
+        } else {
+            zd_large = [0.0; MAX_STATE];
+            &mut zd_large[..nz]
+        };
+        self.zeta_into(t, side, zeta, zd)
     }
 
     /// [`desired_into`](Self::desired_into), allocated: `(z_d, v_ff)`.
