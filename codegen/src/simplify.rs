@@ -143,6 +143,24 @@ fn horner(terms: &[Expr]) -> Expr {
     }
     let monomials: Vec<(Rational, Vec<(Expr, Rational)>)> =
         terms.iter().map(|&t| monomial(t)).collect();
+    // A coefficient the terms share comes out first when that leaves fewer multiplications by
+    // numbers: `-4 a / 3 - 4 b / 3` costs one as `-4 (a + b) / 3` and one per term otherwise,
+    // however the rest factors; `a + 4 b / 3` stays as it is.
+    let g = coefficient_gcd(&monomials);
+    let scaled_numbers = |scale: Rational| {
+        monomials
+            .iter()
+            .filter(|(c, _)| {
+                let c = scale.recip().and_then(|r| c.checked_mul(r)).unwrap_or(*c);
+                !(c.is_one() || c.checked_neg().is_some_and(|n| n.is_one()))
+            })
+            .count()
+    };
+    if scaled_numbers(g) + 1 < scaled_numbers(Rational::ONE) {
+        let inv = num(g.recip().unwrap_or(Rational::ONE));
+        let scaled: Vec<Expr> = terms.iter().map(|&t| product([t, inv])).collect();
+        return product([num(g), horner(&scaled)]);
+    }
     // For each (base, sign of exponent): how many terms have it, and the smallest |exponent|.
     let mut counts: FxHashMap<(Expr, bool), (usize, Rational)> = FxHashMap::default();
     for (_, fs) in &monomials {
@@ -183,12 +201,7 @@ fn horner(terms: &[Expr]) -> Expr {
             )
         });
     let Some((base, exponent)) = best else {
-        let g = coefficient_gcd(&monomials);
-        if g.is_one() {
-            return sum(terms.iter().copied());
-        }
-        let inv = num(g.recip().unwrap_or(Rational::ONE));
-        return product([num(g), sum(terms.iter().map(|&t| product([t, inv])))]);
+        return sum(terms.iter().copied());
     };
     let has = |fs: &[(Expr, Rational)]| {
         fs.iter()
@@ -252,4 +265,43 @@ fn factor_in(e: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
     };
     memo.insert(e, r);
     r
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use symbolic::Symbol;
+
+    fn vars() -> (Expr, Expr, Expr) {
+        (
+            Symbol::free("a").expr(),
+            Symbol::free("b").expr(),
+            Symbol::free("c").expr(),
+        )
+    }
+
+    #[test]
+    fn a_shared_coefficient_comes_out() {
+        let (a, b, c) = vars();
+        let k = num(Rational::new(-4, 3).unwrap_or(Rational::ONE));
+        let e = expand(k * a * c + k * b * c * c + 2 * k * a * b);
+        let f = factor(e);
+        assert!(op_count(f) < op_count(e), "{e} -> {f}");
+        let point: FxHashMap<Symbol, f64> = [("a", 0.7), ("b", -1.3), ("c", 2.1)]
+            .into_iter()
+            .map(|(n, v)| (Symbol::free(n), v))
+            .collect();
+        let (ve, vf) = (
+            symbolic::eval(e, &point).unwrap(),
+            symbolic::eval(f, &point).unwrap(),
+        );
+        assert!((ve - vf).abs() < 1e-14 * ve.abs(), "{ve} vs {vf}");
+    }
+
+    #[test]
+    fn mixed_coefficients_stay() {
+        let (a, b, _) = vars();
+        let e = expand(a + num(Rational::new(4, 3).unwrap_or(Rational::ONE)) * b);
+        assert_eq!(factor(e), e);
+    }
 }

@@ -176,8 +176,8 @@ pub mod spherical_pendulum {
         Ok(
             m
                 * (X_dot
-                    * ((2.0 / 3.0) * X * s3 * (X * X_dot + 2.0 * Y * Y_dot)
-                        + (1.0 / 3.0) * (2.0 * X_dot + 3.0 * x_dot))
+                    * ((2.0 / 3.0) * X_dot + x_dot
+                        + X * s3 * ((2.0 / 3.0) * X * X_dot + (4.0 / 3.0) * Y * Y_dot))
                     + Y_dot * (y_dot + (2.0 / 3.0) * Y_dot * (1.0 + s1 * s3))
                     + (1.0 / 2.0) * (x_dot.powi(2) + y_dot.powi(2))),
         )
@@ -250,9 +250,9 @@ pub mod spherical_pendulum {
             });
         }
         let s5 = 1.0 / s4.powi(2);
-        let s6 = X_dot * ((8.0 / 3.0) * X * Y * Y_dot + (4.0 / 3.0) * X_dot * (s1 + s3))
-            + (4.0 / 3.0) * Y_dot.powi(2) * (s1 + s2);
-        Ok([0.0, 0.0, m * X * s5 * s6, m * Y * s5 * s6])
+        let s6 = X_dot * (2.0 * X * Y * Y_dot + X_dot * (s1 + s3))
+            + Y_dot.powi(2) * (s1 + s2);
+        Ok([0.0, 0.0, (4.0 / 3.0) * m * X * s5 * s6, (4.0 / 3.0) * m * Y * s5 * s6])
     }
 
     /// The generalized forces Q of (19) and (46): inputs, friction and disturbance channels.
@@ -302,14 +302,14 @@ pub mod spherical_pendulum {
             return Err(EvalError::Singular { pivot: "m" });
         }
         let s5 = 1.0 / s3;
-        let m_s33 = (1.0 / 3.0) * m * (1.0 + 4.0 * s1 * s5);
+        let m_s33 = m * ((1.0 / 3.0) + (4.0 / 3.0) * s1 * s5);
         if !(m_s33 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_s33",
             });
         }
         let m_s43 = (4.0 / 3.0) * m * X * Y * s5;
-        let m_s44 = (1.0 / 3.0) * m * (1.0 + 4.0 * s2 * s5);
+        let m_s44 = m * ((1.0 / 3.0) + (4.0 / 3.0) * s2 * s5);
         let m_det = m_s33 * m_s44 - m_s43.powi(2);
         if !(m_det > 0.0) {
             return Err(EvalError::Singular {
@@ -320,11 +320,9 @@ pub mod spherical_pendulum {
         let m_y1_1 = Fx + v_x - Cx * x_dot;
         let m_y1_2 = Fy + v_y - Cy * y_dot;
         let s6 = g * s4 * s5
-            + s5
-                * (X_dot
-                    * (-((4.0 / 3.0) * X_dot)
-                        - (4.0 / 3.0) * X * s5 * (X * X_dot + 2.0 * Y * Y_dot))
-                    - (4.0 / 3.0) * Y_dot.powi(2) * (1.0 + s2 * s5));
+            - (4.0 / 3.0) * s5
+                * (X_dot * (X_dot + X * s5 * (X * X_dot + 2.0 * Y * Y_dot))
+                    + Y_dot.powi(2) * (1.0 + s2 * s5));
         let m_y1_3 = v_X - m_y1_1 - CX * X_dot + m * X * s6;
         let m_y1_4 = v_Y - m_y1_2 - CY * Y_dot + m * Y * s6;
         let m_x1_3 = m_inv_det * (m_s44 * m_y1_3 - m_s43 * m_y1_4);
@@ -360,14 +358,14 @@ pub mod spherical_pendulum {
             return Err(EvalError::Singular { pivot: "m" });
         }
         let s5 = 1.0 / s3;
-        let m_s33 = (1.0 / 3.0) * m * (1.0 + 4.0 * s1 * s5);
+        let m_s33 = m * ((1.0 / 3.0) + (4.0 / 3.0) * s1 * s5);
         if !(m_s33 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_s33",
             });
         }
         let m_s43 = (4.0 / 3.0) * m * X * Y * s5;
-        let m_s44 = (1.0 / 3.0) * m * (1.0 + 4.0 * s2 * s5);
+        let m_s44 = m * ((1.0 / 3.0) + (4.0 / 3.0) * s2 * s5);
         let m_det = m_s33 * m_s44 - m_s43.powi(2);
         if !(m_det > 0.0) {
             return Err(EvalError::Singular {
@@ -385,11 +383,9 @@ pub mod spherical_pendulum {
         let m_y3_1 = v_x - Cx * x_dot;
         let m_y3_2 = v_y - Cy * y_dot;
         let s7 = g * s4 * s5
-            + s5
-                * (X_dot
-                    * (-((4.0 / 3.0) * X_dot)
-                        - (4.0 / 3.0) * X * s5 * (X * X_dot + 2.0 * Y * Y_dot))
-                    - (4.0 / 3.0) * Y_dot.powi(2) * (1.0 + s2 * s5));
+            - (4.0 / 3.0) * s5
+                * (X_dot * (X_dot + X * s5 * (X * X_dot + 2.0 * Y * Y_dot))
+                    + Y_dot.powi(2) * (1.0 + s2 * s5));
         let m_y3_3 = v_X - m_y3_1 - CX * X_dot + m * X * s7;
         let m_y3_4 = v_Y - m_y3_2 - CY * Y_dot + m * Y * s7;
         let m_x3_3 = m_inv_det * (m_s44 * m_y3_3 - m_s43 * m_y3_4);
@@ -446,11 +442,9 @@ pub mod spherical_pendulum {
         }
         let u_inv_det = 1.0 / u_det;
         let s7 = g * s4 * s5
-            + s5
-                * (X_dot
-                    * (-((4.0 / 3.0) * X_dot)
-                        - (4.0 / 3.0) * X * s5 * (X * X_dot + 2.0 * Y * Y_dot))
-                    - (4.0 / 3.0) * Y_dot.powi(2) * s6);
+            - (4.0 / 3.0) * s5
+                * (X_dot * (X_dot + X * s5 * (X * X_dot + 2.0 * Y * Y_dot))
+                    + Y_dot.powi(2) * s6);
         let u_y1_1 = v_X - CX * X_dot + m * (X * s7 - v_x_);
         let u_y1_2 = v_Y - CY * Y_dot + m * (Y * s7 - v_y_);
         let u_x1_1 = u_inv_det * (u_s22 * u_y1_1 - u_s21 * u_y1_2);
@@ -501,11 +495,9 @@ pub mod spherical_pendulum {
         }
         let u_inv_det = 1.0 / u_det;
         let s7 = g * s4 * s5
-            + s5
-                * (X_dot
-                    * (-((4.0 / 3.0) * X_dot)
-                        - (4.0 / 3.0) * X * s5 * (X * X_dot + 2.0 * Y * Y_dot))
-                    - (4.0 / 3.0) * Y_dot.powi(2) * s6);
+            - (4.0 / 3.0) * s5
+                * (X_dot * (X_dot + X * s5 * (X * X_dot + 2.0 * Y * Y_dot))
+                    + Y_dot.powi(2) * s6);
         let u_y1_1 = v_X - CX * X_dot + m * (X * s7 - v_x_);
         let u_y1_2 = v_Y - CY * Y_dot + m * (Y * s7 - v_y_);
         let u_x1_1 = u_inv_det * (u_s22 * u_y1_1 - u_s21 * u_y1_2);
@@ -557,92 +549,87 @@ pub mod spherical_pendulum {
         let u_inv_det = 1.0 / u_det;
         let s10 = s7 * s8;
         let s11 = X * X_dot;
-        let s12 = s11 + 2.0 * Y * Y_dot;
-        let s13 = Y_dot.powi(2);
-        let s14 = g * s10
-            + s8
-                * (X_dot * (-((4.0 / 3.0) * X_dot) - (4.0 / 3.0) * X * s8 * s12)
-                    - (4.0 / 3.0) * s13 * s9);
-        let u_y1_1 = v_X - CX * X_dot + m * (X * s14 - v_x_);
-        let u_y1_2 = v_Y - CY * Y_dot + m * (Y * s14 - v_y_);
-        let s15 = 1.0 / s6.powi(2);
-        let u_s11_dX = (8.0 / 3.0) * m * X * s15 * (s1 + s5);
-        let u_s21_dX = (4.0 / 3.0) * m * Y * s15 * (s1 + s2 + s5);
-        let u_s22_dX = (8.0 / 3.0) * m * X * s4 * s15;
+        let s12 = Y_dot.powi(2);
+        let s13 = g * s10
+            - (4.0 / 3.0) * s8
+                * (X_dot * (X_dot + X * s8 * (s11 + 2.0 * Y * Y_dot)) + s12 * s9);
+        let u_y1_1 = v_X - CX * X_dot + m * (X * s13 - v_x_);
+        let u_y1_2 = v_Y - CY * Y_dot + m * (Y * s13 - v_y_);
+        let s14 = 1.0 / s6.powi(2);
+        let u_s11_dX = (8.0 / 3.0) * m * X * s14 * (s1 + s5);
+        let u_s21_dX = m * Y * s8 * ((4.0 / 3.0) + (8.0 / 3.0) * s2 * s8);
+        let u_s22_dX = (8.0 / 3.0) * m * X * s4 * s14;
         let u_det_dX = u_s11 * u_s22_dX + u_s11_dX * u_s22 - 2.0 * u_s21 * u_s21_dX;
-        let s16 = 1.0 / u_det.powi(2);
-        let u_inv_det_dX = -(u_det_dX * s16);
-        let s17 = s7 * s15;
-        let s18 = -((16.0 / 3.0) * X * s8 * s12);
-        let s19 = X_dot.powi(2);
-        let s20 = -((4.0 / 3.0) * (s19 + s13));
+        let s15 = 1.0 / u_det.powi(2);
+        let u_inv_det_dX = -(u_det_dX * s15);
+        let s16 = s7 * s14;
+        let s17 = X_dot.powi(2);
+        let s18 = X * s8 * (4.0 * X * X_dot + 8.0 * Y * Y_dot);
+        let s19 = 4.0 * s4 * s8;
         let u_y1_1_dX = m
-            * (g * (s10 + s2 * s17)
-                + s8
-                    * (s8
-                        * (X
+            * (g * (s10 + s2 * s16)
+                - (4.0 / 3.0) * s8
+                    * (s17 + s12
+                        + s8
                             * (X
-                                * (X_dot * (s18 - (20.0 / 3.0) * X_dot)
-                                    - (8.0 / 3.0) * s13 * (1.0 + 2.0 * s4 * s8))
-                                - (16.0 / 3.0) * X_dot * Y * Y_dot)
-                            - (4.0 / 3.0) * s4 * s13) + s20));
-        let s21 = 1.0 / s6.powi(3);
-        let s22 = g * s7.powi(3);
-        let s23 = -(s1);
-        let s24 = s23 + s4;
-        let u_y1_2_dX = m * Y * s21
+                                * (X * (X_dot * (5.0 * X_dot + s18) + s12 * (2.0 + s19))
+                                    + 4.0 * X_dot * Y * Y_dot) + s4 * s12)));
+        let s20 = 1.0 / s6.powi(3);
+        let s21 = g * s7.powi(3);
+        let s22 = -(s1);
+        let s23 = s22 + s4;
+        let u_y1_2_dX = m * Y * s20
             * (X
-                * (s22
-                    + Y_dot
-                        * ((8.0 / 3.0) * Y_dot * (s23 + s2 + s5) - 8.0 * X * X_dot * Y)
-                    + (16.0 / 3.0) * s19 * s24) + (8.0 / 3.0) * X_dot * Y * Y_dot * s24);
-        let s25 = u_s22 * u_y1_1 - u_s21 * u_y1_2;
+                * (s21
+                    + (8.0 / 3.0) * Y_dot
+                        * (Y_dot * (s22 + s2 + s5) - 3.0 * X * X_dot * Y)
+                    + (16.0 / 3.0) * s17 * s23) + (8.0 / 3.0) * X_dot * Y * Y_dot * s23);
+        let s24 = u_s22 * u_y1_1 - u_s21 * u_y1_2;
         let u_x1_1_dX = u_inv_det
             * (u_s22 * u_y1_1_dX - u_s21 * u_y1_2_dX - u_s21_dX * u_y1_2
-                + u_s22_dX * u_y1_1) + u_inv_det_dX * s25;
-        let s26 = s11 + Y * Y_dot;
-        let s27 = -((8.0 / 3.0) * X_dot) - (8.0 / 3.0) * X * s8 * s26;
-        let u_y1_1_dX_dot = m * X * s8 * s27 - CX;
-        let u_y1_2_dX_dot = m * Y * s8 * s27;
+                + u_s22_dX * u_y1_1) + u_inv_det_dX * s24;
+        let s25 = s11 + Y * Y_dot;
+        let s26 = X_dot + X * s8 * s25;
+        let u_y1_1_dX_dot = -(CX) - (8.0 / 3.0) * m * X * s8 * s26;
+        let u_y1_2_dX_dot = -((8.0 / 3.0) * m * Y * s8 * s26);
         let u_x1_1_dX_dot = u_inv_det * (u_s22 * u_y1_1_dX_dot - u_s21 * u_y1_2_dX_dot);
-        let u_s11_dY = (8.0 / 3.0) * m * Y * s2 * s15;
-        let u_s21_dY = (4.0 / 3.0) * m * X * s15 * (s1 + s3 + s4);
-        let u_s22_dY = (8.0 / 3.0) * m * Y * s15 * (s1 + s3);
+        let u_s11_dY = (8.0 / 3.0) * m * Y * s2 * s14;
+        let u_s21_dY = m * X * s8 * ((4.0 / 3.0) + (8.0 / 3.0) * s4 * s8);
+        let u_s22_dY = (8.0 / 3.0) * m * Y * s14 * (s1 + s3);
         let u_det_dY = u_s11 * u_s22_dY + u_s11_dY * u_s22 - 2.0 * u_s21 * u_s21_dY;
-        let u_inv_det_dY = -(u_det_dY * s16);
-        let s28 = s23 + s2;
-        let u_y1_1_dY = m * X * s21
-            * ((8.0 / 3.0) * X * X_dot * Y_dot * s28
+        let u_inv_det_dY = -(u_det_dY * s15);
+        let s27 = s22 + s2;
+        let u_y1_1_dY = m * X * s20
+            * ((8.0 / 3.0) * X * X_dot * Y_dot * s27
                 + Y
-                    * (s22
-                        + X_dot
-                            * ((8.0 / 3.0) * X_dot * (s23 + s3 + s4)
-                                - 8.0 * X * Y * Y_dot) + (16.0 / 3.0) * s13 * s28));
+                    * (s21
+                        + (8.0 / 3.0) * X_dot
+                            * (X_dot * (s22 + s3 + s4) - 3.0 * X * Y * Y_dot)
+                        + (16.0 / 3.0) * s12 * s27));
         let u_y1_2_dY = m
-            * (g * (s10 + s4 * s17)
-                + s8
-                    * (s8
-                        * (Y
+            * (g * (s10 + s4 * s16)
+                - (4.0 / 3.0) * s8
+                    * (s17 + s12
+                        + s8
                             * (Y
-                                * (X_dot * (s18 - (8.0 / 3.0) * X_dot)
-                                    - (4.0 / 3.0) * s13 * (5.0 + 4.0 * s4 * s8))
-                                - (16.0 / 3.0) * X * X_dot * Y_dot)
-                            - (4.0 / 3.0) * s2 * s19) + s20));
+                                * (4.0 * X * X_dot * Y_dot
+                                    + Y * (X_dot * (2.0 * X_dot + s18) + s12 * (5.0 + s19)))
+                                + s2 * s17)));
         let u_x1_1_dY = u_inv_det
             * (u_s22 * u_y1_1_dY - u_s21 * u_y1_2_dY - u_s21_dY * u_y1_2
-                + u_s22_dY * u_y1_1) + u_inv_det_dY * s25;
-        let s29 = -((8.0 / 3.0) * Y_dot) - (8.0 / 3.0) * Y * s8 * s26;
-        let u_y1_1_dY_dot = m * X * s8 * s29;
-        let u_y1_2_dY_dot = m * Y * s8 * s29 - CY;
+                + u_s22_dY * u_y1_1) + u_inv_det_dY * s24;
+        let s28 = Y_dot + Y * s8 * s25;
+        let u_y1_1_dY_dot = -((8.0 / 3.0) * m * X * s8 * s28);
+        let u_y1_2_dY_dot = -(CY) - (8.0 / 3.0) * m * Y * s8 * s28;
         let u_x1_1_dY_dot = u_inv_det * (u_s22 * u_y1_1_dY_dot - u_s21 * u_y1_2_dY_dot);
-        let s30 = u_s11 * u_y1_2 - u_s21 * u_y1_1;
+        let s29 = u_s11 * u_y1_2 - u_s21 * u_y1_1;
         let u_x1_2_dX = u_inv_det
             * (u_s11 * u_y1_2_dX + u_s11_dX * u_y1_2 - u_s21 * u_y1_1_dX
-                - u_s21_dX * u_y1_1) + u_inv_det_dX * s30;
+                - u_s21_dX * u_y1_1) + u_inv_det_dX * s29;
         let u_x1_2_dX_dot = u_inv_det * (u_s11 * u_y1_2_dX_dot - u_s21 * u_y1_1_dX_dot);
         let u_x1_2_dY = u_inv_det
             * (u_s11 * u_y1_2_dY + u_s11_dY * u_y1_2 - u_s21 * u_y1_1_dY
-                - u_s21_dY * u_y1_1) + u_inv_det_dY * s30;
+                - u_s21_dY * u_y1_1) + u_inv_det_dY * s29;
         let u_x1_2_dY_dot = u_inv_det * (u_s11 * u_y1_2_dY_dot - u_s21 * u_y1_1_dY_dot);
         let u_x1_1_dv_x = -(m * u_inv_det * u_s22);
         let u_x1_1_dv_y = m * u_inv_det * u_s21;

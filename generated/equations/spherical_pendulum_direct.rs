@@ -173,11 +173,11 @@ pub mod spherical_pendulum_direct {
         }
         Ok(
             m
-                * ((1.0 / 2.0) * x_dot * (2.0 * X_dot + x_dot)
-                    + (1.0 / 2.0) * y_dot * (2.0 * Y_dot + y_dot)
-                    + (X_dot
-                        * ((4.0 / 3.0) * X * Y * Y_dot + (2.0 / 3.0) * X_dot * (s1 + s3))
-                        + (2.0 / 3.0) * Y_dot.powi(2) * (s1 + s2)) / s4),
+                * (x_dot * (X_dot + (1.0 / 2.0) * x_dot)
+                    + y_dot * (Y_dot + (1.0 / 2.0) * y_dot)
+                    + (2.0 / 3.0)
+                        * (X_dot * (2.0 * X * Y * Y_dot + X_dot * (s1 + s3))
+                            + Y_dot.powi(2) * (s1 + s2)) / s4),
         )
     }
 
@@ -249,9 +249,9 @@ pub mod spherical_pendulum_direct {
             });
         }
         let s5 = 1.0 / s4.powi(2);
-        let s6 = X_dot * ((8.0 / 3.0) * X * Y * Y_dot + (4.0 / 3.0) * X_dot * (s1 + s3))
-            + (4.0 / 3.0) * Y_dot.powi(2) * (s1 + s2);
-        Ok([0.0, 0.0, m * X * s5 * s6, m * Y * s5 * s6])
+        let s6 = X_dot * (2.0 * X * Y * Y_dot + X_dot * (s1 + s3))
+            + Y_dot.powi(2) * (s1 + s2);
+        Ok([0.0, 0.0, (4.0 / 3.0) * m * X * s5 * s6, (4.0 / 3.0) * m * Y * s5 * s6])
     }
 
     /// The generalized forces Q of (19) and (46): inputs, friction and disturbance channels.
@@ -328,23 +328,20 @@ pub mod spherical_pendulum_direct {
         let m_y1_3 = v_X - m_y1_1 - CX * X_dot
             + m
                 * (g * X * s10
-                    + s8
-                        * ((4.0 / 3.0) * X * X_dot.powi(2) * s8 * s12
+                    + (4.0 / 3.0) * s8
+                        * (X * X_dot.powi(2) * s8 * s12
                             + Y_dot
                                 * (s8
-                                    * ((4.0 / 3.0) * X * Y_dot * (s1 + s3 - 2.0 * s4)
-                                        + (8.0 / 3.0) * X_dot * Y * s12)
-                                    + (8.0 / 3.0) * (X_dot * Y - X * Y_dot))));
+                                    * (X * Y_dot * (s1 + s3 - 2.0 * s4) + 2.0 * X_dot * Y * s12)
+                                    + 2.0 * (X_dot * Y - X * Y_dot))));
         let s13 = X * Y_dot - X_dot * Y;
         let m_y1_4 = v_Y - m_y1_2 - CY * Y_dot
             + m
                 * (g * Y * s10
-                    + s8
+                    + (4.0 / 3.0) * s8
                         * (X_dot
-                            * (s8
-                                * (X * ((8.0 / 3.0) * X * s13 - (8.0 / 3.0) * Y_dot * s1)
-                                    + (4.0 / 3.0) * X_dot * Y * s9) + (8.0 / 3.0) * s13)
-                            + (4.0 / 3.0) * Y * Y_dot.powi(2) * s8 * (s11 + s2)));
+                            * (s8 * (2.0 * X * (X * s13 - Y_dot * s1) + X_dot * Y * s9)
+                                + 2.0 * s13) + Y * Y_dot.powi(2) * s8 * (s11 + s2)));
         let m_x1_3 = m_inv_det * (m_s44 * m_y1_3 - m_s43 * m_y1_4);
         let m_x1_4 = m_inv_det * (m_s33 * m_y1_4 - m_s43 * m_y1_3);
         let s14 = 1.0 / m;
@@ -412,23 +409,20 @@ pub mod spherical_pendulum_direct {
         let m_y3_3 = v_X - m_y3_1 - CX * X_dot
             + m
                 * (g * X * s11
-                    + s8
-                        * ((4.0 / 3.0) * X * X_dot.powi(2) * s8 * s13
+                    + (4.0 / 3.0) * s8
+                        * (X * X_dot.powi(2) * s8 * s13
                             + Y_dot
                                 * (s8
-                                    * ((4.0 / 3.0) * X * Y_dot * (s1 + s3 - 2.0 * s4)
-                                        + (8.0 / 3.0) * X_dot * Y * s13)
-                                    + (8.0 / 3.0) * (X_dot * Y - X * Y_dot))));
+                                    * (X * Y_dot * (s1 + s3 - 2.0 * s4) + 2.0 * X_dot * Y * s13)
+                                    + 2.0 * (X_dot * Y - X * Y_dot))));
         let s14 = X * Y_dot - X_dot * Y;
         let m_y3_4 = v_Y - m_y3_2 - CY * Y_dot
             + m
                 * (g * Y * s11
-                    + s8
+                    + (4.0 / 3.0) * s8
                         * (X_dot
-                            * (s8
-                                * (X * ((8.0 / 3.0) * X * s14 - (8.0 / 3.0) * Y_dot * s1)
-                                    + (4.0 / 3.0) * X_dot * Y * s9) + (8.0 / 3.0) * s14)
-                            + (4.0 / 3.0) * Y * Y_dot.powi(2) * s8 * (s12 + s2)));
+                            * (s8 * (2.0 * X * (X * s14 - Y_dot * s1) + X_dot * Y * s9)
+                                + 2.0 * s14) + Y * Y_dot.powi(2) * s8 * (s12 + s2)));
         let m_x3_3 = m_inv_det * (m_s44 * m_y3_3 - m_s43 * m_y3_4);
         let m_x3_4 = m_inv_det * (m_s33 * m_y3_4 - m_s43 * m_y3_3);
         let m_x3_2 = m_y3_2 * s10 - m_x3_4;
@@ -491,23 +485,20 @@ pub mod spherical_pendulum_direct {
         let u_y1_1 = v_X - CX * X_dot
             + m
                 * (g * X * s10 - v_x_
-                    + s8
-                        * ((4.0 / 3.0) * X * X_dot.powi(2) * s8 * s12
+                    + (4.0 / 3.0) * s8
+                        * (X * X_dot.powi(2) * s8 * s12
                             + Y_dot
                                 * (s8
-                                    * ((4.0 / 3.0) * X * Y_dot * (s1 + s3 - 2.0 * s4)
-                                        + (8.0 / 3.0) * X_dot * Y * s12)
-                                    + (8.0 / 3.0) * (X_dot * Y - X * Y_dot))));
+                                    * (X * Y_dot * (s1 + s3 - 2.0 * s4) + 2.0 * X_dot * Y * s12)
+                                    + 2.0 * (X_dot * Y - X * Y_dot))));
         let s13 = X * Y_dot - X_dot * Y;
         let u_y1_2 = v_Y - CY * Y_dot
             + m
                 * (g * Y * s10 - v_y_
-                    + s8
+                    + (4.0 / 3.0) * s8
                         * (X_dot
-                            * (s8
-                                * (X * ((8.0 / 3.0) * X * s13 - (8.0 / 3.0) * Y_dot * s1)
-                                    + (4.0 / 3.0) * X_dot * Y * s9) + (8.0 / 3.0) * s13)
-                            + (4.0 / 3.0) * Y * Y_dot.powi(2) * s8 * (s11 + s2)));
+                            * (s8 * (2.0 * X * (X * s13 - Y_dot * s1) + X_dot * Y * s9)
+                                + 2.0 * s13) + Y * Y_dot.powi(2) * s8 * (s11 + s2)));
         let u_x1_1 = u_inv_det * (u_s22 * u_y1_1 - u_s21 * u_y1_2);
         let u_x1_2 = u_inv_det * (u_s11 * u_y1_2 - u_s21 * u_y1_1);
         Ok([
@@ -564,23 +555,20 @@ pub mod spherical_pendulum_direct {
         let u_y1_1 = v_X - CX * X_dot
             + m
                 * (g * X * s10 - v_x_
-                    + s8
-                        * ((4.0 / 3.0) * X * X_dot.powi(2) * s8 * s12
+                    + (4.0 / 3.0) * s8
+                        * (X * X_dot.powi(2) * s8 * s12
                             + Y_dot
                                 * (s8
-                                    * ((4.0 / 3.0) * X * Y_dot * (s1 + s3 - 2.0 * s4)
-                                        + (8.0 / 3.0) * X_dot * Y * s12)
-                                    + (8.0 / 3.0) * (X_dot * Y - X * Y_dot))));
+                                    * (X * Y_dot * (s1 + s3 - 2.0 * s4) + 2.0 * X_dot * Y * s12)
+                                    + 2.0 * (X_dot * Y - X * Y_dot))));
         let s13 = X * Y_dot - X_dot * Y;
         let u_y1_2 = v_Y - CY * Y_dot
             + m
                 * (g * Y * s10 - v_y_
-                    + s8
+                    + (4.0 / 3.0) * s8
                         * (X_dot
-                            * (s8
-                                * (X * ((8.0 / 3.0) * X * s13 - (8.0 / 3.0) * Y_dot * s1)
-                                    + (4.0 / 3.0) * X_dot * Y * s9) + (8.0 / 3.0) * s13)
-                            + (4.0 / 3.0) * Y * Y_dot.powi(2) * s8 * (s11 + s2)));
+                            * (s8 * (2.0 * X * (X * s13 - Y_dot * s1) + X_dot * Y * s9)
+                                + 2.0 * s13) + Y * Y_dot.powi(2) * s8 * (s11 + s2)));
         let u_x1_1 = u_inv_det * (u_s22 * u_y1_1 - u_s21 * u_y1_2);
         let u_x1_2 = u_inv_det * (u_s11 * u_y1_2 - u_s21 * u_y1_1);
         Ok([X_dot, u_x1_1, Y_dot, u_x1_2])
@@ -636,104 +624,97 @@ pub mod spherical_pendulum_direct {
         let u_y1_1 = v_X - CX * X_dot
             + m
                 * (g * X * s11 - v_x_
-                    + s8
-                        * ((4.0 / 3.0) * X * s12 * s8 * s14
+                    + (4.0 / 3.0) * s8
+                        * (X * s12 * s8 * s14
                             + Y_dot
                                 * (s8
-                                    * ((4.0 / 3.0) * X * Y_dot * (s1 + s3 - 2.0 * s4)
-                                        + (8.0 / 3.0) * X_dot * Y * s14)
-                                    + (8.0 / 3.0) * (X_dot * Y - X * Y_dot))));
+                                    * (X * Y_dot * (s1 + s3 - 2.0 * s4) + 2.0 * X_dot * Y * s14)
+                                    + 2.0 * (X_dot * Y - X * Y_dot))));
         let s15 = X * Y_dot - X_dot * Y;
-        let s16 = (8.0 / 3.0) * X * s15 - (8.0 / 3.0) * Y_dot * s1;
+        let s16 = X * s15 - Y_dot * s1;
         let s17 = Y_dot.powi(2);
         let s18 = s13 + s2;
         let u_y1_2 = v_Y - CY * Y_dot
             + m
                 * (g * Y * s11 - v_y_
-                    + s8
-                        * (X_dot
-                            * (s8 * (X * s16 + (4.0 / 3.0) * X_dot * Y * s9)
-                                + (8.0 / 3.0) * s15) + (4.0 / 3.0) * Y * s17 * s8 * s18));
+                    + (4.0 / 3.0) * s8
+                        * (X_dot * (s8 * (2.0 * X * s16 + X_dot * Y * s9) + 2.0 * s15)
+                            + Y * s17 * s8 * s18));
         let s19 = 1.0 / s6.powi(2);
         let u_s11_dX = (8.0 / 3.0) * m * X * s19 * s9;
-        let u_s21_dX = (4.0 / 3.0) * m * Y * s19 * (s1 + s2 + s5);
+        let u_s21_dX = m * Y * s8 * ((4.0 / 3.0) + (8.0 / 3.0) * s2 * s8);
         let u_s22_dX = (8.0 / 3.0) * m * X * s4 * s19;
         let u_det_dX = u_s11 * u_s22_dX + u_s11_dX * u_s22 - 2.0 * u_s21 * u_s21_dX;
         let s20 = 1.0 / u_det.powi(2);
         let u_inv_det_dX = -(u_det_dX * s20);
         let s21 = 1.0 / s6.powi(3);
-        let s22 = s7.powi(3);
-        let s23 = g * s22;
-        let s24 = -(3.0 * s4);
-        let s25 = -((4.0 / 3.0) * s1 * (s12 + s17));
-        let s26 = s7.powi(5);
-        let s27 = Y.powi(4);
+        let s22 = s7.powi(5);
+        let s23 = s7.powi(3);
+        let s24 = g * s23;
+        let s25 = Y.powi(4);
         let u_y1_1_dX = m * s21
-            * (X
-                * (X
-                    * (s23 + X_dot * (4.0 * X_dot * s14 - (16.0 / 3.0) * X * Y * Y_dot)
-                        + (4.0 / 3.0) * s17 * (s2 + s24))
-                    + (16.0 / 3.0) * X_dot * Y * Y_dot * s14)
-                + s1 * (s25 + (4.0 / 3.0) * s4 * (2.0 * s12 + s17))
-                + (1.0 / 3.0) * (3.0 * g * s26 - 4.0 * s12 * s27));
+            * (g * s22
+                + X
+                    * (X
+                        * (s24
+                            + X_dot * (4.0 * X_dot * s14 - (16.0 / 3.0) * X * Y * Y_dot)
+                            + s17 * ((4.0 / 3.0) * s2 - 4.0 * s4))
+                        + (16.0 / 3.0) * X_dot * Y * Y_dot * s14)
+                + (4.0 / 3.0) * s1 * (s1 * (-(s12) - s17) + s4 * (2.0 * s12 + s17))
+                - (4.0 / 3.0) * s12 * s25);
         let u_y1_2_dX = m * Y * s21
             * (X
-                * (s23
-                    + Y_dot
-                        * ((8.0 / 3.0) * Y_dot * (s13 + s2 + s5) - 8.0 * X * X_dot * Y)
+                * (s24
+                    + (8.0 / 3.0) * Y_dot
+                        * (Y_dot * (s13 + s2 + s5) - 3.0 * X * X_dot * Y)
                     + (16.0 / 3.0) * s12 * s14) + (8.0 / 3.0) * X_dot * Y * Y_dot * s14);
-        let s28 = u_s22 * u_y1_1 - u_s21 * u_y1_2;
+        let s26 = u_s22 * u_y1_1 - u_s21 * u_y1_2;
         let u_x1_1_dX = u_inv_det
             * (u_s22 * u_y1_1_dX - u_s21 * u_y1_2_dX - u_s21_dX * u_y1_2
-                + u_s22_dX * u_y1_1) + u_inv_det_dX * s28;
-        let u_y1_1_dX_dot = m * s8
-            * (Y
-                * ((8.0 / 3.0) * X * X_dot * Y * s8
-                    + Y_dot * ((8.0 / 3.0) + (8.0 / 3.0) * s8 * s14))
-                - (8.0 / 3.0) * X * X_dot * s1 * s8) - CX;
-        let u_y1_2_dX_dot = m * Y * s19
-            * ((8.0 / 3.0) * X_dot * s14 - (8.0 / 3.0) * X * Y * Y_dot);
+                + u_s22_dX * u_y1_1) + u_inv_det_dX * s26;
+        let u_y1_1_dX_dot = (8.0 / 3.0) * m * s8
+            * (Y * (X * X_dot * Y * s8 + Y_dot * (1.0 + s8 * s14)) - X * X_dot * s1 * s8)
+            - CX;
+        let u_y1_2_dX_dot = (8.0 / 3.0) * m * Y * s19 * (X_dot * s14 - X * Y * Y_dot);
         let u_x1_1_dX_dot = u_inv_det * (u_s22 * u_y1_1_dX_dot - u_s21 * u_y1_2_dX_dot);
         let u_s11_dY = (8.0 / 3.0) * m * Y * s2 * s19;
-        let u_s21_dY = (4.0 / 3.0) * m * X * s19 * (s1 + s3 + s4);
+        let u_s21_dY = m * X * s8 * ((4.0 / 3.0) + (8.0 / 3.0) * s4 * s8);
         let u_s22_dY = (8.0 / 3.0) * m * Y * s19 * s10;
         let u_det_dY = u_s11 * u_s22_dY + u_s11_dY * u_s22 - 2.0 * u_s21 * u_s21_dY;
         let u_inv_det_dY = -(u_det_dY * s20);
         let u_y1_1_dY = m * X * s21
             * ((8.0 / 3.0) * X * X_dot * Y_dot * s18
                 + Y
-                    * (s23
-                        + X_dot
-                            * ((8.0 / 3.0) * X_dot * (s13 + s3 + s4)
-                                - 8.0 * X * Y * Y_dot) + (16.0 / 3.0) * s17 * s18));
+                    * (s24
+                        + (8.0 / 3.0) * X_dot
+                            * (X_dot * (s13 + s3 + s4) - 3.0 * X * Y * Y_dot)
+                        + (16.0 / 3.0) * s17 * s18));
         let u_y1_2_dY = m * s21
-            * (g * (s26 + s4 * s22)
-                + X
+            * (g * (s22 + s4 * s23)
+                + (4.0 / 3.0) * X
                     * (X
                         * (Y_dot
-                            * ((16.0 / 3.0) * X * X_dot * Y
-                                + (4.0 / 3.0) * Y_dot * (2.0 * s1 + s3 + 3.0 * s4))
-                            + (4.0 / 3.0) * s12 * (s1 + s24))
-                        - (16.0 / 3.0) * X_dot * Y * Y_dot * (s1 + s4))
-                + s1 * (s25 - 4.0 * s4 * s17) + (4.0 / 3.0) * s12 * s27);
+                            * (4.0 * X * X_dot * Y + Y_dot * (2.0 * s1 + s3 + 3.0 * s4))
+                            + s12 * (s1 - 3.0 * s4))
+                        - 4.0 * X_dot * Y * Y_dot * (s1 + s4))
+                - (4.0 / 3.0) * s1 * (s1 * (s12 + s17) + 3.0 * s4 * s17)
+                + (4.0 / 3.0) * s12 * s25);
         let u_x1_1_dY = u_inv_det
             * (u_s22 * u_y1_1_dY - u_s21 * u_y1_2_dY - u_s21_dY * u_y1_2
-                + u_s22_dY * u_y1_1) + u_inv_det_dY * s28;
-        let u_y1_1_dY_dot = m * X * s19 * s16;
-        let u_y1_2_dY_dot = m * s8
-            * (X
-                * ((8.0 / 3.0) * X * Y * Y_dot * s8
-                    + X_dot * ((8.0 / 3.0) + (8.0 / 3.0) * s8 * s18))
-                - (8.0 / 3.0) * Y * Y_dot * s1 * s8) - CY;
+                + u_s22_dY * u_y1_1) + u_inv_det_dY * s26;
+        let u_y1_1_dY_dot = (8.0 / 3.0) * m * X * s19 * s16;
+        let u_y1_2_dY_dot = (8.0 / 3.0) * m * s8
+            * (X * (X * Y * Y_dot * s8 + X_dot * (1.0 + s8 * s18)) - Y * Y_dot * s1 * s8)
+            - CY;
         let u_x1_1_dY_dot = u_inv_det * (u_s22 * u_y1_1_dY_dot - u_s21 * u_y1_2_dY_dot);
-        let s29 = u_s11 * u_y1_2 - u_s21 * u_y1_1;
+        let s27 = u_s11 * u_y1_2 - u_s21 * u_y1_1;
         let u_x1_2_dX = u_inv_det
             * (u_s11 * u_y1_2_dX + u_s11_dX * u_y1_2 - u_s21 * u_y1_1_dX
-                - u_s21_dX * u_y1_1) + u_inv_det_dX * s29;
+                - u_s21_dX * u_y1_1) + u_inv_det_dX * s27;
         let u_x1_2_dX_dot = u_inv_det * (u_s11 * u_y1_2_dX_dot - u_s21 * u_y1_1_dX_dot);
         let u_x1_2_dY = u_inv_det
             * (u_s11 * u_y1_2_dY + u_s11_dY * u_y1_2 - u_s21 * u_y1_1_dY
-                - u_s21_dY * u_y1_1) + u_inv_det_dY * s29;
+                - u_s21_dY * u_y1_1) + u_inv_det_dY * s27;
         let u_x1_2_dY_dot = u_inv_det * (u_s11 * u_y1_2_dY_dot - u_s21 * u_y1_1_dY_dot);
         let u_x1_1_dv_x = -(m * u_inv_det * u_s22);
         let u_x1_1_dv_y = m * u_inv_det * u_s21;
