@@ -52,6 +52,8 @@ enum Command {
     /// Example: `upright eval spherical_pendulum --q 0,0,0.1,0 --qd 0,0,0,0 --u 1,0`
     Eval(commands::eval::Args),
     /// Lists the models with their coordinates, inputs, outputs and parameters.
+    ///
+    /// Example: `upright models`
     Models,
 }
 

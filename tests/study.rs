@@ -199,7 +199,7 @@ fn simulate_writes_the_run_the_library_computes() {
         run.rms_actuated(window).unwrap()
     ));
     assert_eq!(summary["termination"], "completed");
-    let x = csv_column(&out.join("run.csv"), "x (SI)");
+    let x = csv_column(&out.join("run.csv"), "x (m)");
     let ours = run.state(0);
     assert_eq!(x.len(), ours.len());
     assert!(x.iter().zip(&ours).all(|(a, b)| close(*a, *b)));
@@ -224,7 +224,7 @@ fn invert_writes_the_desired_state_and_reports_convergence() {
     let setup = Scenario::load(&case).unwrap().build().unwrap();
     let inversion = setup.invert().unwrap();
     let t = csv_column(&out.join("inversion.csv"), "t (s)");
-    let xd = csv_column(&out.join("inversion.csv"), "X_d (SI)");
+    let xd = csv_column(&out.join("inversion.csv"), "X_d (m)");
     for (i, &s) in t.iter().enumerate().step_by(97) {
         let (z, _) = inversion
             .desired(s, runtime::trajectory::Side::After)

@@ -328,6 +328,7 @@ fn info_tokens(eq: &Equations, source: &str) -> TokenStream {
     let name = m.name.as_str();
     let doc = m.doc.trim();
     let coords = m.coords.iter().map(|c| c.name.as_str());
+    let coordinate_units = m.coords.iter().map(|c| c.unit.as_str());
     let inputs = m.inputs.iter().map(|c| c.name.as_str());
     let outputs = m.outputs.iter().map(|&i| Literal::usize_unsuffixed(i));
     let actuated = eq.actuated.iter().map(|&i| Literal::usize_unsuffixed(i));
@@ -345,6 +346,7 @@ fn info_tokens(eq: &Equations, source: &str) -> TokenStream {
             source: #source,
             doc: #doc,
             coordinates: &[#(#coords),*],
+            coordinate_units: &[#(#coordinate_units),*],
             inputs: &[#(#inputs),*],
             outputs: &[#(#outputs),*],
             actuated: &[#(#actuated),*],

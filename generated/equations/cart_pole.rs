@@ -84,6 +84,7 @@ pub mod cart_pole {
         source: "model-dsl/models/cart_pole.model",
         doc: "Cart-pole: a cart of mass M on a horizontal line, driven by the force F, carrying a uniform rod\nof mass m and length 2 l on a hinge; theta is the rod's angle from upright.",
         coordinates: &["x", "theta"],
+        coordinate_units: &["m", "rad"],
         inputs: &["F"],
         outputs: &[0],
         actuated: &[0],

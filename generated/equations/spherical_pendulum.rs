@@ -93,6 +93,7 @@ pub mod spherical_pendulum {
         source: "model-dsl/models/spherical_pendulum.model",
         doc: "Spherical inverted pendulum: a slim beam on a universal joint whose pivot is driven in the\nhorizontal plane (Liu et al., Section 3.1, Figure 2 and Table 1).\n\nq = (x, y, X, Y): the pivot's position (x, y) in the inertial frame {C}, and the projection\n(X, Y) of the beam's centre of mass onto the horizontal plane, relative to the pivot.\nThe model is valid on U = { sqrt(X^2 + Y^2) < L }, the upper half space.",
         coordinates: &["x", "y", "X", "Y"],
+        coordinate_units: &["m", "m", "m", "m"],
         inputs: &["Fx", "Fy"],
         outputs: &[0, 1],
         actuated: &[0, 1],

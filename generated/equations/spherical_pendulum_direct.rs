@@ -90,6 +90,7 @@ pub mod spherical_pendulum_direct {
         source: "model-dsl/models/spherical_pendulum_direct.model",
         doc: "Spherical inverted pendulum with the energies written out: T of eq. (15) and V of eq. (16)\n(Liu et al., Section 3.1, Table 1). The same model as `spherical_pendulum.model`, which derives\nthem from the beam instead.",
         coordinates: &["x", "y", "X", "Y"],
+        coordinate_units: &["m", "m", "m", "m"],
         inputs: &["Fx", "Fy"],
         outputs: &[0, 1],
         actuated: &[0, 1],

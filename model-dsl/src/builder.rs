@@ -239,7 +239,13 @@ impl ModelBuilder {
 
     /// Declares the next generalized coordinate (the order of declaration is the order of q).
     pub fn coord(&mut self, name: &str) -> Result<Symbol, ModelError> {
-        Ok(self.try_coord(name)?)
+        Ok(self.try_coord(name, "")?)
+    }
+
+    /// [`coord`](Self::coord) with the coordinate's unit (e.g. `"m"`, `"rad"`), which the
+    /// generated `ModelInfo` carries for axis labels and tables.
+    pub fn coord_with_unit(&mut self, name: &str, unit: &str) -> Result<Symbol, ModelError> {
+        Ok(self.try_coord(name, unit)?)
     }
 
     /// Declares a control input acting as a generalized force on the coordinate `coord`.
@@ -466,13 +472,14 @@ impl ModelBuilder {
         Ok(symbol)
     }
 
-    pub(crate) fn try_coord(&mut self, name: &str) -> Result<Symbol, Issue> {
+    pub(crate) fn try_coord(&mut self, name: &str, unit: &str) -> Result<Symbol, Issue> {
         self.check_name(name)?;
         let symbol = Symbol::coordinate(name);
         self.scope.insert(name, Binding::Coordinate(symbol));
         self.coords.push(Coordinate {
             symbol,
             name: name.to_string(),
+            unit: unit.to_string(),
         });
         Ok(symbol)
     }

@@ -27,6 +27,8 @@ pub struct Coordinate {
     pub symbol: Symbol,
     /// The name as written.
     pub name: String,
+    /// Its unit as written (`coords { x [m], theta [rad] }`), or empty; for labels only.
+    pub unit: String,
 }
 
 impl Coordinate {

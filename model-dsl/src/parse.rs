@@ -373,11 +373,7 @@ impl<'a> Lowering<'a> {
                 ),
             ));
         };
-        let unit = p.unit.map_or(String::new(), |sp| {
-            let text = self.src.text(sp);
-            let inner = text.trim().trim_start_matches('[').trim_end_matches(']');
-            inner.split_whitespace().collect::<Vec<_>>().join(" ")
-        });
+        let unit = self.unit_text(p.unit);
         let description = p
             .description
             .clone()
@@ -388,6 +384,15 @@ impl<'a> Lowering<'a> {
             .map_err(|i| self.place(i, item, Some(&p.name), None, &Uses::default()))?;
         self.declare(&p.name);
         Ok(())
+    }
+
+    /// The text of a bracketed unit, brackets dropped and spaces normalized (`[m / s^2]`).
+    fn unit_text(&self, unit: Option<Sp>) -> String {
+        unit.map_or(String::new(), |sp| {
+            let text = self.src.text(sp);
+            let inner = text.trim().trim_start_matches('[').trim_end_matches(']');
+            inner.split_whitespace().collect::<Vec<_>>().join(" ")
+        })
     }
 
     fn declarations(&mut self, items: &[Item]) -> Result<(), ModelError> {
@@ -407,9 +412,10 @@ impl<'a> Lowering<'a> {
         }
         for item in items {
             if let Item::Coords(cs) = item {
-                for c in cs {
+                for (c, unit) in cs {
+                    let unit = self.unit_text(*unit);
                     self.b
-                        .try_coord(&c.text)
+                        .try_coord(&c.text, &unit)
                         .map_err(|i| self.place(i, c.sp, Some(c), None, &none))?;
                     self.declare(c);
                 }

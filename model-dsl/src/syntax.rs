@@ -171,7 +171,8 @@ pub(crate) enum Function {
 #[derive(Clone, Debug)]
 pub(crate) enum Item {
     Params(Vec<ParamAst>),
-    Coords(Vec<Name>),
+    /// Each coordinate with the span of its bracketed unit, if any.
+    Coords(Vec<(Name, Option<Sp>)>),
     Inputs(Vec<(Name, Name)>),
     Outputs(Vec<Name>),
     Disturbances(Vec<(Option<Name>, Name)>),
@@ -534,13 +535,7 @@ fn params(content: ParseStream) -> syn::Result<Vec<ParamAst>> {
         }
         c.parse::<Token![:]>()?;
         let default = expr(c, 0)?;
-        let mut unit = None;
-        if c.peek(syn::token::Bracket) {
-            let inner;
-            let brackets = bracketed!(inner in c);
-            inner.parse::<TokenStream>()?;
-            unit = Some(Sp::of(brackets.span.open()).to(Sp::of(brackets.span.close())));
-        }
+        let unit = bracketed_unit(c)?;
         let mut description = None;
         if c.peek(LitStr) {
             description = Some(c.parse::<LitStr>()?.value());
@@ -559,6 +554,31 @@ fn params(content: ParseStream) -> syn::Result<Vec<ParamAst>> {
             doc,
         })
     })
+}
+
+/// `name [unit]?` for every coordinate.
+fn coords(content: ParseStream) -> syn::Result<Vec<(Name, Option<Sp>)>> {
+    comma_list(content, |c, _| {
+        let name = parse_name(c, "a coordinate name")?;
+        let unit = bracketed_unit(c)?;
+        if !c.is_empty() && !c.peek(Token![,]) {
+            return Err(error(c, "a unit `[...]` or `,`"));
+        }
+        Ok((name, unit))
+    })
+}
+
+/// An optional `[unit]`, as the span of its brackets.
+fn bracketed_unit(c: ParseStream) -> syn::Result<Option<Sp>> {
+    if !c.peek(syn::token::Bracket) {
+        return Ok(None);
+    }
+    let inner;
+    let brackets = bracketed!(inner in c);
+    inner.parse::<TokenStream>()?;
+    Ok(Some(
+        Sp::of(brackets.span.open()).to(Sp::of(brackets.span.close())),
+    ))
 }
 
 fn names(content: ParseStream, what: &str) -> syn::Result<Vec<Name>> {
@@ -760,7 +780,7 @@ fn item(input: ParseStream) -> syn::Result<Item> {
             let c = &content;
             match word.as_str() {
                 "params" => Item::Params(params(c)?),
-                "coords" => Item::Coords(names(c, "a coordinate name")?),
+                "coords" => Item::Coords(coords(c)?),
                 "inputs" => Item::Inputs(inputs(c)?),
                 "outputs" => Item::Outputs(names(c, "a coordinate")?),
                 "disturbances" => Item::Disturbances(disturbances(c)?),

@@ -431,3 +431,21 @@ cart_pole.model:15:41: unknown name `thetta`; did you mean `theta`?
    |                                         ^^^^^^";
     assert_eq!(shown, expected);
 }
+
+#[test]
+fn coordinates_may_carry_units() {
+    let text = BASE.replacen("coords { x, theta }", "coords { x [m], theta [ rad ] }", 1);
+    let model = parse_model(&text, "cart_pole.model").unwrap();
+    let units: Vec<&str> = model.coords.iter().map(|c| c.unit.as_str()).collect();
+    assert_eq!(units, ["m", "rad"]);
+    let plain = parse_model(BASE, "cart_pole.model").unwrap();
+    assert!(plain.coords.iter().all(|c| c.unit.is_empty()));
+}
+
+#[test]
+fn a_coordinate_followed_by_junk() {
+    let e = error_of(&BASE.replacen("coords { x, theta }", "coords { x [m] theta }", 1));
+    let loc = e.location.as_ref().expect("located");
+    assert_eq!(loc.line, 9, "{e}");
+    assert!(e.message.contains("a unit `[...]` or `,`"), "{e}");
+}

@@ -29,6 +29,9 @@ pub struct ModelInfo {
     pub doc: &'static str,
     /// Generalized coordinates, in order.
     pub coordinates: &'static [&'static str],
+    /// Their units as the model file gives them (`coords { x [m] }`), empty where it gives
+    /// none; velocities are in these per second.
+    pub coordinate_units: &'static [&'static str],
     /// Inputs, in order.
     pub inputs: &'static [&'static str],
     /// Tracked outputs (indices into `coordinates`).

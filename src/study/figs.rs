@@ -44,16 +44,20 @@ pub fn pendulum_labels() -> Vec<(String, String)> {
 }
 
 /// Labels for any model's state `z = (xi, zeta)`: coordinate names, primed for velocities,
-/// with SI units left unnamed (model files give no coordinate units).
+/// with the units the model file gives (`coords { x [m] }`; "SI" where it gives none).
 pub fn generic_labels(info: &runtime::ModelInfo) -> Vec<(String, String)> {
     info.actuated
         .iter()
         .chain(info.unactuated)
         .flat_map(|&c| {
             let name = info.coordinates[c];
+            let unit = match info.coordinate_units.get(c).copied().unwrap_or("") {
+                "" => "SI",
+                u => u,
+            };
             [
-                (name.to_string(), "SI".to_string()),
-                (format!("{name}'"), "SI/s".to_string()),
+                (name.to_string(), unit.to_string()),
+                (format!("{name}'"), format!("{unit}/s")),
             ]
         })
         .collect()
