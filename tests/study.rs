@@ -309,6 +309,26 @@ fn a_broken_scenario_names_the_key_and_the_line() {
 }
 
 #[test]
+fn the_report_refuses_a_model_it_cannot_draw() {
+    let cart = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/cart_pole.toml");
+    let dir = temp_dir("report-cart");
+    let (ok, _, stderr) = upright(&[
+        "report",
+        "--out",
+        dir.to_str().unwrap(),
+        "--case1",
+        cart.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(!ok);
+    assert!(
+        stderr.contains("cart_pole") && stderr.contains("upright simulate"),
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
 fn lqr_prints_the_corrected_gain() {
     let (ok, stdout, stderr) = upright(&["lqr", "spherical_pendulum"]);
     assert!(ok, "{stderr}");

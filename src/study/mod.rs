@@ -87,6 +87,18 @@ pub enum StudyError {
     /// The animation could not be written.
     #[error("{0}")]
     Animation(#[from] AnimationError),
+    /// A scenario's model does not have the pendulum's structure the paper's figures assume.
+    #[error(
+        "{origin}: the Section 5 study draws the pendulum's figures (two tracked outputs, a two-coordinate tilt, a half length `L`), but model `{model}` {why}; run it with `upright simulate` or `upright sweep` instead"
+    )]
+    NotThePendulum {
+        /// The scenario file.
+        origin: String,
+        /// Its model.
+        model: String,
+        /// What is missing.
+        why: String,
+    },
     /// `upright sweep` was given a scenario without a `[sweep]` table.
     #[error(
         "{origin}: no [sweep] table; add one, e.g. `[sweep]` with `levels = {{ from = 0.05, to = 2.5, count = 30 }}` and `seeds = [0, 1, 2]`"
@@ -131,6 +143,32 @@ pub fn sweep_plan(setup: &Setup) -> Result<(Vec<f64>, Vec<u64>), StudyError> {
             origin: setup.scenario.origin().to_string(),
         })?;
     Ok((spec.levels.values(), spec.seeds.clone()))
+}
+
+/// The study's figures index the state as `(x, x', y, y', X, X', Y, Y')` and draw a beam of
+/// half length `L`: a scenario on another model gets an error here instead of a wrong picture.
+fn pendulum_shaped(scenario: &Scenario) -> Result<(), StudyError> {
+    let model = scenario.plant_model()?;
+    let info = model.info();
+    let why = if info.k() != 2 || info.n() != 4 {
+        Some(format!(
+            "has {} coordinates and {} inputs, not 4 and 2",
+            info.n(),
+            info.k()
+        ))
+    } else if model.parameter("L").is_err() {
+        Some("has no parameter `L`".to_string())
+    } else {
+        None
+    };
+    match why {
+        Some(why) => Err(StudyError::NotThePendulum {
+            origin: scenario.origin().to_string(),
+            model: info.name.to_string(),
+            why,
+        }),
+        None => Ok(()),
+    }
 }
 
 fn load(path: &Option<PathBuf>, shipped: (&str, &str)) -> Result<Scenario, StudyError> {
@@ -188,6 +226,10 @@ pub fn run(options: &StudyOptions) -> Result<Summary, StudyError> {
         load(&options.case2, CASE2)?,
         load(&options.sweep, SWEEP)?,
     ];
+
+    for scenario in &scenarios {
+        pendulum_shaped(scenario)?;
+    }
 
     progress.phase("stable inversion (Section 5.1)");
     let clock = Instant::now();
