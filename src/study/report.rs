@@ -37,6 +37,15 @@ pub fn write(
     write_file(&out.join("report.html"), &html)
 }
 
+/// Three decimals, with values that round to zero printed as `0.000` (not `-0.000`).
+fn fixed3(x: f64) -> String {
+    if x.abs() < 5e-4 {
+        "0.000".to_string()
+    } else {
+        format!("{x:.3}")
+    }
+}
+
 fn opt(x: Option<f64>, digits: usize) -> String {
     x.map_or("-".into(), |v| format!("{v:.digits$}"))
 }
@@ -91,13 +100,23 @@ fn markdown(s: &Summary, plates: &[Plate], setups: &[&Setup]) -> String {
     let _ = writeln!(w, "## Scenarios\n");
     let _ = writeln!(
         w,
-        "| scenario | model | trajectory | law(s) | Delta_i1 RMS (N s/m) | Delta_i2 RMS (N) | initial q | horizon (s) | RMS window (s) |\n|---|---|---|---|---|---|---|---|---|"
+        "| scenario | model | trajectory | runs | Delta_i1 RMS (N s/m) | Delta_i2 RMS (N) | initial q | horizon (s) | RMS window (s) |\n|---|---|---|---|---|---|---|---|---|"
     );
     for setup in setups {
         let sc = &setup.scenario;
+        let runs = match &sc.sweep {
+            Some(sweep) => format!(
+                "(42) at {} levels of Delta_i2 from {} to {} N, {} seed(s) each",
+                sweep.levels.count,
+                sweep.levels.from,
+                sweep.levels.to,
+                sweep.seeds.len()
+            ),
+            None => "(42) and (43)".to_string(),
+        };
         let _ = writeln!(
             w,
-            "| {} | {} | {} | (42), (43) | {} | {} | {:?} | {} to {} | {} to {} |",
+            "| {} | {} | {} | {runs} | {} | {} | {:?} | {} to {} | {} to {} |",
             sc.name,
             sc.model,
             sc.trajectory.kind_name(),
@@ -135,10 +154,10 @@ fn markdown(s: &Summary, plates: &[Plate], setups: &[&Setup]) -> String {
     );
     let _ = writeln!(w, "| row | K (ours) | K (ERRATA item 4) |\n|---|---|---|");
     for (i, row) in g.k.iter().enumerate() {
-        let ours: Vec<String> = row.iter().map(|x| format!("{x:.3}")).collect();
+        let ours: Vec<String> = row.iter().map(|&x| fixed3(x)).collect();
         let errata: Vec<String> = ERRATA_GAIN
             .get(i)
-            .map(|r| r.iter().map(|x| format!("{x:.3}")).collect())
+            .map(|r| r.iter().map(|&x| fixed3(x)).collect())
             .unwrap_or_default();
         let _ = writeln!(
             w,
@@ -210,13 +229,13 @@ fn markdown(s: &Summary, plates: &[Plate], setups: &[&Setup]) -> String {
     );
     row(
         w,
-        "r_v, componentwise sqrt(sum_i sup|v_ff,i|^2) (m/s^2)",
+        "r_v, componentwise: sqrt(sum_i (sup_t abs(v_ff,i))^2) (m/s^2)",
         format!("{:.4}", s.r_v.componentwise),
         "1.12",
     );
     row(
         w,
-        "r_v, sup_t |v_ff(t)| (m/s^2)",
+        "r_v, sup_t of the norm of v_ff(t) (m/s^2)",
         format!("{:.4}", s.r_v.sup_norm),
         "- (ERRATA 10: 1.0)",
     );
