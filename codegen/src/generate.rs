@@ -330,6 +330,7 @@ fn info_tokens(eq: &Equations, source: &str) -> TokenStream {
     let coords = m.coords.iter().map(|c| c.name.as_str());
     let coordinate_units = m.coords.iter().map(|c| c.unit.as_str());
     let inputs = m.inputs.iter().map(|c| c.name.as_str());
+    let input_units = m.inputs.iter().map(|c| c.unit.as_str());
     let outputs = m.outputs.iter().map(|&i| Literal::usize_unsuffixed(i));
     let actuated = eq.actuated.iter().map(|&i| Literal::usize_unsuffixed(i));
     let unactuated = eq.unactuated.iter().map(|&i| Literal::usize_unsuffixed(i));
@@ -348,6 +349,7 @@ fn info_tokens(eq: &Equations, source: &str) -> TokenStream {
             coordinates: &[#(#coords),*],
             coordinate_units: &[#(#coordinate_units),*],
             inputs: &[#(#inputs),*],
+            input_units: &[#(#input_units),*],
             outputs: &[#(#outputs),*],
             actuated: &[#(#actuated),*],
             unactuated: &[#(#unactuated),*],

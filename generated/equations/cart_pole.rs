@@ -86,6 +86,7 @@ pub mod cart_pole {
         coordinates: &["x", "theta"],
         coordinate_units: &["m", "rad"],
         inputs: &["F"],
+        input_units: &["N"],
         outputs: &[0],
         actuated: &[0],
         unactuated: &[1],

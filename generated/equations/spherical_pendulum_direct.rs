@@ -92,6 +92,7 @@ pub mod spherical_pendulum_direct {
         coordinates: &["x", "y", "X", "Y"],
         coordinate_units: &["m", "m", "m", "m"],
         inputs: &["Fx", "Fy"],
+        input_units: &["N", "N"],
         outputs: &[0, 1],
         actuated: &[0, 1],
         unactuated: &[2, 3],

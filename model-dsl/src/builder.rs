@@ -250,7 +250,17 @@ impl ModelBuilder {
 
     /// Declares a control input acting as a generalized force on the coordinate `coord`.
     pub fn input(&mut self, name: &str, coord: &str) -> Result<Symbol, ModelError> {
-        Ok(self.try_input(name, coord)?)
+        Ok(self.try_input(name, coord, "")?)
+    }
+
+    /// [`input`](Self::input) with the input's unit (e.g. `"N"`), for labels.
+    pub fn input_with_unit(
+        &mut self,
+        name: &str,
+        coord: &str,
+        unit: &str,
+    ) -> Result<Symbol, ModelError> {
+        Ok(self.try_input(name, coord, unit)?)
     }
 
     /// Makes the coordinate `coord` the next tracked output.
@@ -484,7 +494,12 @@ impl ModelBuilder {
         Ok(symbol)
     }
 
-    pub(crate) fn try_input(&mut self, name: &str, coord: &str) -> Result<Symbol, Issue> {
+    pub(crate) fn try_input(
+        &mut self,
+        name: &str,
+        coord: &str,
+        unit: &str,
+    ) -> Result<Symbol, Issue> {
         self.check_name(name)?;
         let coordinate = self.target(coord, &format!("input `{name}` must act on a coordinate"))?;
         if let Some(other) = self.inputs.iter().find(|i| i.coordinate == coordinate) {
@@ -502,6 +517,7 @@ impl ModelBuilder {
             symbol,
             name: name.to_string(),
             coordinate,
+            unit: unit.to_string(),
         });
         Ok(symbol)
     }

@@ -9,7 +9,7 @@
 //! model name {
 //!     params { m: 0.35 [kg] "mass of the beam", L: 0.3 [m], g: 9.8 [m / s^2] "gravity" }
 //!     coords { x [m], y [m], X, Y }     // q, in this order; units optional (labels)
-//!     inputs { Fx -> x, Fy -> y }       // each input is a generalized force on one coordinate
+//!     inputs { Fx [N] -> x, Fy -> y }   // each input is a generalized force on one coordinate
 //!     outputs { x, y }                  // tracked outputs: coordinates
 //!     let h = sqrt(L^2 - X^2 - Y^2);    // a definition; may use only what comes before it
 //!     domain { h > 0 }                  // where the model is valid (`a > b`, `a < b`)

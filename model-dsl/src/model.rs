@@ -51,6 +51,8 @@ pub struct Input {
     pub name: String,
     /// Index into [`Model::coords`] of the coordinate it drives.
     pub coordinate: usize,
+    /// Its unit as written (`inputs { F [N] -> x }`), or empty; for labels only.
+    pub unit: String,
 }
 
 /// A disturbance channel that enters one coordinate's equation as a generalized force (v_f of (19)).

@@ -423,9 +423,10 @@ impl<'a> Lowering<'a> {
         }
         for item in items {
             if let Item::Inputs(is) = item {
-                for (name, target) in is {
+                for (name, unit, target) in is {
+                    let unit = self.unit_text(*unit);
                     self.b
-                        .try_input(&name.text, &target.text)
+                        .try_input(&name.text, &target.text, &unit)
                         .map_err(|i| self.place(i, name.sp, Some(name), Some(target), &none))?;
                     self.declare(name);
                 }

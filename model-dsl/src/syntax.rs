@@ -173,7 +173,8 @@ pub(crate) enum Item {
     Params(Vec<ParamAst>),
     /// Each coordinate with the span of its bracketed unit, if any.
     Coords(Vec<(Name, Option<Sp>)>),
-    Inputs(Vec<(Name, Name)>),
+    /// Each input, its unit's span if any, and the coordinate it drives.
+    Inputs(Vec<(Name, Option<Sp>, Name)>),
     Outputs(Vec<Name>),
     Disturbances(Vec<(Option<Name>, Name)>),
     Let {
@@ -585,9 +586,10 @@ fn names(content: ParseStream, what: &str) -> syn::Result<Vec<Name>> {
     comma_list(content, |c, _| parse_name(c, what))
 }
 
-fn inputs(content: ParseStream) -> syn::Result<Vec<(Name, Name)>> {
+fn inputs(content: ParseStream) -> syn::Result<Vec<(Name, Option<Sp>, Name)>> {
     comma_list(content, |c, _| {
         let name = parse_name(c, "an input name")?;
+        let unit = bracketed_unit(c)?;
         if !c.peek(Token![->]) {
             if c.is_empty() || c.peek(Token![,]) {
                 return Err(syn::Error::new(
@@ -605,7 +607,7 @@ fn inputs(content: ParseStream) -> syn::Result<Vec<(Name, Name)>> {
         }
         c.parse::<Token![->]>()?;
         let target = parse_name(c, "a coordinate")?;
-        Ok((name, target))
+        Ok((name, unit, target))
     })
 }
 

@@ -433,13 +433,17 @@ cart_pole.model:15:41: unknown name `thetta`; did you mean `theta`?
 }
 
 #[test]
-fn coordinates_may_carry_units() {
+fn coordinates_and_inputs_may_carry_units() {
     let text = BASE.replacen("coords { x, theta }", "coords { x [m], theta [ rad ] }", 1);
     let model = parse_model(&text, "cart_pole.model").unwrap();
     let units: Vec<&str> = model.coords.iter().map(|c| c.unit.as_str()).collect();
     assert_eq!(units, ["m", "rad"]);
     let plain = parse_model(BASE, "cart_pole.model").unwrap();
     assert!(plain.coords.iter().all(|c| c.unit.is_empty()));
+    let text = BASE.replacen("inputs { F -> x }", "inputs { F [N] -> x }", 1);
+    let model = parse_model(&text, "cart_pole.model").unwrap();
+    assert_eq!(model.inputs[0].unit, "N");
+    assert_eq!(plain.inputs[0].unit, "");
 }
 
 #[test]

@@ -34,6 +34,9 @@ pub struct ModelInfo {
     pub coordinate_units: &'static [&'static str],
     /// Inputs, in order.
     pub inputs: &'static [&'static str],
+    /// Their units as the model file gives them (`inputs { F [N] -> x }`), empty where it
+    /// gives none.
+    pub input_units: &'static [&'static str],
     /// Tracked outputs (indices into `coordinates`).
     pub outputs: &'static [usize],
     /// Actuated coordinates, in input order (input j drives `actuated[j]`).

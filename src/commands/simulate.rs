@@ -52,12 +52,8 @@ pub fn prepare(
 }
 
 /// The run as a table: time, state, desired state, inputs and exogenous forces.
-pub fn run_table(
-    run: &Tracked,
-    labels: &[(String, String)],
-    inputs: &[&str],
-    coordinates: &[&str],
-) -> Table {
+pub fn run_table(run: &Tracked, labels: &[(String, String)], info: &runtime::ModelInfo) -> Table {
+    let (inputs, input_units, coordinates) = (info.inputs, info.input_units, info.coordinates);
     let mut table = Table::new().col("t (s)", run.t.clone());
     for (j, (name, unit)) in labels.iter().enumerate() {
         table = table.col(&format!("{name} ({unit})"), run.state(j));
@@ -66,7 +62,11 @@ pub fn run_table(
         table = table.col(&format!("{name}_d ({unit})"), run.desired(j));
     }
     for (i, name) in inputs.iter().enumerate() {
-        table = table.col(&format!("{name} (SI)"), run.input(i));
+        let unit = match input_units.get(i).copied().unwrap_or("") {
+            "" => "SI",
+            u => u,
+        };
+        table = table.col(&format!("{name} ({unit})"), run.input(i));
     }
     for (i, name) in coordinates.iter().enumerate() {
         table = table.col(&format!("v_f {name} (SI)"), run.exogenous(i));
@@ -91,7 +91,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     let tracked = Tracked::new(name, setup.plant.as_ref(), run, &inversion)?;
     let info = setup.plant.info();
     let labels = generic_labels(info);
-    let csv = run_table(&tracked, &labels, info.inputs, info.coordinates)
+    let csv = run_table(&tracked, &labels, info)
         .write(&out, "run")
         .map_err(StudyError::from)?;
     let plate = states(
