@@ -118,6 +118,12 @@ pub struct Controller {
     pub gain: DMatrix<f64>,
     /// The law applied.
     pub law: Law,
+    // The gain row-major and the coordinate behind each entry of `z` (actuated, then
+    // unactuated), fixed at construction: the law runs in every RHS evaluation, where
+    // nalgebra's checked indexing and re-deriving the order from `ModelInfo` cost more than the
+    // arithmetic.
+    gain_rows: Vec<f64>,
+    order: Vec<usize>,
     // Scratch space, so that an evaluation allocates nothing.
     zd: DVector<f64>,
     z: DVector<f64>,
@@ -143,9 +149,21 @@ impl Controller {
                 got: gain.len(),
             });
         }
+        let gain_rows = (0..k)
+            .flat_map(|r| (0..n).map(move |c| (r, c)))
+            .map(|(r, c)| gain[(r, c)])
+            .collect();
+        let order = info
+            .actuated
+            .iter()
+            .chain(info.unactuated)
+            .copied()
+            .collect();
         Ok(Controller {
             design,
             gain,
+            gain_rows,
+            order,
             law,
             zd: DVector::zeros(n),
             z: DVector::zeros(n),
@@ -168,18 +186,23 @@ impl Controller {
         reference: &dyn Reference,
         v: &mut [f64],
     ) -> Result<(), EvalError> {
-        let k = self.design.info().k();
-        state_from(self.design.as_ref(), q, qd, self.z.as_mut_slice());
+        let k = self.gain_rows.len() / self.zd.len();
+        let z = self.z.as_mut_slice();
+        for (pair, &i) in z.chunks_exact_mut(2).zip(&self.order) {
+            pair[0] = q[i];
+            pair[1] = qd[i];
+        }
         reference.desired(t, self.zd.as_mut_slice(), v)?;
         if self.law == Law::FeedbackOnly {
             // (43): no feedforward, and the internal states' references are zero.
             v.fill(0.0);
             self.zd.as_mut_slice()[2 * k..].fill(0.0);
         }
-        for (r, vr) in v.iter_mut().enumerate().take(k) {
+        let (zd, z) = (self.zd.as_slice(), self.z.as_slice());
+        for (vr, row) in v.iter_mut().zip(self.gain_rows.chunks_exact(zd.len())) {
             let mut acc = 0.0;
-            for c in 0..self.zd.len() {
-                acc += self.gain[(r, c)] * (self.zd[c] - self.z[c]);
+            for ((g, a), b) in row.iter().zip(zd).zip(z) {
+                acc += g * (a - b);
             }
             *vr += acc;
         }

@@ -299,9 +299,10 @@ impl Grid {
         let g00 = (6.0 * u2 - 6.0 * u) / h;
         let g10 = 3.0 * u2 - 4.0 * u + 1.0;
         let g11 = 3.0 * u2 - 2.0 * u;
-        for i in 0..z.len() {
-            z[i] = h00 * y0[i] + h10 * d0[i] + h01 * y1[i] + h11 * d1[i];
-            zd[i] = g00 * (y0[i] - y1[i]) + g10 * d0[i] + g11 * d1[i];
+        let rows = y0.iter().zip(y1).zip(d0.iter().zip(d1));
+        for ((zi, zdi), ((a, b), (da, db))) in z.iter_mut().zip(zd.iter_mut()).zip(rows) {
+            *zi = h00 * a + h10 * da + h01 * b + h11 * db;
+            *zdi = g00 * (a - b) + g10 * da + g11 * db;
         }
     }
 

@@ -421,7 +421,18 @@ impl Piece {
             } => {
                 let s = (t - origin) / unit;
                 let mut th = [0.0; MAX_ORDER + 1];
-                poly_derivs(phase, s, 1.0 / unit, order, &mut th);
+                if let [p0, rest @ ..] = phase.as_slice()
+                    && rest.len() <= 1
+                {
+                    // Constant angular speed (every shape here): the general polynomial
+                    // derivatives cost more than the harmonic itself in a closed loop, which
+                    // evaluates the reference in every RHS call.
+                    let p1 = rest.first().copied().unwrap_or(0.0);
+                    th[0] = p0 + p1 * s;
+                    th[1] = p1 * (1.0 / unit);
+                } else {
+                    poly_derivs(phase, s, 1.0 / unit, order, &mut th);
+                }
                 let (sn, cs) = th[0].sin_cos();
                 for i in 0..m {
                     harmonic_derivs(center[i], cos[i], sin[i], cs, sn, &th, order, m, i, out);
