@@ -1,5 +1,5 @@
 //! The default job (`upright report`) end to end: three inversions, four 70 s closed-loop
-//! runs, the 90-run robustness sweep, ten figures as SVG and PNG, the animation and the report.
+//! runs, the 150-run robustness sweep, ten figures as SVG and PNG, the animation and the report.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use upright::progress::Progress;

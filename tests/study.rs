@@ -34,7 +34,7 @@ fn short(dir: &Path, shipped: &str, stem: &str) -> PathBuf {
         .replace("t_end = 70.0", "t_end = 6.0")
         .replace("t_end = 50.0", "t_end = 6.0")
         .replace("window = [5.0, 50.0]", "window = [1.0, 6.0]")
-        .replace("count = 30", "count = 3")
+        .replace("count = 50", "count = 3")
         .replace("seeds = [0, 1, 2]", "seeds = [0]");
     assert!(text.contains("t_end = 6.0"), "{shipped} changed shape");
     let path = dir.join(format!("{stem}.toml"));
@@ -250,7 +250,7 @@ fn sweep_marks_falls_as_data() {
             .replace("t_end = 70.0", "t_end = 8.0")
             .replace("window = [5.0, 50.0]", "window = [1.0, 8.0]")
             .replace(
-                "levels = { from = 0.05, to = 2.5, count = 30 }",
+                "levels = { from = 0.05, to = 2.5, count = 50 }",
                 "levels = { from = 0.05, to = 40.0, count = 2 }",
             )
             .replace("seeds = [0, 1, 2]", "seeds = [0]");

@@ -245,9 +245,16 @@ fn sweep_levels_are_linear_and_inclusive() {
     let s = shipped("sweep");
     let sweep = s.sweep.as_ref().expect("[sweep]");
     let levels = sweep.levels.values();
-    assert_eq!(levels.len(), 30);
+    // At least the 30 levels Figure 12 needs, from 0.05 to 2.5 N, evenly spaced.
+    assert!(levels.len() >= 30, "{} levels", levels.len());
     assert_eq!(levels[0], 0.05);
-    assert!((levels[29] - 2.5).abs() < 1e-15);
+    assert!((levels[levels.len() - 1] - 2.5).abs() < 1e-15);
+    let step = levels[1] - levels[0];
+    assert!(
+        levels
+            .windows(2)
+            .all(|w| (w[1] - w[0] - step).abs() < 1e-12)
+    );
     assert_eq!(sweep.seeds, [0, 1, 2]);
     let setup = s.build().unwrap();
     let d = setup.disturbances_with(levels[3], 2).unwrap();
