@@ -6,7 +6,7 @@ use std::process::Command;
 
 use runtime::control::Law;
 use upright::scenario::Scenario;
-use upright::study::tracked::Tracked;
+use upright::study::tracked::{Tracked, law_name};
 
 fn upright(args: &[&str]) -> (bool, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_upright"))
@@ -69,11 +69,7 @@ fn library_run(path: &Path, law: Law) -> (Tracked, (f64, f64)) {
     let run = setup
         .simulate(&inversion, law, &setup.disturbances)
         .unwrap();
-    let name = match law {
-        Law::Tracking => "tracking (42)",
-        Law::FeedbackOnly => "feedback only (43)",
-    };
-    let tracked = Tracked::new(name, setup.plant.as_ref(), run, &inversion).unwrap();
+    let tracked = Tracked::new(law_name(law), setup.plant.as_ref(), run, &inversion).unwrap();
     (tracked, setup.window)
 }
 

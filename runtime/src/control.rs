@@ -8,7 +8,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::model::{EvalError, MechanicalModel};
+use crate::model::{EvalError, MechanicalModel, ModelInfo};
 
 /// The desired state and feedforward input along a trajectory: what the controller tracks.
 pub trait Reference {
@@ -40,11 +40,15 @@ impl Reference for Rest {
     }
 }
 
+/// The coordinate behind each pair `(q_i, q_i')` of `z = (xi, zeta)`: the actuated ones in
+/// input order, then the unactuated ones.
+pub fn state_order(info: &ModelInfo) -> impl Iterator<Item = usize> + '_ {
+    info.actuated.iter().chain(info.unactuated).copied()
+}
+
 /// `z = (xi, zeta)` from the generalized coordinates and velocities.
 pub fn state_from(model: &dyn MechanicalModel, q: &[f64], qd: &[f64], z: &mut [f64]) {
-    let info = model.info();
-    let order = info.actuated.iter().chain(info.unactuated);
-    for (j, &i) in order.enumerate() {
+    for (j, i) in state_order(model.info()).enumerate() {
         z[2 * j] = q[i];
         z[2 * j + 1] = qd[i];
     }
@@ -52,9 +56,7 @@ pub fn state_from(model: &dyn MechanicalModel, q: &[f64], qd: &[f64], z: &mut [f
 
 /// `(q, q')` from `z = (xi, zeta)`; the inverse of [`state_from`].
 pub fn coordinates_from(model: &dyn MechanicalModel, z: &[f64], q: &mut [f64], qd: &mut [f64]) {
-    let info = model.info();
-    let order = info.actuated.iter().chain(info.unactuated);
-    for (j, &i) in order.enumerate() {
+    for (j, i) in state_order(model.info()).enumerate() {
         q[i] = z[2 * j];
         qd[i] = z[2 * j + 1];
     }
@@ -113,9 +115,7 @@ pub enum Law {
 /// whose partial feedback linearization (23) the commanded accelerations become inputs.
 pub struct Controller {
     design: Box<dyn MechanicalModel>,
-    /// The gain `kappa` of (41) (k x 2n), applied as `v_fb = kappa (z_d - z)` (ERRATA item 4:
-    /// the LQR gain for `v = -K z`, all of whose nonzero entries are negative for the pendulum).
-    pub gain: DMatrix<f64>,
+    gain: DMatrix<f64>,
     /// The law applied.
     pub law: Law,
     // The gain row-major and the coordinate behind each entry of `z` (actuated, then
@@ -153,12 +153,7 @@ impl Controller {
             .flat_map(|r| (0..n).map(move |c| (r, c)))
             .map(|(r, c)| gain[(r, c)])
             .collect();
-        let order = info
-            .actuated
-            .iter()
-            .chain(info.unactuated)
-            .copied()
-            .collect();
+        let order = state_order(info).collect();
         Ok(Controller {
             design,
             gain,
@@ -170,6 +165,13 @@ impl Controller {
             v: vec![0.0; k],
             no_disturbance: vec![0.0; dof],
         })
+    }
+
+    /// The gain `kappa` of (41) (k x 2n), applied as `v_fb = kappa (z_d - z)` (ERRATA item 4:
+    /// the LQR gain for `v = -K z`, all of whose nonzero entries are negative for the pendulum).
+    /// Fixed at construction (the evaluation uses a row-major copy).
+    pub fn gain(&self) -> &DMatrix<f64> {
+        &self.gain
     }
 
     /// The design model.

@@ -3,10 +3,9 @@
 
 use std::path::PathBuf;
 
-use runtime::trajectory::Side;
 use serde_json::json;
 use upright::study::StudyError;
-use upright::study::figs::generic_labels;
+use upright::study::figs::{self, generic_labels};
 use upright::table::Table;
 
 use super::CliError;
@@ -36,42 +35,30 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     let (out, setup, inversion) = prepare(&args.scenario, &args.out)?;
     let scenario = &setup.scenario;
     let (t0, t1) = inversion.window();
-    let steps = ((t1 - t0) / args.dt).ceil().max(1.0) as usize;
-    let t: Vec<f64> = (0..=steps)
-        .map(|i| t0 + (t1 - t0) * i as f64 / steps as f64)
-        .collect();
-    let (dim, k) = (inversion.state_dim(), inversion.input_dim());
-    let mut cols = vec![Vec::with_capacity(t.len()); dim + 2 * k];
-    let (mut z, mut v, mut u) = (vec![0.0; dim], vec![0.0; k], vec![0.0; k]);
-    for &s in &t {
-        let at = |e| CliError::Usage(format!("inversion at t = {s}: {e}"));
-        inversion
-            .desired_into(s, Side::After, &mut z, &mut v)
-            .map_err(at)?;
-        inversion
-            .feedforward_input(setup.design.as_ref(), s, Side::After, &mut u)
-            .map_err(at)?;
-        for (c, x) in z.iter().chain(&v).chain(&u).enumerate() {
-            cols[c].push(*x);
-        }
-    }
+    let t = figs::times(t0, t1, args.dt);
+    let cols = figs::inversion_columns(&inversion, setup.design.as_ref(), &t)?;
     let info = setup.design.info();
+    let labels = generic_labels(info);
     let mut table = Table::new().col("t (s)", t);
     let mut cols = cols.into_iter();
-    for (name, unit) in generic_labels(info) {
+    for (name, unit) in &labels {
         table = table.col(
             &format!("{name}_d ({unit})"),
             cols.next().unwrap_or_default(),
         );
     }
-    for &a in info.actuated {
+    for a in 0..info.k() {
+        let (name, unit) = &labels[2 * a];
         table = table.col(
-            &format!("v_ff {} (SI/s^2)", info.coordinates[a]),
+            &format!("v_ff {name} ({unit}/s^2)"),
             cols.next().unwrap_or_default(),
         );
     }
-    for name in info.inputs {
-        table = table.col(&format!("{name}_ff (SI)"), cols.next().unwrap_or_default());
+    for (i, name) in info.inputs.iter().enumerate() {
+        table = table.col(
+            &format!("{name}_ff ({})", figs::input_unit(info, i)),
+            cols.next().unwrap_or_default(),
+        );
     }
     let csv = table.write(&out, "inversion").map_err(StudyError::from)?;
     let r = inversion.report();

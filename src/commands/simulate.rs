@@ -8,8 +8,8 @@ use runtime::inversion::Inversion;
 use serde_json::json;
 use upright::figures::render;
 use upright::scenario::{Scenario, Setup};
-use upright::study::figs::{generic_labels, states};
-use upright::study::tracked::Tracked;
+use upright::study::figs::{generic_labels, input_unit, states};
+use upright::study::tracked::{Tracked, law_name};
 use upright::study::{StudyError, create_dir, write_file};
 use upright::table::Table;
 
@@ -53,7 +53,6 @@ pub fn prepare(
 
 /// The run as a table: time, state, desired state, inputs and exogenous forces.
 pub fn run_table(run: &Tracked, labels: &[(String, String)], info: &runtime::ModelInfo) -> Table {
-    let (inputs, input_units, coordinates) = (info.inputs, info.input_units, info.coordinates);
     let mut table = Table::new().col("t (s)", run.t.clone());
     for (j, (name, unit)) in labels.iter().enumerate() {
         table = table.col(&format!("{name} ({unit})"), run.state(j));
@@ -61,14 +60,11 @@ pub fn run_table(run: &Tracked, labels: &[(String, String)], info: &runtime::Mod
     for (j, (name, unit)) in labels.iter().enumerate() {
         table = table.col(&format!("{name}_d ({unit})"), run.desired(j));
     }
-    for (i, name) in inputs.iter().enumerate() {
-        let unit = match input_units.get(i).copied().unwrap_or("") {
-            "" => "SI",
-            u => u,
-        };
+    for (i, name) in info.inputs.iter().enumerate() {
+        let unit = input_unit(info, i);
         table = table.col(&format!("{name} ({unit})"), run.input(i));
     }
-    for (i, name) in coordinates.iter().enumerate() {
+    for (i, name) in info.coordinates.iter().enumerate() {
         table = table.col(&format!("v_f {name} (SI)"), run.exogenous(i));
     }
     table
@@ -84,10 +80,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         None => setup.scenario.controller.law,
     };
     let run = setup.simulate(&inversion, law, &setup.disturbances)?;
-    let name = match law {
-        Law::Tracking => "tracking (42)",
-        Law::FeedbackOnly => "feedback only (43)",
-    };
+    let name = law_name(law);
     let tracked = Tracked::new(name, setup.plant.as_ref(), run, &inversion)?;
     let info = setup.plant.info();
     let labels = generic_labels(info);

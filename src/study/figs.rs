@@ -22,27 +22,6 @@ pub struct Plate {
     pub table: Table,
 }
 
-/// The state components of the pendulum in the controller's order `z = (x, x', y, y', X, X', Y,
-/// Y')`, with units, for labels.
-pub const STATE: [(&str, &str); 8] = [
-    ("x", "m"),
-    ("x'", "m/s"),
-    ("y", "m"),
-    ("y'", "m/s"),
-    ("X", "m"),
-    ("X'", "m/s"),
-    ("Y", "m"),
-    ("Y'", "m/s"),
-];
-
-/// [`STATE`] as owned labels, for [`states`].
-pub fn pendulum_labels() -> Vec<(String, String)> {
-    STATE
-        .iter()
-        .map(|(n, u)| (n.to_string(), u.to_string()))
-        .collect()
-}
-
 /// Labels for any model's state `z = (xi, zeta)`: coordinate names, primed for velocities,
 /// with the units the model file gives (`coords { x [m] }`; "SI" where it gives none).
 pub fn generic_labels(info: &runtime::ModelInfo) -> Vec<(String, String)> {
@@ -95,9 +74,9 @@ fn panel(title: &str, x: &str, y: &str, series: Vec<Series>) -> Panel {
     }
 }
 
-/// Times from `t0` to `t1` with spacing `dt`.
-fn times(t0: f64, t1: f64, dt: f64) -> Vec<f64> {
-    let n = ((t1 - t0) / dt).round() as usize;
+/// Times from `t0` to `t1` with spacing (close to) `dt`, both ends included.
+pub fn times(t0: f64, t1: f64, dt: f64) -> Vec<f64> {
+    let n = (((t1 - t0) / dt).round() as usize).max(1);
     (0..=n)
         .map(|i| t0 + (t1 - t0) * i as f64 / n as f64)
         .collect()
@@ -151,16 +130,19 @@ pub fn fig03(inversion: &Inversion, t_end: f64) -> Result<Plate, StudyError> {
     })
 }
 
-/// Figure 4: the feedforward `v_ff`, the input `u_ff = H11^-1 (v_ff - H12)` it takes, and the
-/// internal dynamics `zeta_d` from the inversion (34), with the pre-actuation before `t = 0`.
-pub fn fig04(inversion: &Inversion, design: &dyn MechanicalModel) -> Result<Plate, StudyError> {
-    let (t0, t1) = inversion.window();
-    let t = times(t0, t1, 0.01);
+/// The inversion sampled at `t`: columns `z_d` (`2n`), then `v_ff` (`k`), then
+/// `u_ff = H11^-1 (v_ff - H12)` of `design` (`k`), one entry per time. Figure 4 and
+/// `upright invert` both show these.
+pub fn inversion_columns(
+    inversion: &Inversion,
+    design: &dyn MechanicalModel,
+    t: &[f64],
+) -> Result<Vec<Vec<f64>>, StudyError> {
     let dim = inversion.state_dim();
     let k = inversion.input_dim();
     let (mut z, mut v, mut u) = (vec![0.0; dim], vec![0.0; k], vec![0.0; k]);
     let mut cols = vec![Vec::with_capacity(t.len()); dim + 2 * k];
-    for &s in &t {
+    for &s in t {
         let fail = |e: runtime::inversion::InversionError| {
             StudyError::Numerics(format!("inversion at t = {s}: {e}"))
         };
@@ -174,17 +156,40 @@ pub fn fig04(inversion: &Inversion, design: &dyn MechanicalModel) -> Result<Plat
             cols[c].push(*x);
         }
     }
-    let inputs = design.info().inputs;
+    Ok(cols)
+}
+
+/// A model's input unit, "SI" where the model file gives none.
+pub fn input_unit(info: &runtime::ModelInfo, i: usize) -> &'static str {
+    match info.input_units.get(i).copied().unwrap_or("") {
+        "" => "SI",
+        u => u,
+    }
+}
+
+/// Figure 4: the feedforward `v_ff`, the input `u_ff = H11^-1 (v_ff - H12)` it takes, and the
+/// internal dynamics `zeta_d` from the inversion (34), with the pre-actuation before `t = 0`.
+pub fn fig04(inversion: &Inversion, design: &dyn MechanicalModel) -> Result<Plate, StudyError> {
+    let (t0, t1) = inversion.window();
+    let t = times(t0, t1, 0.01);
+    let dim = inversion.state_dim();
+    let k = inversion.input_dim();
+    let cols = inversion_columns(inversion, design, &t)?;
+    let info = design.info();
+    let labels = generic_labels(info);
     let mut table = Table::new().col("t (s)", t.clone());
     let mut ff = Vec::new();
     let mut force = Vec::new();
     for a in 0..k {
-        let out = STATE.get(2 * a).map_or("y", |s| s.0);
+        let (out, unit) = &labels[2 * a];
         let vname = format!("v_ff,{out}");
-        table = table.col(&format!("{vname} (m/s^2)"), cols[dim + a].clone());
+        table = table.col(&format!("{vname} ({unit}/s^2)"), cols[dim + a].clone());
         ff.push(series(&vname, &t, cols[dim + a].clone(), Style::Solid, a));
-        let uname = format!("{}_ff", inputs.get(a).copied().unwrap_or("u"));
-        table = table.col(&format!("{uname} (N)"), cols[dim + k + a].clone());
+        let uname = format!("{}_ff", info.inputs.get(a).copied().unwrap_or("u"));
+        table = table.col(
+            &format!("{uname} ({})", input_unit(info, a)),
+            cols[dim + k + a].clone(),
+        );
         force.push(series(
             &uname,
             &t,
@@ -196,7 +201,7 @@ pub fn fig04(inversion: &Inversion, design: &dyn MechanicalModel) -> Result<Plat
     let mut positions = Vec::new();
     let mut velocities = Vec::new();
     for (j, values) in cols.iter().enumerate().take(dim).skip(2 * k) {
-        let (name, unit) = STATE.get(j).copied().unwrap_or(("zeta", ""));
+        let (name, unit) = &labels[j];
         let label = format!("{name}_d");
         table = table.col(&format!("{label} ({unit})"), values.clone());
         let s = series(&label, &t, values.clone(), Style::Solid, (j - 2 * k) / 2);
@@ -349,7 +354,7 @@ pub fn states(run: &Tracked, labels: &[(String, String)], stem: &str, title: &st
 
 /// Figures 8 and 11: the transients after `t = 0` and after the kink at `16 pi`, positions
 /// against their references.
-pub fn transients(run: &Tracked, stem: &str, title: &str) -> Plate {
+pub fn transients(run: &Tracked, labels: &[(String, String)], stem: &str, title: &str) -> Plate {
     let mut panels = Vec::new();
     let mut table = Table::new();
     for (w, &(from, to, label)) in [
@@ -374,7 +379,7 @@ pub fn transients(run: &Tracked, stem: &str, title: &str) -> Plate {
                 if j >= run.dim {
                     continue;
                 }
-                let (name, unit) = STATE[j];
+                let (name, unit) = (labels[j].0.as_str(), labels[j].1.as_str());
                 let z: Vec<f64> = range.iter().map(|&i| run.z[i * run.dim + j]).collect();
                 let zd: Vec<f64> = range.iter().map(|&i| run.z_d[i * run.dim + j]).collect();
                 table = table

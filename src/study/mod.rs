@@ -24,7 +24,7 @@ use crate::progress::Progress;
 use crate::scenario::{Scenario, ScenarioError, Setup};
 use crate::table::TableError;
 use summary::{CaseSummary, Summary, Timings};
-use tracked::Tracked;
+use tracked::{Tracked, law_name};
 
 /// The paper's Case 1 (Section 5.2), as shipped.
 pub const CASE1: (&str, &str) = (
@@ -191,21 +191,11 @@ pub struct Case {
 }
 
 fn case(setup: Setup, inversion: Inversion) -> Result<Case, StudyError> {
-    let runs: Vec<Result<Tracked, StudyError>> = [Law::Tracking, Law::FeedbackOnly]
-        .par_iter()
-        .map(|&law| {
-            let run = setup.simulate(&inversion, law, &setup.disturbances)?;
-            let name = match law {
-                Law::Tracking => "tracking (42)",
-                Law::FeedbackOnly => "feedback only (43)",
-            };
-            Tracked::new(name, setup.plant.as_ref(), run, &inversion)
-        })
-        .collect();
-    let mut runs = runs.into_iter();
-    let (Some(tracking), Some(feedback)) = (runs.next(), runs.next()) else {
-        return Err(StudyError::Numerics("a case lost a run".into()));
+    let one = |law: Law| -> Result<Tracked, StudyError> {
+        let run = setup.simulate(&inversion, law, &setup.disturbances)?;
+        Tracked::new(law_name(law), setup.plant.as_ref(), run, &inversion)
     };
+    let (tracking, feedback) = rayon::join(|| one(Law::Tracking), || one(Law::FeedbackOnly));
     Ok(Case {
         tracking: tracking?,
         feedback: feedback?,
@@ -233,29 +223,17 @@ pub fn run(options: &StudyOptions) -> Result<Summary, StudyError> {
 
     progress.phase("stable inversion (Section 5.1)");
     let clock = Instant::now();
-    let setups = scenarios
-        .iter()
-        .map(Scenario::build)
-        .collect::<Result<Vec<Setup>, _>>()?;
-    let inversions = setups
-        .par_iter()
-        .map(Setup::invert)
-        .collect::<Result<Vec<Inversion>, _>>()?;
+    let [s1, s2, s3] = scenarios.each_ref().map(Scenario::build);
+    let (s1, s2, s3) = (s1?, s2?, s3?);
+    let ((i1, i2), i3) = rayon::join(
+        || rayon::join(|| s1.invert(), || s2.invert()),
+        || s3.invert(),
+    );
+    let (i1, i2, i3) = (i1?, i2?, i3?);
     let inversion_s = clock.elapsed().as_secs_f64();
 
     progress.phase("Case 1 and Case 2 under (42) and (43) (Section 5.2)");
     let clock = Instant::now();
-    let mut setups = setups.into_iter();
-    let mut inversions = inversions.into_iter();
-    let mut next = || -> Result<(Setup, Inversion), StudyError> {
-        match (setups.next(), inversions.next()) {
-            (Some(s), Some(i)) => Ok((s, i)),
-            _ => Err(StudyError::Numerics("a scenario lost its setup".into())),
-        }
-    };
-    let (s1, i1) = next()?;
-    let (s2, i2) = next()?;
-    let (s3, i3) = next()?;
     let (c1, c2) = rayon::join(|| case(s1, i1), || case(s2, i2));
     let (c1, c2) = (c1?, c2?);
     let simulations_s = clock.elapsed().as_secs_f64();
@@ -270,6 +248,7 @@ pub fn run(options: &StudyOptions) -> Result<Summary, StudyError> {
     let clock = Instant::now();
     let t_end = c1.setup.sim.t_end;
     let coordinates = c1.setup.plant.info().coordinates;
+    let labels = figs::generic_labels(c1.setup.plant.info());
     let plates = vec![
         figs::fig03(&c1.inversion, t_end)?,
         figs::fig04(&c1.inversion, c1.setup.design.as_ref())?,
@@ -284,24 +263,26 @@ pub fn run(options: &StudyOptions) -> Result<Summary, StudyError> {
         figs::fig06(&[&c1.tracking, &c1.feedback], "Case 1"),
         figs::states(
             &c1.tracking,
-            &figs::pendulum_labels(),
+            &labels,
             "fig07_states_case1",
             "Figure 7: states (solid) and references (dashed) in Case 1 under (42)",
         ),
         figs::transients(
             &c1.tracking,
+            &labels,
             "fig08_transients_case1",
             "Figure 8: transients after t = 0 and t = 16 pi in Case 1 under (42)",
         ),
         figs::fig09(&[&c1.tracking, &c1.feedback], 4.0),
         figs::states(
             &c2.tracking,
-            &figs::pendulum_labels(),
+            &labels,
             "fig10_states_case2",
             "Figure 10: states (solid) and references (dashed) in Case 2 under (42)",
         ),
         figs::transients(
             &c2.tracking,
+            &labels,
             "fig11_transients_case2",
             "Figure 11: transients after t = 0 and t = 16 pi in Case 2 under (42)",
         ),

@@ -45,7 +45,11 @@ impl Gain {
                     worst = worst.max((k[(i, j)] - e).abs());
                 }
             }
-            worst / 177.785
+            let scale = ERRATA_GAIN
+                .iter()
+                .flatten()
+                .fold(0.0_f64, |m, x| m.max(x.abs()));
+            worst / scale
         });
         Gain {
             k: rows,

@@ -175,6 +175,14 @@ impl Tracked {
     }
 }
 
+/// The label of a law in legends, tables and the report.
+pub fn law_name(law: runtime::control::Law) -> &'static str {
+    match law {
+        runtime::control::Law::Tracking => "tracking (42)",
+        runtime::control::Law::FeedbackOnly => "feedback only (43)",
+    }
+}
+
 /// Column `j` of a row-major table with `width` columns.
 pub fn column(table: &[f64], width: usize, j: usize) -> Vec<f64> {
     table.chunks_exact(width).map(|row| row[j]).collect()
