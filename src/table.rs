@@ -94,13 +94,17 @@ impl Table {
     }
 }
 
-/// `f64` as text: shortest round-trip form, and an empty field for NaN (a run that ended early
-/// has no value there) so that spreadsheet tools read a gap, not a string.
+/// `f64` as text: shortest round-trip form (`Debug`, which switches to an exponent for tiny and
+/// huge values: the pre-actuation tail of Figure 4 reaches 1e-23, which `Display` spells out in
+/// 40 digits), integers without a decimal point, and an empty field for NaN (a run that ended
+/// early has no value there) so that spreadsheet tools read a gap, not a string.
 fn number(x: f64) -> String {
     if x.is_nan() {
         String::new()
-    } else {
+    } else if x == x.trunc() && x.abs() < 1e15 {
         format!("{x}")
+    } else {
+        format!("{x:?}")
     }
 }
 
@@ -132,6 +136,15 @@ mod tests {
         assert_eq!(second, x[1]);
         assert_eq!(lines.next(), Some("2,"));
         std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn tiny_and_huge_values_are_short_and_exact() {
+        for x in [2.0698956478607013e-23, -4.2e-7, 6.02e23, 0.1, -3.0] {
+            let text = number(x);
+            assert!(text.len() <= 24, "{text}");
+            assert_eq!(text.parse::<f64>().unwrap(), x);
+        }
     }
 
     #[test]
