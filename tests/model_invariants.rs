@@ -163,3 +163,90 @@ fn free_motion_conserves_energy() {
         );
     }
 }
+
+/// Evaluates every generated function of `model` at one point; `Err` if any reports an error,
+/// else whether every number it returned is finite.
+fn all_finite_or_error(model: &dyn MechanicalModel, q: &[f64], qd: &[f64]) -> Result<bool, String> {
+    let info = model.info();
+    let (n, k, nu) = (
+        info.coordinates.len(),
+        info.inputs.len(),
+        info.unactuated.len(),
+    );
+    let u = vec![0.3; k];
+    let vf = vec![0.01; n];
+    let interleave =
+        |idx: &[usize]| -> Vec<f64> { idx.iter().flat_map(|&i| [q[i], qd[i]]).collect() };
+    let (zeta, xi) = (interleave(info.unactuated), interleave(info.actuated));
+    let mut out: Vec<Vec<f64>> = vec![
+        vec![0.0; n],
+        vec![0.0; k * k],
+        vec![0.0; k],
+        vec![0.0; nu * k],
+        vec![0.0; nu],
+        vec![0.0; k],
+        vec![0.0; 2 * nu],
+        vec![0.0; 4 * nu * nu],
+        vec![0.0; 4 * nu * k],
+        vec![0.0; 2 * nu * k],
+    ];
+    let e = |r: Result<(), runtime::EvalError>| r.map_err(|e| e.to_string());
+    {
+        let [acc, h11, h12, h21, h22, input, s, jz, jx, jv] = &mut out[..] else {
+            unreachable!()
+        };
+        e(model.accelerations(q, qd, &u, &vf, acc))?;
+        e(model.h_blocks(q, qd, &vf, h11, h12, h21, h22))?;
+        e(model.input_for(q, qd, &u, &vf, input))?;
+        e(model.internal_dynamics(&zeta, &xi, &u, &vf, s))?;
+        e(model.internal_jacobian(&zeta, &xi, &u, &vf, jz, jx, jv))?;
+    }
+    Ok(out.iter().flatten().all(|x| x.is_finite()))
+}
+
+#[test]
+fn a_non_positive_mass_is_an_error_not_nan() {
+    for (name, mass) in [
+        ("spherical_pendulum", "m"),
+        ("cart_pole", "m"),
+        ("cart_pole", "M"),
+    ] {
+        for value in [0.0, -0.35] {
+            let mut model = generated::by_name(name).unwrap();
+            model.set_parameter(mass, value).unwrap();
+            let n = model.info().coordinates.len();
+            let (q, qd) = (vec![0.05; n], vec![0.1; n]);
+            let r = all_finite_or_error(model.as_ref(), &q, &qd);
+            if mass == "M" && value == 0.0 {
+                // A massless cart under a massive rod is still a positive definite system.
+                assert_eq!(r, Ok(true), "{name} with {mass} = {value}");
+            } else {
+                let err = r.expect_err(&format!("{name} with {mass} = {value}"));
+                assert!(err.contains("singular") || err.contains("pivot"), "{err}");
+            }
+        }
+    }
+}
+
+#[test]
+fn near_the_domain_edge_results_are_finite_or_an_error() {
+    let model = generated::by_name("spherical_pendulum").unwrap();
+    let l = model.parameter("L").unwrap();
+    let below = |x: f64| f64::from_bits(x.to_bits() - 1);
+    let diagonal = l / 2f64.sqrt();
+    let points = [
+        [0.0, 0.0, 0.0, below(l)],
+        [0.0, 0.0, below(l), 0.0],
+        [0.0, 0.0, below(diagonal), below(diagonal)],
+        [0.0, 0.0, 0.0, l * (1.0 - 1e-12)],
+        [0.0, 0.0, 1e-160, below(l)],
+    ];
+    for q in points {
+        for qd in [[0.0; 4], [1.0, -2.0, 3.0, -4.0], [-30.0, 20.0, 10.0, -10.0]] {
+            match all_finite_or_error(model.as_ref(), &q, &qd) {
+                Ok(finite) => assert!(finite, "a NaN or infinity at q = {q:?}, qd = {qd:?}"),
+                Err(e) => assert!(!e.is_empty()),
+            }
+        }
+    }
+}

@@ -2,11 +2,13 @@
 //! subexpression used more than once bound once with `let` (the hash-consed graph makes common
 //! subexpressions plain to see: a node with two parents is one).
 
+use std::cell::{Cell, RefCell};
+
 use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::quote;
 use rustc_hash::{FxHashMap, FxHashSet};
 use symbolic::{
-    Expr, Func, Node, Rational, Symbol, SymbolKind, children, free_symbols, post_order,
+    Expr, Func, Node, Rational, Symbol, SymbolKind, children, free_symbols, num, post_order,
 };
 
 use crate::names::rust_name;
@@ -115,8 +117,10 @@ pub struct OpStats {
     pub function: String,
     /// Arithmetic operations if every expression were written out as a tree.
     pub ops_tree: u64,
-    /// Arithmetic operations in the emitted code (each shared node once).
+    /// Arithmetic operations in the emitted code (each shared node once), comparisons included.
     pub ops_emitted: u64,
+    /// The comparisons among them: one per domain constraint and checked pivot.
+    pub checks: u64,
     /// Distinct nodes in the function's DAG.
     pub nodes: usize,
     /// `let` bindings emitted.
@@ -149,9 +153,18 @@ struct Emitter {
     /// The identifier of every symbol the function mentions.
     symbols: FxHashMap<Symbol, Ident>,
     /// Every identifier in use, so that generated names never shadow the model's.
-    taken: FxHashSet<String>,
+    taken: RefCell<FxHashSet<String>>,
     /// Every node of the function, to know which powers are computed anyway.
     present: FxHashSet<Expr>,
+    /// Products of two factors that several products share, in the order they were chosen:
+    /// `(key, a, b)`, `key` standing for `a * b` in later pairs.
+    pairs: Vec<(Expr, Expr, Expr)>,
+    /// The names of the pairs bound so far.
+    pair_names: RefCell<FxHashMap<Expr, Ident>>,
+    /// `let`s of pairs first needed by the statement being built, to go before it.
+    pending: RefCell<Vec<syn::Stmt>>,
+    /// The number of the next shared subexpression, `s{next}`.
+    next: Cell<usize>,
 }
 
 impl Emitter {
@@ -161,14 +174,18 @@ impl Emitter {
         let mut em = Emitter {
             names: FxHashMap::default(),
             symbols: FxHashMap::default(),
-            taken: FxHashSet::default(),
+            taken: RefCell::default(),
             present,
+            pairs: Vec::new(),
+            pair_names: RefCell::default(),
+            pending: RefCell::default(),
+            next: Cell::new(1),
         };
         let (generated, model): (Vec<Symbol>, Vec<Symbol>) =
             symbols.iter().partition(|s| s.kind() == SymbolKind::Free);
         for s in model {
             let name = rust_name(s);
-            em.taken.insert(name.clone());
+            em.taken.borrow_mut().insert(name.clone());
             em.symbols.insert(s, ident(&name));
         }
         for s in generated {
@@ -179,13 +196,26 @@ impl Emitter {
     }
 
     /// `base`, or `base` with underscores appended until it is free; then marks it taken.
-    fn fresh(&mut self, base: &str) -> Ident {
+    fn fresh(&self, base: &str) -> Ident {
+        let mut taken = self.taken.borrow_mut();
         let mut name = base.to_string();
-        while self.taken.contains(&name) {
+        while taken.contains(&name) {
             name.push('_');
         }
-        self.taken.insert(name.clone());
+        taken.insert(name.clone());
         ident(&name)
+    }
+
+    /// A fresh name for the next shared subexpression.
+    fn fresh_shared(&self) -> Ident {
+        let n = self.next.get();
+        self.next.set(n + 1);
+        self.fresh(&format!("s{n}"))
+    }
+
+    /// Statements the last expressions built need before them (the `let`s of new pairs).
+    fn take_pending(&self) -> Vec<syn::Stmt> {
+        std::mem::take(&mut *self.pending.borrow_mut())
     }
 
     fn symbol(&self, s: Symbol) -> Ident {
@@ -446,22 +476,25 @@ impl Emitter {
     }
 
     fn product(&self, fs: &[Expr]) -> (syn::Expr, u8) {
+        // `b^-(2j+1)/2` alone is cheapest as `sqrt(b) * b^-(j+1)` (a multiplication, no division);
+        // next to other factors it is one more divisor, `x / sqrt(b)`, one operation instead of two.
+        let alone = fs.iter().all(|f| {
+            f.as_num()
+                .is_none_or(|c| c.is_one() || c.checked_neg().is_some_and(Rational::is_one))
+        }) && fs.iter().filter(|f| f.as_num().is_none()).count() == 1;
         let mut coeff = Rational::ONE;
-        let (mut up, mut down): (Vec<syn::Expr>, Vec<syn::Expr>) = (Vec::new(), Vec::new());
+        let mut up: Vec<Expr> = Vec::new();
+        let mut down: Vec<syn::Expr> = Vec::new();
         for &f in fs {
             if let Some(r) = f.as_num() {
                 coeff = r;
                 continue;
             }
-            let negative_power = f.with_node(|n| match n {
-                Node::Pow(b, x) => x.as_num().filter(|r| r.is_negative()).map(|r| (*b, r)),
-                _ => None,
-            });
-            match negative_power {
+            match negative_power(f) {
                 Some((b, r)) if !self.names.contains_key(&f) => {
-                    if let Some(rec) = reciprocal_partner(b, r, &self.present) {
-                        up.push(self.at(symbolic::sqrt(b), PRODUCT));
-                        up.push(self.at(rec, PRODUCT));
+                    if let Some(rec) = reciprocal_partner(b, r, &self.present).filter(|_| alone) {
+                        up.push(symbolic::sqrt(b));
+                        up.push(rec);
                         continue;
                     }
                     let r = r.checked_neg().unwrap_or(r);
@@ -471,7 +504,7 @@ impl Emitter {
                         self.positive_power(b, r)
                     });
                 }
-                _ => up.push(self.at(f, PRODUCT)),
+                _ => up.push(f),
             }
         }
         let negative = coeff.is_negative();
@@ -482,20 +515,23 @@ impl Emitter {
         };
         // A fractional coefficient is one constant factor `(4.0 / 3.0)`, which the compiler folds,
         // rather than a division at run time.
-        if c.denom() != 1 {
-            up.insert(0, float(c));
-        } else if c.numer() != 1 {
-            up.insert(0, ast::lit(Literal::f64_unsuffixed(c.numer() as f64)));
+        if !c.is_one() {
+            up.insert(0, num(c));
         }
-        let num = if up.is_empty() {
+        let up = self.with_pairs(up);
+        let numerator = if up.is_empty() {
             ast::lit(Literal::f64_unsuffixed(1.0))
         } else {
-            join_star(up)
+            join_star(up.into_iter().map(|k| self.factor(k)).collect())
         };
         let body = match down.len() {
-            0 => num,
-            1 => ast::binary(num, '/', down.pop().unwrap_or_else(|| float(Rational::ONE))),
-            _ => ast::binary(num, '/', ast::paren(join_star(down))),
+            0 => numerator,
+            1 => ast::binary(
+                numerator,
+                '/',
+                down.pop().unwrap_or_else(|| float(Rational::ONE)),
+            ),
+            _ => ast::binary(numerator, '/', ast::paren(join_star(down))),
         };
         if negative {
             (ast::neg(ast::paren(body)), UNARY)
@@ -503,6 +539,135 @@ impl Emitter {
             (body, PRODUCT)
         }
     }
+
+    /// The factors of a product with every shared pair they hold replaced by its key, in the
+    /// order the pairs were chosen (the order [`shared_pairs`] replaced them in).
+    fn with_pairs(&self, mut keys: Vec<Expr>) -> Vec<Expr> {
+        for &(key, a, b) in &self.pairs {
+            let (Some(i), Some(j)) = (
+                keys.iter().position(|&k| k == a),
+                keys.iter().position(|&k| k == b),
+            ) else {
+                continue;
+            };
+            keys[i.min(j)] = key;
+            keys.remove(i.max(j));
+        }
+        keys
+    }
+
+    /// One factor of a product: the coefficient, a shared pair's name, or an expression.
+    fn factor(&self, k: Expr) -> syn::Expr {
+        if let Some(&(_, a, b)) = self.pairs.iter().find(|p| p.0 == k) {
+            let known = self.pair_names.borrow().get(&k).cloned();
+            let name = known.unwrap_or_else(|| {
+                let value = ast::binary(self.factor(a), '*', self.factor(b));
+                let name = self.fresh_shared();
+                self.pending
+                    .borrow_mut()
+                    .push(ast::let_stmt(name.clone(), value));
+                self.pair_names.borrow_mut().insert(k, name.clone());
+                name
+            });
+            return ast::var(name);
+        }
+        match k.as_num() {
+            Some(r) if !self.names.contains_key(&k) => float(r),
+            _ => self.at(k, PRODUCT),
+        }
+    }
+}
+
+/// `(b, r)` for a factor `b^r` with a negative number `r`.
+fn negative_power(f: Expr) -> Option<(Expr, Rational)> {
+    f.with_node(|n| match n {
+        Node::Pow(b, x) => x.as_num().filter(|r| r.is_negative()).map(|r| (*b, r)),
+        _ => None,
+    })
+}
+
+/// Pairs of factors that several products of the function share (`(4/3) / h^2` in three pivots
+/// and the Coriolis terms), chosen greedily, the most shared first: each is computed once, and
+/// saves a multiplication in every product but the first. A chosen pair is a factor of its own
+/// for later pairs. The factors of a product are as [`Emitter::product`] writes them: its
+/// coefficient's magnitude, then every factor not written as a divisor.
+fn shared_pairs(
+    present: &FxHashSet<Expr>,
+    counts: &FxHashMap<Expr, usize>,
+) -> Vec<(Expr, Expr, Expr)> {
+    let named = |f: Expr| counts.get(&f).copied().unwrap_or(0) >= 2 && worth_binding(f);
+    let mut products: Vec<(Expr, Vec<Expr>)> = present
+        .iter()
+        .filter_map(|&e| {
+            e.with_node(|n| match n {
+                Node::Mul(fs) => Some(fs.to_vec()),
+                _ => None,
+            })
+            .map(|fs| (e, fs))
+        })
+        .map(|(e, fs)| {
+            let mut keys = Vec::with_capacity(fs.len());
+            for f in fs {
+                match f.as_num() {
+                    Some(c) => {
+                        let c = if c.is_negative() {
+                            c.checked_neg().unwrap_or(c)
+                        } else {
+                            c
+                        };
+                        if !c.is_one() {
+                            keys.push(num(c));
+                        }
+                    }
+                    None if negative_power(f).is_some() && !named(f) => {}
+                    None => keys.push(f),
+                }
+            }
+            (e, keys)
+        })
+        .filter(|(_, keys)| keys.len() >= 2)
+        .collect();
+    products.sort_by(|a, b| symbolic::order::cmp_exprs(a.0, b.0));
+    let ordered = |a: Expr, b: Expr| {
+        if symbolic::order::cmp_exprs(a, b).is_le() {
+            (a, b)
+        } else {
+            (b, a)
+        }
+    };
+    let mut pairs = Vec::new();
+    loop {
+        let mut tally: FxHashMap<(Expr, Expr), usize> = FxHashMap::default();
+        for (_, keys) in &products {
+            for (i, &a) in keys.iter().enumerate() {
+                for &b in &keys[i + 1..] {
+                    *tally.entry(ordered(a, b)).or_default() += 1;
+                }
+            }
+        }
+        let best = tally.into_iter().filter(|&(_, n)| n >= 2).max_by(|x, y| {
+            x.1.cmp(&y.1)
+                .then_with(|| symbolic::order::cmp_exprs(y.0.0, x.0.0))
+                .then_with(|| symbolic::order::cmp_exprs(y.0.1, x.0.1))
+        });
+        let Some(((a, b), _)) = best else {
+            break;
+        };
+        // A key no model can name: it is never printed, only replaced by its `let`'s name.
+        let key = Symbol::free(&format!("shared pair {}", pairs.len() + 1)).expr();
+        for (_, keys) in &mut products {
+            if let (Some(i), Some(j)) = (
+                keys.iter().position(|&k| k == a),
+                keys.iter().position(|&k| k == b),
+            ) {
+                keys[i.min(j)] = key;
+                keys.remove(i.max(j));
+            }
+        }
+        products.retain(|(_, keys)| keys.len() >= 2);
+        pairs.push((key, a, b));
+    }
+    pairs
 }
 
 fn join_star(xs: Vec<syn::Expr>) -> syn::Expr {
@@ -629,9 +794,9 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (syn::ItemFn, 
     mentioned.sort_by(|a, b| symbolic::order::cmp_symbols(*a, *b));
     mentioned.dedup();
     let mut em = Emitter::new(&mentioned, present);
+    em.pairs = shared_pairs(&em.present, &counts);
     let mut body: Vec<syn::Stmt> = Vec::new();
     let mut emitted: FxHashSet<Expr> = FxHashSet::default();
-    let mut next = 1usize;
     let mut stats = OpStats {
         function: spec.name.to_string(),
         ..OpStats::default()
@@ -653,8 +818,8 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (syn::ItemFn, 
                     && emitted.insert(e)
                 {
                     let value = em.expr(e);
-                    let name = em.fresh(&format!("s{next}"));
-                    next += 1;
+                    let name = em.fresh_shared();
+                    body.extend(em.take_pending());
                     body.push(ast::let_stmt(name.clone(), value));
                     em.names.insert(e, name);
                 }
@@ -664,6 +829,8 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (syn::ItemFn, 
     for (e, text) in &spec.domain {
         bind_shared(*e, true, &mut em, &mut body);
         let v = em.at(*e, POSTFIX);
+        body.extend(em.take_pending());
+        stats.checks += 1;
         body.push(syn::parse_quote! {
             if !(#v > 0.0) {
                 return Err(#error_path::OutOfDomain { constraint: #text });
@@ -673,6 +840,8 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (syn::ItemFn, 
     for &c in &spec.program.checks {
         bind_shared(c, true, &mut em, &mut body);
         let v = em.at(c, POSTFIX);
+        body.extend(em.take_pending());
+        stats.checks += 1;
         let text = c.to_string();
         body.push(syn::parse_quote! {
             if !(#v > 0.0) {
@@ -680,11 +849,20 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (syn::ItemFn, 
             }
         });
     }
+    let redundant = redundant_checks(spec, &temps);
     for t in &temps {
         bind_shared(t.value, false, &mut em, &mut body);
         let name = em.symbol(t.symbol);
-        body.push(ast::let_stmt(name.clone(), em.expr(t.value)));
-        if t.must_be_positive {
+        let value = em.expr(t.value);
+        body.extend(em.take_pending());
+        body.push(ast::let_stmt(name.clone(), value));
+        // Where the same value turns up again (`1 + Y^2 / h^2` in a pivot and in the Coriolis
+        // terms), the temporary stands for it.
+        if worth_binding(t.value) {
+            em.names.entry(t.value).or_insert_with(|| name.clone());
+        }
+        if t.must_be_positive && !redundant.contains(&t.symbol) {
+            stats.checks += 1;
             let text = name.to_string();
             body.push(syn::parse_quote! {
                 if !(#name > 0.0) {
@@ -697,7 +875,11 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (syn::ItemFn, 
         bind_shared(o, false, &mut em, &mut body);
     }
     let value = output.value(&em);
-    stats.lets = em.names.len() + temps.len();
+    body.extend(em.take_pending());
+    stats.lets = body
+        .iter()
+        .filter(|s| matches!(s, syn::Stmt::Local(_)))
+        .count();
     stats.ops_emitted = count_ops(&quote!(#(#body)* #value));
 
     // Unpack exactly the arguments and parameters the body uses.
@@ -753,6 +935,38 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (syn::ItemFn, 
     ));
     item.block.stmts = unpack;
     (item, stats)
+}
+
+/// The pivots whose check cannot fail: positive by their structure given the checks before them
+/// (`m (1/3 + 4/3 X^2 / h^2)` once `m > 0` and `h > 0` are), and feeding a later pivot whose check
+/// stays, so that a NaN from overflow near the domain's edge is still caught there.
+fn redundant_checks(spec: &FunctionSpec, temps: &[crate::program::Temp]) -> FxHashSet<Symbol> {
+    let mut facts = crate::sign::Facts::default();
+    for &(d, _) in &spec.domain {
+        facts.assume_positive(d);
+    }
+    for &c in &spec.program.checks {
+        facts.assume_positive(c);
+    }
+    let mut provable = Vec::with_capacity(temps.len());
+    for t in temps {
+        provable.push(t.must_be_positive && facts.sign(t.value) == crate::sign::Sign::Positive);
+        if t.must_be_positive {
+            facts.assume_positive(t.symbol.expr());
+        }
+    }
+    let mut redundant = FxHashSet::default();
+    let mut guarded: FxHashSet<Symbol> = FxHashSet::default();
+    for (t, provable) in temps.iter().zip(provable).rev() {
+        let checked = t.must_be_positive && !(provable && guarded.contains(&t.symbol));
+        if !checked && t.must_be_positive {
+            redundant.insert(t.symbol);
+        }
+        if checked || guarded.contains(&t.symbol) {
+            guarded.extend(free_symbols(t.value));
+        }
+    }
+    redundant
 }
 
 /// The temporaries the outputs need, in program order: a program built for several purposes (the
@@ -827,4 +1041,43 @@ fn tree_ops(roots: &[Expr]) -> u64 {
     roots
         .iter()
         .fold(0u64, |acc, r| acc.saturating_add(memo[r]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn emit(outputs: Vec<Expr>, args: &[Symbol]) -> (String, OpStats) {
+        let spec = FunctionSpec {
+            name: "f",
+            doc: " A test.".into(),
+            args: vec![Arg {
+                name: "q",
+                symbols: args.to_vec(),
+            }],
+            program: Program::default(),
+            output: Output::Vector(outputs),
+            domain: Vec::new(),
+        };
+        let (item, stats) = function(&spec, &quote!(EvalError));
+        (quote!(#item).to_string(), stats)
+    }
+
+    #[test]
+    fn a_pair_of_factors_shared_by_products_is_computed_once() {
+        let [x, y, z, h] = ["x", "y", "z", "h"].map(Symbol::coordinate);
+        let k = num(Rational::new(4, 3).unwrap_or(Rational::ONE));
+        let hinv = h.expr().recip();
+        // (4/3) / h in three products (one of them negated), and x y z once each.
+        let outputs = vec![
+            k * hinv * x.expr() * y.expr(),
+            -(k * hinv * z.expr()),
+            k * hinv * y.expr() * z.expr() + x.expr(),
+        ];
+        let (code, stats) = emit(outputs, &[x, y, z, h]);
+        // `1 / h`, `(4/3) * that` and `y * that` are bound once (8 operations); written out, the
+        // three products would cost 3 + 3 (with the negation) + 4 (with the sum) = 10.
+        assert_eq!(code.matches("(4.0 / 3.0)").count(), 1, "{code}");
+        assert_eq!(stats.ops_emitted, 8, "{code}");
+    }
 }

@@ -10,6 +10,7 @@ mod emit;
 mod generate;
 mod names;
 mod program;
+mod sign;
 mod simplify;
 
 pub use derive::{DeriveError, Equations, HBlocks};

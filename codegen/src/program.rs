@@ -12,7 +12,10 @@
 //! dynamics cost a constant factor over the dynamics themselves.
 
 use rustc_hash::FxHashMap;
-use symbolic::{Expr, Node, Symbol, free_symbols, partial, product, sum, zero};
+use symbolic::{
+    Expr, Node, Rational, Symbol, SymbolKind, expand, free_symbols, num, partial, pow, product,
+    sum, zero,
+};
 
 use crate::names::rust_name;
 
@@ -39,6 +42,12 @@ pub struct Program {
     /// Memo of `d temp / d var`.
     derivatives: FxHashMap<(Symbol, Symbol), Expr>,
     prefix: String,
+}
+
+/// Whether `e` is a parameter of the model.
+fn is_parameter(e: Expr) -> bool {
+    e.as_symbol()
+        .is_some_and(|s| s.kind() == SymbolKind::Parameter)
 }
 
 /// Whether an expression is cheap enough to repeat rather than bind: a number, a symbol, or a
@@ -135,19 +144,17 @@ impl Program {
                 vec![vec![s11.recip()]]
             }
             2 => {
-                let s11 = self.bind(&format!("{tag}_s{}{}", m + 1, m + 1), schur(m, m), true);
-                let s21 = self.bind(
-                    &format!("{tag}_s{}{}", m + 2, m + 1),
-                    schur(m + 1, m),
-                    false,
-                );
-                let s22 = self.bind(
-                    &format!("{tag}_s{}{}", m + 2, m + 2),
-                    schur(m + 1, m + 1),
-                    false,
-                );
+                let entries = [schur(m, m), schur(m + 1, m), schur(m + 1, m + 1)];
+                // A positive factor common to the block (the mass `m` of a beam's 2x2 block) is
+                // divided out once, into the determinant's reciprocal, instead of multiplying
+                // every entry.
+                let c = self.common_positive_factor(&entries);
+                let [e11, e21, e22] = entries.map(|e| expand(e / c));
+                let s11 = self.bind(&format!("{tag}_s{}{}", m + 1, m + 1), e11, true);
+                let s21 = self.bind(&format!("{tag}_s{}{}", m + 2, m + 1), e21, false);
+                let s22 = self.bind(&format!("{tag}_s{}{}", m + 2, m + 2), e22, false);
                 let det = self.bind(&format!("{tag}_det"), s11 * s22 - s21.powi(2), true);
-                let inv = self.bind(&format!("{tag}_inv_det"), det.recip(), false);
+                let inv = self.bind(&format!("{tag}_inv_det"), (c * det).recip(), false);
                 // The inverse of the block, by its adjugate.
                 vec![vec![s22 * inv, -(s21 * inv)], vec![-(s21 * inv), s11 * inv]]
             }
@@ -183,6 +190,75 @@ impl Program {
             .collect()
     }
 
+    /// The largest monomial that divides every term of every expression in `es` (expanded) and is
+    /// made only of parameters and of quantities this program checks positive, so that dividing
+    /// it out keeps the sign of every pivot; parameters not yet checked are checked from then on
+    /// (they scale a block of a positive definite matrix, so they must be positive). The shared
+    /// numeric coefficient comes along when that leaves fewer terms multiplied by a number. `1`
+    /// if there is nothing to divide out.
+    fn common_positive_factor(&mut self, es: &[Expr]) -> Expr {
+        let mut terms = Vec::new();
+        for &e in es {
+            let e = expand(e);
+            match e.node() {
+                Node::Add(ts) => terms.extend_from_slice(&ts),
+                _ if e.is_zero() => {}
+                _ => terms.push(e),
+            }
+        }
+        let mut common: Option<Vec<(Expr, Rational)>> = None;
+        let mut coefficients = Vec::with_capacity(terms.len());
+        for &t in &terms {
+            let (coefficient, mut powers) = crate::simplify::monomial(t);
+            coefficients.push((coefficient, powers.clone()));
+            powers.retain(|&(b, k)| {
+                k.is_integer() && !k.is_negative() && (self.checked_positive(b) || is_parameter(b))
+            });
+            common = Some(match common {
+                None => powers,
+                Some(c) => c
+                    .into_iter()
+                    .filter_map(|(b, k)| powers.iter().find(|p| p.0 == b).map(|p| (b, k.min(p.1))))
+                    .collect(),
+            });
+        }
+        let common = common.unwrap_or_default();
+        for &(b, _) in &common {
+            if !self.checked_positive(b) {
+                self.checks.push(b);
+            }
+        }
+        // A number on a term that is otherwise constant costs nothing (`1/3 + ...`); on any other
+        // term, a multiplication.
+        let g = crate::simplify::coefficient_gcd(coefficients.iter().map(|c| c.0));
+        let g = if g.is_negative() { Rational::ONE } else { g };
+        let multiplied = |scale: Rational| {
+            coefficients
+                .iter()
+                .filter(|(c, powers)| {
+                    let c = scale.recip().and_then(|r| c.checked_mul(r)).unwrap_or(*c);
+                    let unit = c.is_one() || c.checked_neg().is_some_and(|n| n.is_one());
+                    !unit && *powers != common
+                })
+                .count()
+        };
+        let scale = if common.is_empty() || multiplied(g) + 1 >= multiplied(Rational::ONE) {
+            Rational::ONE
+        } else {
+            g
+        };
+        product(std::iter::once(num(scale)).chain(common.into_iter().map(|(b, k)| pow(b, num(k)))))
+    }
+
+    /// Whether the emitted code checks `e > 0` before the temporaries that follow.
+    fn checked_positive(&self, e: Expr) -> bool {
+        self.checks.contains(&e)
+            || self
+                .temps
+                .iter()
+                .any(|t| t.must_be_positive && t.symbol.expr() == e)
+    }
+
     /// The total derivative of `e` with respect to the input symbol `var`, through the temporaries
     /// (forward mode: each `d temp / d var` becomes a temporary of its own, bound once).
     pub fn derivative(&mut self, e: Expr, var: Symbol) -> Expr {
@@ -212,5 +288,65 @@ impl Program {
         let d = self.bind(&name, d, false);
         self.derivatives.insert((temp, var), d);
         d
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use symbolic::eval;
+
+    /// Evaluates the temporaries in order, then `outputs`, at `point`.
+    fn run(p: &Program, outputs: &[Expr], point: &[(Symbol, f64)]) -> Vec<f64> {
+        let mut env: FxHashMap<Symbol, f64> = point.iter().copied().collect();
+        for t in &p.temps {
+            let v = eval(t.value, &env).unwrap();
+            env.insert(t.symbol, v);
+        }
+        outputs.iter().map(|&o| eval(o, &env).unwrap()).collect()
+    }
+
+    #[test]
+    fn a_block_scaled_by_a_parameter_is_solved_with_the_scale_divided_out() {
+        // A = k [[2, 1, 0], [1, 3 + x^2, x], [0, x, 2]]: positive definite for k > 0.
+        let k = Symbol::parameter("k");
+        let x = Symbol::coordinate("x");
+        let (ke, xe) = (k.expr(), x.expr());
+        let entries = [
+            [2.into(), 1.into(), 0.into()],
+            [1.into(), 3 + xe.powi(2), xe],
+            [0.into(), xe, 2.into()],
+        ];
+        let a: Vec<Vec<Expr>> = entries
+            .iter()
+            .map(|r| r.iter().map(|&e: &Expr| ke * e).collect())
+            .collect();
+        let b: Vec<Expr> = (1..=3)
+            .map(|i| Symbol::input(&format!("b{i}")).expr())
+            .collect();
+        let mut p = Program::new("t_");
+        let x_sol = p.ldl_solve("a", &a, std::slice::from_ref(&b)).remove(0);
+        // The trailing block's entries no longer carry k; k is checked positive instead.
+        assert!(p.checks.contains(&ke), "{:?}", p.checks);
+        for t in p.temps.iter().filter(|t| t.symbol.name().contains("_s")) {
+            assert!(
+                !symbolic::depends_on(t.value, k),
+                "{} = {}",
+                t.symbol.name(),
+                t.value
+            );
+        }
+        let (kv, xv, bv) = (0.7, -1.3, [0.4, -2.0, 1.1]);
+        let mut point = vec![(k, kv), (x, xv)];
+        for (i, &v) in bv.iter().enumerate() {
+            point.push((Symbol::input(&format!("b{}", i + 1)), v));
+        }
+        let got = run(&p, &x_sol, &point);
+        // A x = b, residual by direct multiplication.
+        let m = [[2.0, 1.0, 0.0], [1.0, 3.0 + xv * xv, xv], [0.0, xv, 2.0]];
+        for i in 0..3 {
+            let ax: f64 = (0..3).map(|j| kv * m[i][j] * got[j]).sum();
+            assert!((ax - bv[i]).abs() < 1e-13, "row {i}: {ax} vs {}", bv[i]);
+        }
     }
 }

@@ -3,7 +3,7 @@
 //! deriving Appendix A by hand does, and what keeps the operation count of the emitted code low.
 
 use rustc_hash::FxHashMap;
-use symbolic::{Expr, Node, Rational, expand, num, pow, product, sum};
+use symbolic::{Expr, Func, Node, Rational, expand, num, pow, product, sum};
 
 /// The form in which an expression is emitted: expanded, then factored.
 pub fn for_emission(e: Expr) -> Expr {
@@ -89,7 +89,7 @@ fn op_count(e: Expr) -> usize {
 }
 
 /// A term as its coefficient and its factors' exponents.
-fn monomial(t: Expr) -> (Rational, Vec<(Expr, Rational)>) {
+pub(crate) fn monomial(t: Expr) -> (Rational, Vec<(Expr, Rational)>) {
     let factors = match t.node() {
         Node::Mul(fs) => fs.to_vec(),
         _ => vec![t],
@@ -118,15 +118,16 @@ fn gcd(a: i128, b: i128) -> i128 {
 }
 
 /// The rational gcd of the coefficients (negative if all are), so that `6a + 9b = 3 (2a + 3b)`.
-fn coefficient_gcd(monomials: &[(Rational, Vec<(Expr, Rational)>)]) -> Rational {
-    let (mut num_gcd, mut den_lcm) = (0i128, 1i128);
-    for (c, _) in monomials {
+pub(crate) fn coefficient_gcd(coefficients: impl IntoIterator<Item = Rational>) -> Rational {
+    let (mut num_gcd, mut den_lcm, mut all_negative) = (0i128, 1i128, true);
+    for c in coefficients {
         num_gcd = gcd(num_gcd, c.numer());
         let g = gcd(den_lcm, c.denom());
         den_lcm = den_lcm / g * c.denom();
+        all_negative &= c.is_negative();
     }
     let g = Rational::new(num_gcd.max(1), den_lcm.max(1)).unwrap_or(Rational::ONE);
-    if monomials.iter().all(|(c, _)| c.is_negative()) {
+    if all_negative {
         g.checked_neg().unwrap_or(g)
     } else {
         g
@@ -141,12 +142,15 @@ fn horner(terms: &[Expr]) -> Expr {
     if terms.len() < 2 {
         return sum(terms.iter().copied());
     }
+    if let Some(fewer) = pythagorean(terms).or_else(|| binomial_square(terms)) {
+        return horner(&fewer);
+    }
     let monomials: Vec<(Rational, Vec<(Expr, Rational)>)> =
         terms.iter().map(|&t| monomial(t)).collect();
     // A coefficient the terms share comes out first when that leaves fewer multiplications by
     // numbers: `-4 a / 3 - 4 b / 3` costs one as `-4 (a + b) / 3` and one per term otherwise,
     // however the rest factors; `a + 4 b / 3` stays as it is.
-    let g = coefficient_gcd(&monomials);
+    let g = coefficient_gcd(monomials.iter().map(|m| m.0));
     let scaled_numbers = |scale: Rational| {
         monomials
             .iter()
@@ -225,6 +229,133 @@ fn horner(terms: &[Expr]) -> Expr {
     }
 }
 
+/// The terms with one pair `c R sin(u)^2 + c R cos(u)^2` among them written as `c R` (a rod's
+/// kinetic energy, `(l θ' cos θ)^2 + (l θ' sin θ)^2`, has one). `None` if there is no such pair.
+fn pythagorean(terms: &[Expr]) -> Option<Vec<Expr>> {
+    // Each term holding `f(u)^k`, `k >= 2`, `f` sine or cosine, divided by `f(u)^2`.
+    let reduced = |t: Expr, func: Func| -> Vec<(Expr, Expr)> {
+        monomial(t)
+            .1
+            .into_iter()
+            .filter_map(|(b, e)| {
+                let arg = b.with_node(|n| match n {
+                    Node::Call(f, u) if *f == func => Some(*u),
+                    _ => None,
+                })?;
+                (e.is_integer() && e >= Rational::int(2))
+                    .then(|| (arg, product([t, pow(b, num(Rational::int(-2)))])))
+            })
+            .collect()
+    };
+    for (i, &ti) in terms.iter().enumerate() {
+        for (u, rest) in reduced(ti, Func::Sin) {
+            let partner = terms.iter().enumerate().position(|(j, &tj)| {
+                j != i
+                    && reduced(tj, Func::Cos)
+                        .into_iter()
+                        .any(|(v, r)| v == u && r == rest)
+            });
+            if let Some(j) = partner {
+                let mut fewer: Vec<Expr> = terms
+                    .iter()
+                    .enumerate()
+                    .filter(|&(k, _)| k != i && k != j)
+                    .map(|(_, &t)| t)
+                    .collect();
+                fewer.push(rest);
+                return Some(fewer);
+            }
+        }
+    }
+    None
+}
+
+/// The terms with one `c A^2 + c B^2 ± 2 c A B` among them (`A`, `B` monomials) written as
+/// `c G^2 (a ± b)^2`, `G` the monomial `A` and `B` share: three terms and their products become
+/// one square, which no choice of common factors finds (the Coriolis terms of Appendix A hold
+/// `(X X' + Y Y')^2 / h^4`). `None` if there is no such triple.
+fn binomial_square(terms: &[Expr]) -> Option<Vec<Expr>> {
+    let monomials: Vec<(Rational, Vec<(Expr, Rational)>)> =
+        terms.iter().map(|&t| monomial(t)).collect();
+    // The square roots of the terms that are squares: every exponent an even integer.
+    let roots: Vec<(usize, Vec<(Expr, Rational)>)> = monomials
+        .iter()
+        .enumerate()
+        .filter_map(|(i, (_, fs))| {
+            fs.iter()
+                .map(|&(b, e)| {
+                    let half = e.checked_mul(Rational::HALF)?;
+                    half.is_integer().then_some((b, half))
+                })
+                .collect::<Option<Vec<_>>>()
+                .map(|r| (i, r))
+        })
+        .collect();
+    if roots.len() < 2 {
+        return None;
+    }
+    let monomial_expr = |fs: &[(Expr, Rational)]| product(fs.iter().map(|&(b, e)| pow(b, num(e))));
+    let rests: Vec<Expr> = monomials.iter().map(|(_, fs)| monomial_expr(fs)).collect();
+    for (n, (i, a)) in roots.iter().enumerate() {
+        for (j, b) in &roots[n + 1..] {
+            let c = monomials[*i].0;
+            if monomials[*j].0 != c {
+                continue;
+            }
+            let (a_expr, b_expr) = (monomial_expr(a), monomial_expr(b));
+            let cross = product([a_expr, b_expr]);
+            let twice = c.checked_mul(Rational::int(2))?;
+            let Some((k, sign)) = (0..terms.len()).find_map(|k| {
+                if k == *i || k == *j || rests[k] != cross {
+                    return None;
+                }
+                let ck = monomials[k].0;
+                if ck == twice {
+                    Some((k, Rational::ONE))
+                } else if twice.checked_neg() == Some(ck) {
+                    Some((k, Rational::MINUS_ONE))
+                } else {
+                    None
+                }
+            }) else {
+                continue;
+            };
+            // The shared monomial: each common base to the exponent nearer zero, when both have
+            // the same sign.
+            let shared: Vec<(Expr, Rational)> = a
+                .iter()
+                .filter_map(|&(base, ea)| {
+                    let &(_, eb) = b.iter().find(|f| f.0 == base)?;
+                    (ea.is_negative() == eb.is_negative()).then_some((
+                        base,
+                        if ea.is_negative() {
+                            ea.max(eb)
+                        } else {
+                            ea.min(eb)
+                        },
+                    ))
+                })
+                .collect();
+            let g = monomial_expr(&shared);
+            let g_inv = g.recip();
+            let inner = sum([
+                product([a_expr, g_inv]),
+                product([num(sign), b_expr, g_inv]),
+            ]);
+            let square = product([num(c), g.powi(2), inner.powi(2)]);
+            let mut fewer: Vec<Expr> = terms
+                .iter()
+                .enumerate()
+                .filter(|&(t, _)| t != *i && t != *j && t != k)
+                .map(|(_, &t)| t)
+                .collect();
+            fewer.push(square);
+            return Some(fewer);
+        }
+    }
+    None
+}
+
 /// Pulls common factors out of one sum, if that changes anything.
 fn factor_sum(terms: &[Expr]) -> Option<Expr> {
     let h = horner(terms);
@@ -296,6 +427,57 @@ mod tests {
             symbolic::eval(f, &point).unwrap(),
         );
         assert!((ve - vf).abs() < 1e-14 * ve.abs(), "{ve} vs {vf}");
+    }
+
+    fn value(e: Expr, point: &[(&str, f64)]) -> f64 {
+        let env: FxHashMap<Symbol, f64> =
+            point.iter().map(|&(n, v)| (Symbol::free(n), v)).collect();
+        symbolic::eval(e, &env).unwrap()
+    }
+
+    #[test]
+    fn binomial_squares_are_found_with_either_sign() {
+        let (a, b, c) = vars();
+        let k = num(Rational::new(-4, 3).unwrap_or(Rational::ONE));
+        let point = [("a", 0.7), ("b", -1.3), ("c", 2.1)];
+        for sign in [1, -1] {
+            // k c^2 (a^2 b^2 ± 2 a b c + c^2) + a: a square of (a b ± c) times k c^2, plus a.
+            let e = expand(
+                k * c.powi(2) * (a.powi(2) * b.powi(2) + 2 * sign * a * b * c + c.powi(2)) + a,
+            );
+            let f = factor(e);
+            // Either orientation: the canonical order may write `(c - a b)^2`.
+            let nodes = symbolic::post_order(&[f]);
+            let holds_square = [a * b + sign * c, -(a * b) - sign * c]
+                .iter()
+                .any(|inner| nodes.contains(&inner.powi(2)));
+            assert!(holds_square, "{e} -> {f}");
+            assert!(op_count(f) < op_count(e), "{e} -> {f}");
+            let (ve, vf) = (value(e, &point), value(f, &point));
+            assert!((ve - vf).abs() < 1e-13 * ve.abs(), "{ve} vs {vf}");
+        }
+        // Not a square: the cross term's coefficient is off.
+        let e = expand(a.powi(2) + 3 * a * b + b.powi(2));
+        assert!(
+            !symbolic::post_order(&[factor(e)])
+                .iter()
+                .any(|x| *x == (a + b).powi(2))
+        );
+    }
+
+    #[test]
+    fn sine_squared_plus_cosine_squared_is_one() {
+        let (a, b, c) = vars();
+        let (s, co) = (symbolic::call(Func::Sin, c), symbolic::call(Func::Cos, c));
+        let e = expand(
+            3 * a * b.powi(2) * (s.powi(2) + co.powi(2)) + a * s.powi(3) + a * s * co.powi(2),
+        );
+        let f = factor(e);
+        // 3 a b^2 + a sin(c): both pairs collapse.
+        assert_eq!(f, factor(expand(3 * a * b.powi(2) + a * s)), "{e} -> {f}");
+        // Different arguments or coefficients stay.
+        let kept = expand(a * s.powi(2) + 2 * a * co.powi(2));
+        assert!(symbolic::post_order(&[factor(kept)]).contains(&co.powi(2)));
     }
 
     #[test]

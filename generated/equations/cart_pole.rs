@@ -146,15 +146,9 @@ pub mod cart_pole {
         let [_, theta] = *q;
         let [x_dot, theta_dot] = *qd;
         let s1 = x_dot.powi(2);
-        let s2 = theta.cos();
-        Ok(
-            (1.0 / 2.0) * M * s1
-                + m
-                    * ((1.0 / 2.0) * s1
-                        + l * theta_dot
-                            * ((2.0 / 3.0) * l * theta_dot
-                                * (theta.sin().powi(2) + s2.powi(2)) + x_dot * s2)),
-        )
+        let s2 = (1.0 / 2.0) * s1;
+        let s3 = l * theta_dot;
+        Ok(s2 * M + m * (s2 + s3 * ((2.0 / 3.0) * s3 + x_dot * theta.cos())))
     }
 
     /// Potential energy V(q) (eq. (16) for the pendulum, up to a constant).
@@ -168,13 +162,9 @@ pub mod cart_pole {
     pub fn mass_matrix(p: &Params, q: &[f64; 2]) -> Result<[[f64; 2]; 2], EvalError> {
         let Params { M, l, m, .. } = *p;
         let [_, theta] = *q;
-        let s1 = theta.cos();
         Ok([
-            [M + m, l * m * s1],
-            [
-                l * m * s1,
-                (4.0 / 3.0) * m * l.powi(2) * (theta.sin().powi(2) + s1.powi(2)),
-            ],
+            [M + m, l * m * theta.cos()],
+            [l * m * theta.cos(), (4.0 / 3.0) * m * l.powi(2)],
         ])
     }
 
@@ -232,10 +222,9 @@ pub mod cart_pole {
                 pivot: "m_s11",
             });
         }
-        let s1 = theta.cos();
-        let m_s21 = l * m * s1;
-        let s2 = theta.sin();
-        let m_s22 = (4.0 / 3.0) * m * l.powi(2) * (s2.powi(2) + s1.powi(2));
+        let s1 = l * m;
+        let m_s21 = s1 * theta.cos();
+        let m_s22 = (4.0 / 3.0) * m * l.powi(2);
         let m_det = m_s11 * m_s22 - m_s21.powi(2);
         if !(m_det > 0.0) {
             return Err(EvalError::Singular {
@@ -243,8 +232,10 @@ pub mod cart_pole {
             });
         }
         let m_inv_det = 1.0 / m_det;
-        let m_y1_1 = F + v_x - bx * x_dot + l * m * theta_dot.powi(2) * s2;
-        let m_y1_2 = v_theta - btheta * theta_dot + g * l * m * s2;
+        let s2 = theta.sin();
+        let s3 = s1 * s2;
+        let m_y1_1 = F + v_x - bx * x_dot + s3 * theta_dot.powi(2);
+        let m_y1_2 = v_theta - btheta * theta_dot + g * s3;
         let m_x1_1 = m_inv_det * (m_s22 * m_y1_1 - m_s21 * m_y1_2);
         let m_x1_2 = m_inv_det * (m_s11 * m_y1_2 - m_s21 * m_y1_1);
         Ok([m_x1_1, m_x1_2])
@@ -268,10 +259,9 @@ pub mod cart_pole {
                 pivot: "m_s11",
             });
         }
-        let s1 = theta.cos();
-        let m_s21 = l * m * s1;
-        let s2 = theta.sin();
-        let m_s22 = (4.0 / 3.0) * m * l.powi(2) * (s2.powi(2) + s1.powi(2));
+        let s1 = l * m;
+        let m_s21 = s1 * theta.cos();
+        let m_s22 = (4.0 / 3.0) * m * l.powi(2);
         let m_det = m_s11 * m_s22 - m_s21.powi(2);
         if !(m_det > 0.0) {
             return Err(EvalError::Singular {
@@ -281,8 +271,10 @@ pub mod cart_pole {
         let m_inv_det = 1.0 / m_det;
         let m_x1_1 = m_inv_det * m_s22;
         let m_x1_2 = -(m_inv_det * m_s21);
-        let m_y2_1 = v_x - bx * x_dot + l * m * theta_dot.powi(2) * s2;
-        let m_y2_2 = v_theta - btheta * theta_dot + g * l * m * s2;
+        let s2 = theta.sin();
+        let s3 = s1 * s2;
+        let m_y2_1 = v_x - bx * x_dot + s3 * theta_dot.powi(2);
+        let m_y2_2 = v_theta - btheta * theta_dot + g * s3;
         let m_x2_1 = m_inv_det * (m_s22 * m_y2_1 - m_s21 * m_y2_2);
         let m_x2_2 = m_inv_det * (m_s11 * m_y2_2 - m_s21 * m_y2_1);
         Ok(([[m_x1_1]], [m_x2_1], [[m_x1_2]], [m_x2_2]))
@@ -303,14 +295,14 @@ pub mod cart_pole {
         let [x_dot, theta_dot] = *qd;
         let [v_x_] = *v;
         let [v_x, v_theta] = *vf;
-        let s1 = theta.sin();
-        let s2 = theta.cos();
-        let u_d1 = (4.0 / 3.0) * m * l.powi(2) * (s1.powi(2) + s2.powi(2));
+        let u_d1 = (4.0 / 3.0) * m * l.powi(2);
         if !(u_d1 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_d1",
             });
         }
+        let s1 = theta.sin();
+        let s2 = theta.cos();
         let u_y1_1 = v_theta - btheta * theta_dot + l * m * (g * s1 - v_x_ * s2);
         let u_x1_1 = u_y1_1 / u_d1;
         Ok([
@@ -332,15 +324,14 @@ pub mod cart_pole {
         let [theta, theta_dot] = *zeta;
         let [v_x_] = *v;
         let [_, v_theta] = *vf;
-        let s1 = theta.sin();
-        let s2 = theta.cos();
-        let u_d1 = (4.0 / 3.0) * m * l.powi(2) * (s1.powi(2) + s2.powi(2));
+        let u_d1 = (4.0 / 3.0) * m * l.powi(2);
         if !(u_d1 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_d1",
             });
         }
-        let u_y1_1 = v_theta - btheta * theta_dot + l * m * (g * s1 - v_x_ * s2);
+        let u_y1_1 = v_theta - btheta * theta_dot
+            + l * m * (g * theta.sin() - v_x_ * theta.cos());
         let u_x1_1 = u_y1_1 / u_d1;
         Ok([theta_dot, u_x1_1])
     }
@@ -357,19 +348,19 @@ pub mod cart_pole {
         let Params { btheta, g, l, m, .. } = *p;
         let [theta, _] = *zeta;
         let [v_x_] = *v;
-        let s1 = theta.sin();
-        let s2 = theta.cos();
-        let u_d1 = (4.0 / 3.0) * m * l.powi(2) * (s1.powi(2) + s2.powi(2));
+        let u_d1 = (4.0 / 3.0) * m * l.powi(2);
         if !(u_d1 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_d1",
             });
         }
-        let u_y1_1_dtheta = l * m * (g * s2 + v_x_ * s1);
+        let s1 = theta.cos();
+        let s2 = l * m;
+        let u_y1_1_dtheta = s2 * (g * s1 + v_x_ * theta.sin());
         let s3 = 1.0 / u_d1;
         let u_x1_1_dtheta = u_y1_1_dtheta * s3;
         let u_x1_1_dtheta_dot = -(btheta * s3);
-        let u_y1_1_dv_x = -(l * m * s2);
+        let u_y1_1_dv_x = -(s2 * s1);
         let u_x1_1_dv_x = u_y1_1_dv_x * s3;
         Ok((
             [[0.0, 1.0], [u_x1_1_dtheta, u_x1_1_dtheta_dot]],

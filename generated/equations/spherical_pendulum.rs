@@ -175,11 +175,10 @@ pub mod spherical_pendulum {
             });
         }
         let s3 = 1.0 / s2;
+        let s4 = (2.0 / 3.0) * X_dot;
         Ok(
             m
-                * (X_dot
-                    * ((2.0 / 3.0) * X_dot + x_dot
-                        + X * s3 * ((2.0 / 3.0) * X * X_dot + (4.0 / 3.0) * Y * Y_dot))
+                * (X_dot * (s4 + x_dot + X * s3 * (s4 * X + (4.0 / 3.0) * Y * Y_dot))
                     + Y_dot * (y_dot + (2.0 / 3.0) * Y_dot * (1.0 + s1 * s3))
                     + (1.0 / 2.0) * (x_dot.powi(2) + y_dot.powi(2))),
         )
@@ -211,11 +210,12 @@ pub mod spherical_pendulum {
             });
         }
         let s4 = 1.0 / s3;
+        let s5 = (4.0 / 3.0) * m;
         Ok([
             [m, 0.0, m, 0.0],
             [0.0, m, 0.0, m],
-            [m, 0.0, (4.0 / 3.0) * m * (1.0 + s1 * s4), (4.0 / 3.0) * m * X * Y * s4],
-            [0.0, m, (4.0 / 3.0) * m * X * Y * s4, (4.0 / 3.0) * m * (1.0 + s2 * s4)],
+            [m, 0.0, s5 * (1.0 + s1 * s4), s5 * X * Y * s4],
+            [0.0, m, s5 * X * Y * s4, s5 * (1.0 + s2 * s4)],
         ])
     }
 
@@ -230,7 +230,9 @@ pub mod spherical_pendulum {
             });
         }
         let s2 = 1.0 / s1;
-        Ok([0.0, 0.0, -(g * m * X * s2), -(g * m * Y * s2)])
+        let s3 = g * m;
+        let s4 = s3 * s2;
+        Ok([0.0, 0.0, -(s4 * X), -(s4 * Y)])
     }
 
     /// The Coriolis and centrifugal terms C(q, q') q' of (19).
@@ -242,19 +244,18 @@ pub mod spherical_pendulum {
         let Params { L, m, .. } = *p;
         let [_, _, X, Y] = *q;
         let [_, _, X_dot, Y_dot] = *qd;
-        let s1 = L.powi(2);
-        let s2 = -(X.powi(2));
-        let s3 = -(Y.powi(2));
-        let s4 = s1 + s2 + s3;
-        if !(s4.sqrt() > 0.0) {
+        let s1 = L.powi(2) - X.powi(2) - Y.powi(2);
+        if !(s1.sqrt() > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
         }
-        let s5 = 1.0 / s4.powi(2);
-        let s6 = X_dot * (2.0 * X * Y * Y_dot + X_dot * (s1 + s3))
-            + Y_dot.powi(2) * (s1 + s2);
-        Ok([0.0, 0.0, (4.0 / 3.0) * m * X * s5 * s6, (4.0 / 3.0) * m * Y * s5 * s6])
+        let s2 = 1.0 / s1;
+        let s3 = X_dot.powi(2) + Y_dot.powi(2) + s2 * (X * X_dot + Y * Y_dot).powi(2);
+        let s4 = (4.0 / 3.0) * m;
+        let s5 = s4 * s2;
+        let s6 = s5 * s3;
+        Ok([0.0, 0.0, s6 * X, s6 * Y])
     }
 
     /// The generalized forces Q of (19) and (46): inputs, friction and disturbance channels.
@@ -304,32 +305,28 @@ pub mod spherical_pendulum {
             return Err(EvalError::Singular { pivot: "m" });
         }
         let s5 = 1.0 / s3;
-        let m_s33 = m * ((1.0 / 3.0) + (4.0 / 3.0) * s1 * s5);
-        if !(m_s33 > 0.0) {
-            return Err(EvalError::Singular {
-                pivot: "m_s33",
-            });
-        }
-        let m_s43 = (4.0 / 3.0) * m * X * Y * s5;
-        let m_s44 = m * ((1.0 / 3.0) + (4.0 / 3.0) * s2 * s5);
+        let s6 = (4.0 / 3.0) * s5;
+        let m_s33 = (1.0 / 3.0) + s6 * s1;
+        let m_s43 = s6 * X * Y;
+        let m_s44 = (1.0 / 3.0) + s6 * s2;
         let m_det = m_s33 * m_s44 - m_s43.powi(2);
         if !(m_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_det",
             });
         }
-        let m_inv_det = 1.0 / m_det;
+        let s7 = 1.0 / m;
+        let m_inv_det = s7 / m_det;
         let m_y1_1 = Fx + v_x - Cx * x_dot;
         let m_y1_2 = Fy + v_y - Cy * y_dot;
-        let s6 = g * s4 * s5
-            - (4.0 / 3.0) * s5
-                * (X_dot * (X_dot + X * s5 * (X * X_dot + 2.0 * Y * Y_dot))
-                    + Y_dot.powi(2) * (1.0 + s2 * s5));
-        let m_y1_3 = v_X - m_y1_1 - CX * X_dot + m * X * s6;
-        let m_y1_4 = v_Y - m_y1_2 - CY * Y_dot + m * Y * s6;
+        let s8 = g / s4
+            - s6
+                * (X_dot.powi(2) + Y_dot.powi(2) + s5 * (X * X_dot + Y * Y_dot).powi(2));
+        let s9 = m * s8;
+        let m_y1_3 = v_X - m_y1_1 - CX * X_dot + s9 * X;
+        let m_y1_4 = v_Y - m_y1_2 - CY * Y_dot + s9 * Y;
         let m_x1_3 = m_inv_det * (m_s44 * m_y1_3 - m_s43 * m_y1_4);
         let m_x1_4 = m_inv_det * (m_s33 * m_y1_4 - m_s43 * m_y1_3);
-        let s7 = 1.0 / m;
         let m_x1_2 = m_y1_2 * s7 - m_x1_4;
         let m_x1_1 = m_y1_1 * s7 - m_x1_3;
         Ok([m_x1_1, m_x1_2, m_x1_3, m_x1_4])
@@ -360,40 +357,36 @@ pub mod spherical_pendulum {
             return Err(EvalError::Singular { pivot: "m" });
         }
         let s5 = 1.0 / s3;
-        let m_s33 = m * ((1.0 / 3.0) + (4.0 / 3.0) * s1 * s5);
-        if !(m_s33 > 0.0) {
-            return Err(EvalError::Singular {
-                pivot: "m_s33",
-            });
-        }
-        let m_s43 = (4.0 / 3.0) * m * X * Y * s5;
-        let m_s44 = m * ((1.0 / 3.0) + (4.0 / 3.0) * s2 * s5);
+        let s6 = (4.0 / 3.0) * s5;
+        let m_s33 = (1.0 / 3.0) + s6 * s1;
+        let m_s43 = s6 * X * Y;
+        let m_s44 = (1.0 / 3.0) + s6 * s2;
         let m_det = m_s33 * m_s44 - m_s43.powi(2);
         if !(m_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_det",
             });
         }
-        let m_inv_det = 1.0 / m_det;
+        let s7 = 1.0 / m;
+        let m_inv_det = s7 / m_det;
         let m_x1_3 = -(m_inv_det * m_s44);
         let m_x1_4 = m_inv_det * m_s43;
-        let s6 = 1.0 / m;
-        let m_x1_1 = s6 - m_x1_3;
-        let m_x2_3 = m_inv_det * m_s43;
+        let m_x1_1 = s7 - m_x1_3;
+        let m_x2_3 = m_x1_4;
         let m_x2_4 = -(m_inv_det * m_s33);
-        let m_x2_2 = s6 - m_x2_4;
+        let m_x2_2 = s7 - m_x2_4;
         let m_y3_1 = v_x - Cx * x_dot;
         let m_y3_2 = v_y - Cy * y_dot;
-        let s7 = g * s4 * s5
-            - (4.0 / 3.0) * s5
-                * (X_dot * (X_dot + X * s5 * (X * X_dot + 2.0 * Y * Y_dot))
-                    + Y_dot.powi(2) * (1.0 + s2 * s5));
-        let m_y3_3 = v_X - m_y3_1 - CX * X_dot + m * X * s7;
-        let m_y3_4 = v_Y - m_y3_2 - CY * Y_dot + m * Y * s7;
+        let s8 = g / s4
+            - s6
+                * (X_dot.powi(2) + Y_dot.powi(2) + s5 * (X * X_dot + Y * Y_dot).powi(2));
+        let s9 = m * s8;
+        let m_y3_3 = v_X - m_y3_1 - CX * X_dot + s9 * X;
+        let m_y3_4 = v_Y - m_y3_2 - CY * Y_dot + s9 * Y;
         let m_x3_3 = m_inv_det * (m_s44 * m_y3_3 - m_s43 * m_y3_4);
         let m_x3_4 = m_inv_det * (m_s33 * m_y3_4 - m_s43 * m_y3_3);
-        let m_x3_2 = m_y3_2 * s6 - m_x3_4;
-        let m_x3_1 = m_y3_1 * s6 - m_x3_3;
+        let m_x3_2 = m_y3_2 * s7 - m_x3_4;
+        let m_x3_1 = m_y3_1 * s7 - m_x3_3;
         Ok((
             [[m_x1_1, -(m_x2_3)], [-(m_x1_4), m_x2_2]],
             [m_x3_1, m_x3_2],
@@ -426,29 +419,25 @@ pub mod spherical_pendulum {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
         }
-        let s5 = 1.0 / s3;
-        let u_s11 = (4.0 / 3.0) * m * (1.0 + s1 * s5);
-        if !(u_s11 > 0.0) {
-            return Err(EvalError::Singular {
-                pivot: "u_s11",
-            });
+        if !(m > 0.0) {
+            return Err(EvalError::Singular { pivot: "m" });
         }
-        let u_s21 = (4.0 / 3.0) * m * X * Y * s5;
-        let s6 = 1.0 + s2 * s5;
-        let u_s22 = (4.0 / 3.0) * m * s6;
+        let s5 = 1.0 / s3;
+        let u_s11 = 1.0 + s1 * s5;
+        let u_s21 = X * Y * s5;
+        let u_s22 = 1.0 + s2 * s5;
         let u_det = u_s11 * u_s22 - u_s21.powi(2);
         if !(u_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_det",
             });
         }
-        let u_inv_det = 1.0 / u_det;
-        let s7 = g * s4 * s5
+        let u_inv_det = (3.0 / 4.0) / (m * u_det);
+        let s6 = g / s4
             - (4.0 / 3.0) * s5
-                * (X_dot * (X_dot + X * s5 * (X * X_dot + 2.0 * Y * Y_dot))
-                    + Y_dot.powi(2) * s6);
-        let u_y1_1 = v_X - CX * X_dot + m * (X * s7 - v_x_);
-        let u_y1_2 = v_Y - CY * Y_dot + m * (Y * s7 - v_y_);
+                * (X_dot.powi(2) + Y_dot.powi(2) + s5 * (X * X_dot + Y * Y_dot).powi(2));
+        let u_y1_1 = v_X - CX * X_dot + m * (X * s6 - v_x_);
+        let u_y1_2 = v_Y - CY * Y_dot + m * (Y * s6 - v_y_);
         let u_x1_1 = u_inv_det * (u_s22 * u_y1_1 - u_s21 * u_y1_2);
         let u_x1_2 = u_inv_det * (u_s11 * u_y1_2 - u_s21 * u_y1_1);
         Ok([
@@ -479,29 +468,25 @@ pub mod spherical_pendulum {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
         }
-        let s5 = 1.0 / s3;
-        let u_s11 = (4.0 / 3.0) * m * (1.0 + s1 * s5);
-        if !(u_s11 > 0.0) {
-            return Err(EvalError::Singular {
-                pivot: "u_s11",
-            });
+        if !(m > 0.0) {
+            return Err(EvalError::Singular { pivot: "m" });
         }
-        let u_s21 = (4.0 / 3.0) * m * X * Y * s5;
-        let s6 = 1.0 + s2 * s5;
-        let u_s22 = (4.0 / 3.0) * m * s6;
+        let s5 = 1.0 / s3;
+        let u_s11 = 1.0 + s1 * s5;
+        let u_s21 = X * Y * s5;
+        let u_s22 = 1.0 + s2 * s5;
         let u_det = u_s11 * u_s22 - u_s21.powi(2);
         if !(u_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_det",
             });
         }
-        let u_inv_det = 1.0 / u_det;
-        let s7 = g * s4 * s5
+        let u_inv_det = (3.0 / 4.0) / (m * u_det);
+        let s6 = g / s4
             - (4.0 / 3.0) * s5
-                * (X_dot * (X_dot + X * s5 * (X * X_dot + 2.0 * Y * Y_dot))
-                    + Y_dot.powi(2) * s6);
-        let u_y1_1 = v_X - CX * X_dot + m * (X * s7 - v_x_);
-        let u_y1_2 = v_Y - CY * Y_dot + m * (Y * s7 - v_y_);
+                * (X_dot.powi(2) + Y_dot.powi(2) + s5 * (X * X_dot + Y * Y_dot).powi(2));
+        let u_y1_1 = v_X - CX * X_dot + m * (X * s6 - v_x_);
+        let u_y1_2 = v_Y - CY * Y_dot + m * (Y * s6 - v_y_);
         let u_x1_1 = u_inv_det * (u_s22 * u_y1_1 - u_s21 * u_y1_2);
         let u_x1_2 = u_inv_det * (u_s11 * u_y1_2 - u_s21 * u_y1_1);
         Ok([X_dot, u_x1_1, Y_dot, u_x1_2])
@@ -532,111 +517,120 @@ pub mod spherical_pendulum {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
         }
-        let s8 = 1.0 / s6;
-        let u_s11 = (4.0 / 3.0) * m * (1.0 + s2 * s8);
-        if !(u_s11 > 0.0) {
-            return Err(EvalError::Singular {
-                pivot: "u_s11",
-            });
+        if !(m > 0.0) {
+            return Err(EvalError::Singular { pivot: "m" });
         }
-        let u_s21 = (4.0 / 3.0) * m * X * Y * s8;
-        let s9 = 1.0 + s4 * s8;
-        let u_s22 = (4.0 / 3.0) * m * s9;
+        let s8 = 1.0 / s6;
+        let u_s11 = 1.0 + s2 * s8;
+        let s9 = X * s8;
+        let u_s21 = s9 * Y;
+        let u_s22 = 1.0 + s4 * s8;
         let u_det = u_s11 * u_s22 - u_s21.powi(2);
         if !(u_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_det",
             });
         }
-        let u_inv_det = 1.0 / u_det;
-        let s10 = s7 * s8;
-        let s11 = X * X_dot;
-        let s12 = Y_dot.powi(2);
-        let s13 = g * s10
-            - (4.0 / 3.0) * s8
-                * (X_dot * (X_dot + X * s8 * (s11 + 2.0 * Y * Y_dot)) + s12 * s9);
-        let u_y1_1 = v_X - CX * X_dot + m * (X * s13 - v_x_);
-        let u_y1_2 = v_Y - CY * Y_dot + m * (Y * s13 - v_y_);
-        let s14 = 1.0 / s6.powi(2);
-        let u_s11_dX = (8.0 / 3.0) * m * X * s14 * (s1 + s5);
-        let u_s21_dX = m * Y * s8 * ((4.0 / 3.0) + (8.0 / 3.0) * s2 * s8);
-        let u_s22_dX = (8.0 / 3.0) * m * X * s4 * s14;
-        let u_det_dX = u_s11 * u_s22_dX + u_s11_dX * u_s22 - 2.0 * u_s21 * u_s21_dX;
-        let s15 = 1.0 / u_det.powi(2);
-        let u_inv_det_dX = -(u_det_dX * s15);
-        let s16 = s7 * s14;
-        let s17 = X_dot.powi(2);
-        let s18 = X * s8 * (4.0 * X * X_dot + 8.0 * Y * Y_dot);
-        let s19 = 4.0 * s4 * s8;
+        let s10 = 1.0 / m;
+        let s11 = (3.0 / 4.0) * s10;
+        let u_inv_det = s11 / u_det;
+        let s12 = s7 * s8;
+        let s13 = X_dot.powi(2);
+        let s14 = Y_dot.powi(2);
+        let s15 = X * X_dot;
+        let s16 = Y * Y_dot;
+        let s17 = s15 + s16;
+        let s18 = s17.powi(2);
+        let s19 = (4.0 / 3.0) * s8;
+        let s20 = s8 * s18;
+        let s21 = g * s12 - s19 * (s13 + s14 + s20);
+        let u_y1_1 = v_X - CX * X_dot + m * (X * s21 - v_x_);
+        let u_y1_2 = v_Y - CY * Y_dot + m * (Y * s21 - v_y_);
+        let s22 = 1.0 / s6.powi(2);
+        let s23 = 2.0 * s22;
+        let s24 = X * s23;
+        let u_s11_dX = s24 * (s1 + s5);
+        let u_s21_dX = Y * s22 * (s1 + s2 + s5);
+        let u_s22_dX = s24 * s4;
+        let s25 = 2.0 * u_s21;
+        let u_det_dX = u_s11 * u_s22_dX + u_s11_dX * u_s22 - s25 * u_s21_dX;
+        let s26 = 1.0 / u_det.powi(2);
+        let s27 = s11 * s26;
+        let u_inv_det_dX = -(s27 * u_det_dX);
+        let s28 = s7 * s22;
+        let s29 = 4.0 * s20;
         let u_y1_1_dX = m
-            * (g * (s10 + s2 * s16)
-                - (4.0 / 3.0) * s8
-                    * (s17 + s12
+            * (g * (s12 + s2 * s28)
+                - s19
+                    * (s13 + s14
                         + s8
                             * (X
-                                * (X * (X_dot * (5.0 * X_dot + s18) + s12 * (2.0 + s19))
-                                    + 4.0 * X_dot * Y * Y_dot) + s4 * s12)));
-        let s20 = 1.0 / s6.powi(3);
-        let s21 = g * s7.powi(3);
-        let s22 = -(s1);
-        let s23 = s22 + s4;
-        let u_y1_2_dX = m * Y * s20
+                                * (X * (5.0 * s13 + 2.0 * s14 + s29) + 4.0 * X_dot * s16)
+                                + s4 * s14)));
+        let s30 = 1.0 / s6.powi(3);
+        let s31 = g * s7.powi(3);
+        let s32 = -(s1);
+        let s33 = s32 + s4;
+        let s34 = m * s30;
+        let s35 = (8.0 / 3.0) * Y_dot;
+        let s36 = (8.0 / 3.0) * X_dot;
+        let u_y1_2_dX = s34 * Y
             * (X
-                * (s21
-                    + (8.0 / 3.0) * Y_dot
-                        * (Y_dot * (s22 + s2 + s5) - 3.0 * X * X_dot * Y)
-                    + (16.0 / 3.0) * s17 * s23) + (8.0 / 3.0) * X_dot * Y * Y_dot * s23);
-        let s24 = u_s22 * u_y1_1 - u_s21 * u_y1_2;
+                * (s31 + s35 * (Y_dot * (s32 + s2 + s5) - 3.0 * s15 * Y)
+                    + (16.0 / 3.0) * s13 * s33) + s36 * s16 * s33);
+        let s37 = u_s22 * u_y1_1 - u_s21 * u_y1_2;
         let u_x1_1_dX = u_inv_det
             * (u_s22 * u_y1_1_dX - u_s21 * u_y1_2_dX - u_s21_dX * u_y1_2
-                + u_s22_dX * u_y1_1) + u_inv_det_dX * s24;
-        let s25 = s11 + Y * Y_dot;
-        let s26 = X_dot + X * s8 * s25;
-        let u_y1_1_dX_dot = -(CX) - (8.0 / 3.0) * m * X * s8 * s26;
-        let u_y1_2_dX_dot = -((8.0 / 3.0) * m * Y * s8 * s26);
+                + u_s22_dX * u_y1_1) + u_inv_det_dX * s37;
+        let s38 = X_dot + s9 * s17;
+        let s39 = (8.0 / 3.0) * m;
+        let s40 = s39 * s9;
+        let u_y1_1_dX_dot = -(CX) - s40 * s38;
+        let s41 = Y * s8;
+        let s42 = s39 * s41;
+        let u_y1_2_dX_dot = -(s42 * s38);
         let u_x1_1_dX_dot = u_inv_det * (u_s22 * u_y1_1_dX_dot - u_s21 * u_y1_2_dX_dot);
-        let u_s11_dY = (8.0 / 3.0) * m * Y * s2 * s14;
-        let u_s21_dY = m * X * s8 * ((4.0 / 3.0) + (8.0 / 3.0) * s4 * s8);
-        let u_s22_dY = (8.0 / 3.0) * m * Y * s14 * (s1 + s3);
-        let u_det_dY = u_s11 * u_s22_dY + u_s11_dY * u_s22 - 2.0 * u_s21 * u_s21_dY;
-        let u_inv_det_dY = -(u_det_dY * s15);
-        let s27 = s22 + s2;
-        let u_y1_1_dY = m * X * s20
-            * ((8.0 / 3.0) * X * X_dot * Y_dot * s27
+        let s43 = Y * s23;
+        let u_s11_dY = s43 * s2;
+        let u_s21_dY = X * s22 * (s1 + s3 + s4);
+        let u_s22_dY = s43 * (s1 + s3);
+        let u_det_dY = u_s11 * u_s22_dY + u_s11_dY * u_s22 - s25 * u_s21_dY;
+        let u_inv_det_dY = -(s27 * u_det_dY);
+        let s44 = s32 + s2;
+        let u_y1_1_dY = s34 * X
+            * (s35 * s15 * s44
                 + Y
-                    * (s21
-                        + (8.0 / 3.0) * X_dot
-                            * (X_dot * (s22 + s3 + s4) - 3.0 * X * Y * Y_dot)
-                        + (16.0 / 3.0) * s12 * s27));
+                    * (s31 + s36 * (X_dot * (s32 + s3 + s4) - 3.0 * X * s16)
+                        + (16.0 / 3.0) * s14 * s44));
         let u_y1_2_dY = m
-            * (g * (s10 + s4 * s16)
-                - (4.0 / 3.0) * s8
-                    * (s17 + s12
+            * (g * (s12 + s4 * s28)
+                - s19
+                    * (s13 + s14
                         + s8
                             * (Y
-                                * (4.0 * X * X_dot * Y_dot
-                                    + Y * (X_dot * (2.0 * X_dot + s18) + s12 * (5.0 + s19)))
-                                + s2 * s17)));
+                                * (4.0 * s15 * Y_dot + Y * (2.0 * s13 + 5.0 * s14 + s29))
+                                + s2 * s13)));
         let u_x1_1_dY = u_inv_det
             * (u_s22 * u_y1_1_dY - u_s21 * u_y1_2_dY - u_s21_dY * u_y1_2
-                + u_s22_dY * u_y1_1) + u_inv_det_dY * s24;
-        let s28 = Y_dot + Y * s8 * s25;
-        let u_y1_1_dY_dot = -((8.0 / 3.0) * m * X * s8 * s28);
-        let u_y1_2_dY_dot = -(CY) - (8.0 / 3.0) * m * Y * s8 * s28;
+                + u_s22_dY * u_y1_1) + u_inv_det_dY * s37;
+        let s45 = Y_dot + s41 * s17;
+        let u_y1_1_dY_dot = -(s40 * s45);
+        let u_y1_2_dY_dot = -(CY) - s42 * s45;
         let u_x1_1_dY_dot = u_inv_det * (u_s22 * u_y1_1_dY_dot - u_s21 * u_y1_2_dY_dot);
-        let s29 = u_s11 * u_y1_2 - u_s21 * u_y1_1;
+        let s46 = u_s11 * u_y1_2 - u_s21 * u_y1_1;
         let u_x1_2_dX = u_inv_det
             * (u_s11 * u_y1_2_dX + u_s11_dX * u_y1_2 - u_s21 * u_y1_1_dX
-                - u_s21_dX * u_y1_1) + u_inv_det_dX * s29;
+                - u_s21_dX * u_y1_1) + u_inv_det_dX * s46;
         let u_x1_2_dX_dot = u_inv_det * (u_s11 * u_y1_2_dX_dot - u_s21 * u_y1_1_dX_dot);
         let u_x1_2_dY = u_inv_det
             * (u_s11 * u_y1_2_dY + u_s11_dY * u_y1_2 - u_s21 * u_y1_1_dY
-                - u_s21_dY * u_y1_1) + u_inv_det_dY * s29;
+                - u_s21_dY * u_y1_1) + u_inv_det_dY * s46;
         let u_x1_2_dY_dot = u_inv_det * (u_s11 * u_y1_2_dY_dot - u_s21 * u_y1_1_dY_dot);
-        let u_x1_1_dv_x = -(m * u_inv_det * u_s22);
-        let u_x1_1_dv_y = m * u_inv_det * u_s21;
-        let u_x1_2_dv_x = m * u_inv_det * u_s21;
-        let u_x1_2_dv_y = -(m * u_inv_det * u_s11);
+        let s47 = m * u_inv_det;
+        let u_x1_1_dv_x = -(s47 * u_s22);
+        let u_x1_1_dv_y = s47 * u_s21;
+        let u_x1_2_dv_x = u_x1_1_dv_y;
+        let u_x1_2_dv_y = -(s47 * u_s11);
         Ok((
             [
                 [0.0, 1.0, 0.0, 0.0],

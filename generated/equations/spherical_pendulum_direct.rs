@@ -165,10 +165,8 @@ pub mod spherical_pendulum_direct {
         let [_, _, X, Y] = *q;
         let [x_dot, y_dot, X_dot, Y_dot] = *qd;
         let s1 = L.powi(2);
-        let s2 = -(X.powi(2));
-        let s3 = -(Y.powi(2));
-        let s4 = s1 + s2 + s3;
-        if !(s4.sqrt() > 0.0) {
+        let s2 = s1 - X.powi(2) - Y.powi(2);
+        if !(s2.sqrt() > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
@@ -178,8 +176,8 @@ pub mod spherical_pendulum_direct {
                 * (x_dot * (X_dot + (1.0 / 2.0) * x_dot)
                     + y_dot * (Y_dot + (1.0 / 2.0) * y_dot)
                     + (2.0 / 3.0)
-                        * (X_dot * (2.0 * X * Y * Y_dot + X_dot * (s1 + s3))
-                            + Y_dot.powi(2) * (s1 + s2)) / s4),
+                        * (s1 * (X_dot.powi(2) + Y_dot.powi(2))
+                            - (X * Y_dot - X_dot * Y).powi(2)) / s2),
         )
     }
 
@@ -210,11 +208,13 @@ pub mod spherical_pendulum_direct {
             });
         }
         let s5 = 1.0 / s4;
+        let s6 = (4.0 / 3.0) * m;
+        let s7 = s6 * s5;
         Ok([
             [m, 0.0, m, 0.0],
             [0.0, m, 0.0, m],
-            [m, 0.0, (4.0 / 3.0) * m * s5 * (s1 + s3), (4.0 / 3.0) * m * X * Y * s5],
-            [0.0, m, (4.0 / 3.0) * m * X * Y * s5, (4.0 / 3.0) * m * s5 * (s1 + s2)],
+            [m, 0.0, s7 * (s1 + s3), s7 * X * Y],
+            [0.0, m, s7 * X * Y, s7 * (s1 + s2)],
         ])
     }
 
@@ -229,7 +229,9 @@ pub mod spherical_pendulum_direct {
             });
         }
         let s2 = 1.0 / s1;
-        Ok([0.0, 0.0, -(g * m * X * s2), -(g * m * Y * s2)])
+        let s3 = g * m;
+        let s4 = s3 * s2;
+        Ok([0.0, 0.0, -(s4 * X), -(s4 * Y)])
     }
 
     /// The Coriolis and centrifugal terms C(q, q') q' of (19).
@@ -242,18 +244,24 @@ pub mod spherical_pendulum_direct {
         let [_, _, X, Y] = *q;
         let [_, _, X_dot, Y_dot] = *qd;
         let s1 = L.powi(2);
-        let s2 = -(X.powi(2));
-        let s3 = -(Y.powi(2));
-        let s4 = s1 + s2 + s3;
-        if !(s4.sqrt() > 0.0) {
+        let s2 = s1 - X.powi(2) - Y.powi(2);
+        if !(s2.sqrt() > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
         }
-        let s5 = 1.0 / s4.powi(2);
-        let s6 = X_dot * (2.0 * X * Y * Y_dot + X_dot * (s1 + s3))
-            + Y_dot.powi(2) * (s1 + s2);
-        Ok([0.0, 0.0, (4.0 / 3.0) * m * X * s5 * s6, (4.0 / 3.0) * m * Y * s5 * s6])
+        let s3 = 1.0 / s2.powi(2);
+        let s4 = s1 * (X_dot.powi(2) + Y_dot.powi(2));
+        let s5 = (4.0 / 3.0) * m;
+        let s6 = s5 * s3;
+        let s7 = X_dot * Y;
+        let s8 = X * Y_dot;
+        Ok([
+            0.0,
+            0.0,
+            s6 * X * (s4 - (s7 - s8).powi(2)),
+            s6 * Y * (s4 - (s8 - s7).powi(2)),
+        ])
     }
 
     /// The generalized forces Q of (19) and (46): inputs, friction and disturbance channels.
@@ -307,48 +315,51 @@ pub mod spherical_pendulum_direct {
         }
         let s8 = 1.0 / s6;
         let s9 = s1 + s5;
-        let m_s33 = m * ((4.0 / 3.0) * s8 * s9 - 1.0);
+        let s10 = (4.0 / 3.0) * s8;
+        let m_s33 = s10 * s9 - 1.0;
         if !(m_s33 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_s33",
             });
         }
-        let m_s43 = (4.0 / 3.0) * m * X * Y * s8;
-        let m_s44 = m * ((4.0 / 3.0) * s8 * (s1 + s3) - 1.0);
+        let m_s43 = s10 * X * Y;
+        let m_s44 = s10 * (s1 + s3) - 1.0;
         let m_det = m_s33 * m_s44 - m_s43.powi(2);
         if !(m_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_det",
             });
         }
-        let m_inv_det = 1.0 / m_det;
+        let s11 = 1.0 / m;
+        let m_inv_det = s11 / m_det;
         let m_y1_1 = Fx + v_x - Cx * x_dot;
         let m_y1_2 = Fy + v_y - Cy * y_dot;
-        let s10 = s7 * s8;
-        let s11 = -(s1);
-        let s12 = s11 + s4;
+        let s12 = s7 * s8;
+        let s13 = -(s1);
+        let s14 = s13 + s4;
+        let s15 = g * s12;
+        let s16 = X * Y_dot;
+        let s17 = X_dot * Y;
         let m_y1_3 = v_X - m_y1_1 - CX * X_dot
             + m
-                * (g * X * s10
-                    + (4.0 / 3.0) * s8
-                        * (X * X_dot.powi(2) * s8 * s12
+                * (s15 * X
+                    + s10
+                        * (X * X_dot.powi(2) * s8 * s14
                             + Y_dot
-                                * (s8
-                                    * (X * Y_dot * (s1 + s3 - 2.0 * s4) + 2.0 * X_dot * Y * s12)
-                                    + 2.0 * (X_dot * Y - X * Y_dot))));
-        let s13 = X * Y_dot - X_dot * Y;
+                                * (s8 * (s16 * (s1 + s3 - 2.0 * s4) + 2.0 * s17 * s14)
+                                    + 2.0 * (s17 - s16))));
+        let s18 = s16 - s17;
         let m_y1_4 = v_Y - m_y1_2 - CY * Y_dot
             + m
-                * (g * Y * s10
-                    + (4.0 / 3.0) * s8
+                * (s15 * Y
+                    + s10
                         * (X_dot
-                            * (s8 * (2.0 * X * (X * s13 - Y_dot * s1) + X_dot * Y * s9)
-                                + 2.0 * s13) + Y * Y_dot.powi(2) * s8 * (s11 + s2)));
+                            * (s8 * (2.0 * X * (X * s18 - Y_dot * s1) + s17 * s9)
+                                + 2.0 * s18) + Y * Y_dot.powi(2) * s8 * (s13 + s2)));
         let m_x1_3 = m_inv_det * (m_s44 * m_y1_3 - m_s43 * m_y1_4);
         let m_x1_4 = m_inv_det * (m_s33 * m_y1_4 - m_s43 * m_y1_3);
-        let s14 = 1.0 / m;
-        let m_x1_2 = m_y1_2 * s14 - m_x1_4;
-        let m_x1_1 = m_y1_1 * s14 - m_x1_3;
+        let m_x1_2 = m_y1_2 * s11 - m_x1_4;
+        let m_x1_1 = m_y1_1 * s11 - m_x1_3;
         Ok([m_x1_1, m_x1_2, m_x1_3, m_x1_4])
     }
 
@@ -381,54 +392,57 @@ pub mod spherical_pendulum_direct {
         }
         let s8 = 1.0 / s6;
         let s9 = s1 + s5;
-        let m_s33 = m * ((4.0 / 3.0) * s8 * s9 - 1.0);
+        let s10 = (4.0 / 3.0) * s8;
+        let m_s33 = s10 * s9 - 1.0;
         if !(m_s33 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_s33",
             });
         }
-        let m_s43 = (4.0 / 3.0) * m * X * Y * s8;
-        let m_s44 = m * ((4.0 / 3.0) * s8 * (s1 + s3) - 1.0);
+        let m_s43 = s10 * X * Y;
+        let m_s44 = s10 * (s1 + s3) - 1.0;
         let m_det = m_s33 * m_s44 - m_s43.powi(2);
         if !(m_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_det",
             });
         }
-        let m_inv_det = 1.0 / m_det;
+        let s11 = 1.0 / m;
+        let m_inv_det = s11 / m_det;
         let m_x1_3 = -(m_inv_det * m_s44);
         let m_x1_4 = m_inv_det * m_s43;
-        let s10 = 1.0 / m;
-        let m_x1_1 = s10 - m_x1_3;
-        let m_x2_3 = m_inv_det * m_s43;
+        let m_x1_1 = s11 - m_x1_3;
+        let m_x2_3 = m_x1_4;
         let m_x2_4 = -(m_inv_det * m_s33);
-        let m_x2_2 = s10 - m_x2_4;
+        let m_x2_2 = s11 - m_x2_4;
         let m_y3_1 = v_x - Cx * x_dot;
         let m_y3_2 = v_y - Cy * y_dot;
-        let s11 = s7 * s8;
-        let s12 = -(s1);
-        let s13 = s12 + s4;
+        let s12 = s7 * s8;
+        let s13 = -(s1);
+        let s14 = s13 + s4;
+        let s15 = g * s12;
+        let s16 = X * Y_dot;
+        let s17 = X_dot * Y;
         let m_y3_3 = v_X - m_y3_1 - CX * X_dot
             + m
-                * (g * X * s11
-                    + (4.0 / 3.0) * s8
-                        * (X * X_dot.powi(2) * s8 * s13
+                * (s15 * X
+                    + s10
+                        * (X * X_dot.powi(2) * s8 * s14
                             + Y_dot
-                                * (s8
-                                    * (X * Y_dot * (s1 + s3 - 2.0 * s4) + 2.0 * X_dot * Y * s13)
-                                    + 2.0 * (X_dot * Y - X * Y_dot))));
-        let s14 = X * Y_dot - X_dot * Y;
+                                * (s8 * (s16 * (s1 + s3 - 2.0 * s4) + 2.0 * s17 * s14)
+                                    + 2.0 * (s17 - s16))));
+        let s18 = s16 - s17;
         let m_y3_4 = v_Y - m_y3_2 - CY * Y_dot
             + m
-                * (g * Y * s11
-                    + (4.0 / 3.0) * s8
+                * (s15 * Y
+                    + s10
                         * (X_dot
-                            * (s8 * (2.0 * X * (X * s14 - Y_dot * s1) + X_dot * Y * s9)
-                                + 2.0 * s14) + Y * Y_dot.powi(2) * s8 * (s12 + s2)));
+                            * (s8 * (2.0 * X * (X * s18 - Y_dot * s1) + s17 * s9)
+                                + 2.0 * s18) + Y * Y_dot.powi(2) * s8 * (s13 + s2)));
         let m_x3_3 = m_inv_det * (m_s44 * m_y3_3 - m_s43 * m_y3_4);
         let m_x3_4 = m_inv_det * (m_s33 * m_y3_4 - m_s43 * m_y3_3);
-        let m_x3_2 = m_y3_2 * s10 - m_x3_4;
-        let m_x3_1 = m_y3_1 * s10 - m_x3_3;
+        let m_x3_2 = m_y3_2 * s11 - m_x3_4;
+        let m_x3_1 = m_y3_1 * s11 - m_x3_3;
         Ok((
             [[m_x1_1, -(m_x2_3)], [-(m_x1_4), m_x2_2]],
             [m_x3_1, m_x3_2],
@@ -464,43 +478,50 @@ pub mod spherical_pendulum_direct {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
         }
+        if !(m > 0.0) {
+            return Err(EvalError::Singular { pivot: "m" });
+        }
         let s8 = 1.0 / s6;
         let s9 = s1 + s5;
-        let u_s11 = (4.0 / 3.0) * m * s8 * s9;
+        let u_s11 = s8 * s9;
         if !(u_s11 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_s11",
             });
         }
-        let u_s21 = (4.0 / 3.0) * m * X * Y * s8;
-        let u_s22 = (4.0 / 3.0) * m * s8 * (s1 + s3);
+        let s10 = X * s8;
+        let u_s21 = s10 * Y;
+        let u_s22 = s8 * (s1 + s3);
         let u_det = u_s11 * u_s22 - u_s21.powi(2);
         if !(u_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_det",
             });
         }
-        let u_inv_det = 1.0 / u_det;
-        let s10 = s7 * s8;
-        let s11 = -(s1);
-        let s12 = s11 + s4;
+        let u_inv_det = (3.0 / 4.0) / (m * u_det);
+        let s11 = s7 * s8;
+        let s12 = -(s1);
+        let s13 = s12 + s4;
+        let s14 = g * s11;
+        let s15 = (4.0 / 3.0) * s8;
+        let s16 = X * Y_dot;
+        let s17 = X_dot * Y;
         let u_y1_1 = v_X - CX * X_dot
             + m
-                * (g * X * s10 - v_x_
-                    + (4.0 / 3.0) * s8
-                        * (X * X_dot.powi(2) * s8 * s12
+                * (s14 * X - v_x_
+                    + s15
+                        * (s10 * X_dot.powi(2) * s13
                             + Y_dot
-                                * (s8
-                                    * (X * Y_dot * (s1 + s3 - 2.0 * s4) + 2.0 * X_dot * Y * s12)
-                                    + 2.0 * (X_dot * Y - X * Y_dot))));
-        let s13 = X * Y_dot - X_dot * Y;
+                                * (s8 * (s16 * (s1 + s3 - 2.0 * s4) + 2.0 * s17 * s13)
+                                    + 2.0 * (s17 - s16))));
+        let s18 = s16 - s17;
         let u_y1_2 = v_Y - CY * Y_dot
             + m
-                * (g * Y * s10 - v_y_
-                    + (4.0 / 3.0) * s8
+                * (s14 * Y - v_y_
+                    + s15
                         * (X_dot
-                            * (s8 * (2.0 * X * (X * s13 - Y_dot * s1) + X_dot * Y * s9)
-                                + 2.0 * s13) + Y * Y_dot.powi(2) * s8 * (s11 + s2)));
+                            * (s8 * (2.0 * X * (X * s18 - Y_dot * s1) + s17 * s9)
+                                + 2.0 * s18) + Y * Y_dot.powi(2) * s8 * (s12 + s2)));
         let u_x1_1 = u_inv_det * (u_s22 * u_y1_1 - u_s21 * u_y1_2);
         let u_x1_2 = u_inv_det * (u_s11 * u_y1_2 - u_s21 * u_y1_1);
         Ok([
@@ -534,43 +555,50 @@ pub mod spherical_pendulum_direct {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
         }
+        if !(m > 0.0) {
+            return Err(EvalError::Singular { pivot: "m" });
+        }
         let s8 = 1.0 / s6;
         let s9 = s1 + s5;
-        let u_s11 = (4.0 / 3.0) * m * s8 * s9;
+        let u_s11 = s8 * s9;
         if !(u_s11 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_s11",
             });
         }
-        let u_s21 = (4.0 / 3.0) * m * X * Y * s8;
-        let u_s22 = (4.0 / 3.0) * m * s8 * (s1 + s3);
+        let s10 = X * s8;
+        let u_s21 = s10 * Y;
+        let u_s22 = s8 * (s1 + s3);
         let u_det = u_s11 * u_s22 - u_s21.powi(2);
         if !(u_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_det",
             });
         }
-        let u_inv_det = 1.0 / u_det;
-        let s10 = s7 * s8;
-        let s11 = -(s1);
-        let s12 = s11 + s4;
+        let u_inv_det = (3.0 / 4.0) / (m * u_det);
+        let s11 = s7 * s8;
+        let s12 = -(s1);
+        let s13 = s12 + s4;
+        let s14 = g * s11;
+        let s15 = (4.0 / 3.0) * s8;
+        let s16 = X * Y_dot;
+        let s17 = X_dot * Y;
         let u_y1_1 = v_X - CX * X_dot
             + m
-                * (g * X * s10 - v_x_
-                    + (4.0 / 3.0) * s8
-                        * (X * X_dot.powi(2) * s8 * s12
+                * (s14 * X - v_x_
+                    + s15
+                        * (s10 * X_dot.powi(2) * s13
                             + Y_dot
-                                * (s8
-                                    * (X * Y_dot * (s1 + s3 - 2.0 * s4) + 2.0 * X_dot * Y * s12)
-                                    + 2.0 * (X_dot * Y - X * Y_dot))));
-        let s13 = X * Y_dot - X_dot * Y;
+                                * (s8 * (s16 * (s1 + s3 - 2.0 * s4) + 2.0 * s17 * s13)
+                                    + 2.0 * (s17 - s16))));
+        let s18 = s16 - s17;
         let u_y1_2 = v_Y - CY * Y_dot
             + m
-                * (g * Y * s10 - v_y_
-                    + (4.0 / 3.0) * s8
+                * (s14 * Y - v_y_
+                    + s15
                         * (X_dot
-                            * (s8 * (2.0 * X * (X * s13 - Y_dot * s1) + X_dot * Y * s9)
-                                + 2.0 * s13) + Y * Y_dot.powi(2) * s8 * (s11 + s2)));
+                            * (s8 * (2.0 * X * (X * s18 - Y_dot * s1) + s17 * s9)
+                                + 2.0 * s18) + Y * Y_dot.powi(2) * s8 * (s12 + s2)));
         let u_x1_1 = u_inv_det * (u_s22 * u_y1_1 - u_s21 * u_y1_2);
         let u_x1_2 = u_inv_det * (u_s11 * u_y1_2 - u_s21 * u_y1_1);
         Ok([X_dot, u_x1_1, Y_dot, u_x1_2])
@@ -601,127 +629,142 @@ pub mod spherical_pendulum_direct {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
         }
+        if !(m > 0.0) {
+            return Err(EvalError::Singular { pivot: "m" });
+        }
         let s8 = 1.0 / s6;
         let s9 = s1 + s5;
-        let u_s11 = (4.0 / 3.0) * m * s8 * s9;
+        let u_s11 = s8 * s9;
         if !(u_s11 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_s11",
             });
         }
-        let u_s21 = (4.0 / 3.0) * m * X * Y * s8;
-        let s10 = s1 + s3;
-        let u_s22 = (4.0 / 3.0) * m * s8 * s10;
+        let s10 = X * s8;
+        let u_s21 = s10 * Y;
+        let s11 = s1 + s3;
+        let u_s22 = s8 * s11;
         let u_det = u_s11 * u_s22 - u_s21.powi(2);
         if !(u_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_det",
             });
         }
-        let u_inv_det = 1.0 / u_det;
-        let s11 = s7 * s8;
-        let s12 = X_dot.powi(2);
-        let s13 = -(s1);
-        let s14 = s13 + s4;
+        let s12 = 1.0 / m;
+        let s13 = (3.0 / 4.0) * s12;
+        let u_inv_det = s13 / u_det;
+        let s14 = s7 * s8;
+        let s15 = X_dot.powi(2);
+        let s16 = -(s1);
+        let s17 = s16 + s4;
+        let s18 = g * s14;
+        let s19 = (4.0 / 3.0) * s8;
+        let s20 = s15 * s17;
+        let s21 = X * Y_dot;
+        let s22 = X_dot * Y;
         let u_y1_1 = v_X - CX * X_dot
             + m
-                * (g * X * s11 - v_x_
-                    + (4.0 / 3.0) * s8
-                        * (X * s12 * s8 * s14
+                * (s18 * X - v_x_
+                    + s19
+                        * (s10 * s20
                             + Y_dot
-                                * (s8
-                                    * (X * Y_dot * (s1 + s3 - 2.0 * s4) + 2.0 * X_dot * Y * s14)
-                                    + 2.0 * (X_dot * Y - X * Y_dot))));
-        let s15 = X * Y_dot - X_dot * Y;
-        let s16 = X * s15 - Y_dot * s1;
-        let s17 = Y_dot.powi(2);
-        let s18 = s13 + s2;
+                                * (s8 * (s21 * (s1 + s3 - 2.0 * s4) + 2.0 * s22 * s17)
+                                    + 2.0 * (s22 - s21))));
+        let s23 = s21 - s22;
+        let s24 = Y_dot * s1;
+        let s25 = X * s23 - s24;
+        let s26 = Y_dot.powi(2);
+        let s27 = s16 + s2;
+        let s28 = Y * s8;
         let u_y1_2 = v_Y - CY * Y_dot
             + m
-                * (g * Y * s11 - v_y_
-                    + (4.0 / 3.0) * s8
-                        * (X_dot * (s8 * (2.0 * X * s16 + X_dot * Y * s9) + 2.0 * s15)
-                            + Y * s17 * s8 * s18));
-        let s19 = 1.0 / s6.powi(2);
-        let u_s11_dX = (8.0 / 3.0) * m * X * s19 * s9;
-        let u_s21_dX = m * Y * s8 * ((4.0 / 3.0) + (8.0 / 3.0) * s2 * s8);
-        let u_s22_dX = (8.0 / 3.0) * m * X * s4 * s19;
-        let u_det_dX = u_s11 * u_s22_dX + u_s11_dX * u_s22 - 2.0 * u_s21 * u_s21_dX;
-        let s20 = 1.0 / u_det.powi(2);
-        let u_inv_det_dX = -(u_det_dX * s20);
-        let s21 = 1.0 / s6.powi(3);
-        let s22 = s7.powi(5);
-        let s23 = s7.powi(3);
-        let s24 = g * s23;
-        let s25 = Y.powi(4);
-        let u_y1_1_dX = m * s21
-            * (g * s22
+                * (s18 * Y - v_y_
+                    + s19
+                        * (X_dot * (s8 * (2.0 * X * s25 + s22 * s9) + 2.0 * s23)
+                            + s28 * s26 * s27));
+        let s29 = 1.0 / s6.powi(2);
+        let s30 = 2.0 * s29;
+        let s31 = X * s30;
+        let u_s11_dX = s31 * s9;
+        let s32 = Y * s29;
+        let u_s21_dX = s32 * (s1 + s2 + s5);
+        let u_s22_dX = s31 * s4;
+        let s33 = 2.0 * u_s21;
+        let u_det_dX = u_s11 * u_s22_dX + u_s11_dX * u_s22 - s33 * u_s21_dX;
+        let s34 = 1.0 / u_det.powi(2);
+        let s35 = s13 * s34;
+        let u_inv_det_dX = -(s35 * u_det_dX);
+        let s36 = 1.0 / s6.powi(3);
+        let s37 = g * s7.powi(5);
+        let s38 = g * s7.powi(3);
+        let s39 = m * s36;
+        let s40 = X_dot * s17;
+        let s41 = Y * s21;
+        let s42 = Y_dot * s22;
+        let s43 = (16.0 / 3.0) * s42;
+        let s44 = (4.0 / 3.0) * s26;
+        let s45 = (4.0 / 3.0) * s15;
+        let u_y1_1_dX = s39
+            * (s37
                 + X
                     * (X
-                        * (s24
-                            + X_dot * (4.0 * X_dot * s14 - (16.0 / 3.0) * X * Y * Y_dot)
-                            + s17 * ((4.0 / 3.0) * s2 - 4.0 * s4))
-                        + (16.0 / 3.0) * X_dot * Y * Y_dot * s14)
-                + (4.0 / 3.0) * s1 * (s1 * (-(s12) - s17) + s4 * (2.0 * s12 + s17))
-                - (4.0 / 3.0) * s12 * s25);
-        let u_y1_2_dX = m * Y * s21
+                        * (s38 + X_dot * (4.0 * s40 - (16.0 / 3.0) * s41)
+                            + s26 * ((4.0 / 3.0) * s2 - 4.0 * s4)) + s43 * s17)
+                + s44 * s1 * s17 - s45 * s9.powi(2));
+        let u_y1_2_dX = s39 * Y
             * (X
-                * (s24
-                    + (8.0 / 3.0) * Y_dot
-                        * (Y_dot * (s13 + s2 + s5) - 3.0 * X * X_dot * Y)
-                    + (16.0 / 3.0) * s12 * s14) + (8.0 / 3.0) * X_dot * Y * Y_dot * s14);
-        let s26 = u_s22 * u_y1_1 - u_s21 * u_y1_2;
+                * (s38 + (8.0 / 3.0) * Y_dot * (Y_dot * (s16 + s2 + s5) - 3.0 * X * s22)
+                    + (16.0 / 3.0) * s20) + (8.0 / 3.0) * s42 * s17);
+        let s46 = u_s22 * u_y1_1 - u_s21 * u_y1_2;
         let u_x1_1_dX = u_inv_det
             * (u_s22 * u_y1_1_dX - u_s21 * u_y1_2_dX - u_s21_dX * u_y1_2
-                + u_s22_dX * u_y1_1) + u_inv_det_dX * s26;
-        let u_y1_1_dX_dot = (8.0 / 3.0) * m * s8
-            * (Y * (X * X_dot * Y * s8 + Y_dot * (1.0 + s8 * s14)) - X * X_dot * s1 * s8)
-            - CX;
-        let u_y1_2_dX_dot = (8.0 / 3.0) * m * Y * s19 * (X_dot * s14 - X * Y * Y_dot);
+                + u_s22_dX * u_y1_1) + u_inv_det_dX * s46;
+        let s47 = (8.0 / 3.0) * m;
+        let s48 = s47 * s8;
+        let u_y1_1_dX_dot = s48
+            * (Y * (s10 * s22 + Y_dot * (1.0 + s8 * s17)) - s10 * X_dot * s1) - CX;
+        let u_y1_2_dX_dot = s47 * s32 * (s40 - s41);
         let u_x1_1_dX_dot = u_inv_det * (u_s22 * u_y1_1_dX_dot - u_s21 * u_y1_2_dX_dot);
-        let u_s11_dY = (8.0 / 3.0) * m * Y * s2 * s19;
-        let u_s21_dY = m * X * s8 * ((4.0 / 3.0) + (8.0 / 3.0) * s4 * s8);
-        let u_s22_dY = (8.0 / 3.0) * m * Y * s19 * s10;
-        let u_det_dY = u_s11 * u_s22_dY + u_s11_dY * u_s22 - 2.0 * u_s21 * u_s21_dY;
-        let u_inv_det_dY = -(u_det_dY * s20);
-        let u_y1_1_dY = m * X * s21
-            * ((8.0 / 3.0) * X * X_dot * Y_dot * s18
+        let s49 = Y * s30;
+        let u_s11_dY = s49 * s2;
+        let s50 = X * s29;
+        let u_s21_dY = s50 * (s1 + s3 + s4);
+        let u_s22_dY = s49 * s11;
+        let u_det_dY = u_s11 * u_s22_dY + u_s11_dY * u_s22 - s33 * u_s21_dY;
+        let u_inv_det_dY = -(s35 * u_det_dY);
+        let s51 = (8.0 / 3.0) * X_dot;
+        let s52 = (16.0 / 3.0) * s27;
+        let u_y1_1_dY = s39 * X
+            * (s51 * s21 * s27
+                + Y * (s38 + s51 * (X_dot * (s16 + s3 + s4) - 3.0 * s41) + s52 * s26));
+        let u_y1_2_dY = s39
+            * (s37
                 + Y
-                    * (s24
-                        + (8.0 / 3.0) * X_dot
-                            * (X_dot * (s13 + s3 + s4) - 3.0 * X * Y * Y_dot)
-                        + (16.0 / 3.0) * s17 * s18));
-        let u_y1_2_dY = m * s21
-            * (g * (s22 + s4 * s23)
-                + (4.0 / 3.0) * X
-                    * (X
-                        * (Y_dot
-                            * (4.0 * X * X_dot * Y + Y_dot * (2.0 * s1 + s3 + 3.0 * s4))
-                            + s12 * (s1 - 3.0 * s4))
-                        - 4.0 * X_dot * Y * Y_dot * (s1 + s4))
-                - (4.0 / 3.0) * s1 * (s1 * (s12 + s17) + 3.0 * s4 * s17)
-                + (4.0 / 3.0) * s12 * s25);
+                    * (s52 * s21 * X_dot
+                        + Y
+                            * (s38 + X * (4.0 * X * (s26 - s15) - s43) - 4.0 * s1 * s26
+                                + s45 * s4)) + s45 * s1 * s27 - s44 * s11.powi(2));
         let u_x1_1_dY = u_inv_det
             * (u_s22 * u_y1_1_dY - u_s21 * u_y1_2_dY - u_s21_dY * u_y1_2
-                + u_s22_dY * u_y1_1) + u_inv_det_dY * s26;
-        let u_y1_1_dY_dot = (8.0 / 3.0) * m * X * s19 * s16;
-        let u_y1_2_dY_dot = (8.0 / 3.0) * m * s8
-            * (X * (X * Y * Y_dot * s8 + X_dot * (1.0 + s8 * s18)) - Y * Y_dot * s1 * s8)
+                + u_s22_dY * u_y1_1) + u_inv_det_dY * s46;
+        let u_y1_1_dY_dot = s47 * s50 * s25;
+        let u_y1_2_dY_dot = s48 * (X * (s41 * s8 + X_dot * (1.0 + s8 * s27)) - s28 * s24)
             - CY;
         let u_x1_1_dY_dot = u_inv_det * (u_s22 * u_y1_1_dY_dot - u_s21 * u_y1_2_dY_dot);
-        let s27 = u_s11 * u_y1_2 - u_s21 * u_y1_1;
+        let s53 = u_s11 * u_y1_2 - u_s21 * u_y1_1;
         let u_x1_2_dX = u_inv_det
             * (u_s11 * u_y1_2_dX + u_s11_dX * u_y1_2 - u_s21 * u_y1_1_dX
-                - u_s21_dX * u_y1_1) + u_inv_det_dX * s27;
+                - u_s21_dX * u_y1_1) + u_inv_det_dX * s53;
         let u_x1_2_dX_dot = u_inv_det * (u_s11 * u_y1_2_dX_dot - u_s21 * u_y1_1_dX_dot);
         let u_x1_2_dY = u_inv_det
             * (u_s11 * u_y1_2_dY + u_s11_dY * u_y1_2 - u_s21 * u_y1_1_dY
-                - u_s21_dY * u_y1_1) + u_inv_det_dY * s27;
+                - u_s21_dY * u_y1_1) + u_inv_det_dY * s53;
         let u_x1_2_dY_dot = u_inv_det * (u_s11 * u_y1_2_dY_dot - u_s21 * u_y1_1_dY_dot);
-        let u_x1_1_dv_x = -(m * u_inv_det * u_s22);
-        let u_x1_1_dv_y = m * u_inv_det * u_s21;
-        let u_x1_2_dv_x = m * u_inv_det * u_s21;
-        let u_x1_2_dv_y = -(m * u_inv_det * u_s11);
+        let s54 = m * u_inv_det;
+        let u_x1_1_dv_x = -(s54 * u_s22);
+        let u_x1_1_dv_y = s54 * u_s21;
+        let u_x1_2_dv_x = u_x1_1_dv_y;
+        let u_x1_2_dv_y = -(s54 * u_s11);
         Ok((
             [
                 [0.0, 1.0, 0.0, 0.0],

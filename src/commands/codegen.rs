@@ -24,14 +24,18 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         return Ok(());
     }
     println!(
-        "{:<20} {:>10} {:>10} {:>8} {:>6}",
-        "function", "ops(tree)", "ops(CSE)", "nodes", "lets"
+        "{:<20} {:>10} {:>10} {:>8} {:>8} {:>6}",
+        "function", "ops(tree)", "ops(CSE)", "checks", "nodes", "lets"
     );
     for s in &generated.stats {
         println!(
-            "{:<20} {:>10} {:>10} {:>8} {:>6}",
-            s.function, s.ops_tree, s.ops_emitted, s.nodes, s.lets
+            "{:<20} {:>10} {:>10} {:>8} {:>8} {:>6}",
+            s.function, s.ops_tree, s.ops_emitted, s.checks, s.nodes, s.lets
         );
     }
+    println!(
+        "\nops(CSE): arithmetic operations and comparisons in the emitted code; checks: how many of\n\
+         them are the comparisons of domain and pivot checks."
+    );
     Ok(())
 }
