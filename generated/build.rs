@@ -5,6 +5,11 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+// The engine allocates many small nodes and lists; mimalloc halves what the system allocator
+// costs them (about a fifth of code generation's time).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() {
     let crate_dir = PathBuf::from(
         std::env::var_os("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR"),

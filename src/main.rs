@@ -7,6 +7,10 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+// Code generation allocates many small expression nodes; mimalloc, as in `generated/build.rs`.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// From a Lagrangian model file to fast Rust equations of motion, and exact output tracking by
 /// stable inversion.
 #[derive(Parser, Debug)]

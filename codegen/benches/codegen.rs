@@ -1,9 +1,14 @@
 //! Time to parse, derive and emit everything for the spherical pendulum, as the build script does
-//! it: each iteration in a fresh thread, so that the expression arena starts empty every time.
+//! it: each iteration in a fresh thread, so that the expression arena starts empty every time, and
+//! with the build script's allocator.
 
 use std::time::{Duration, Instant};
 
 use criterion::{Criterion, criterion_group, criterion_main};
+
+// As in `generated/build.rs`, which this measures.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn pipeline(c: &mut Criterion) {
     let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))

@@ -336,25 +336,143 @@ mod ast {
         })
     }
 
-    pub fn let_stmt(name: Ident, value: Expr) -> syn::Stmt {
+    fn path(segments: &[&str]) -> syn::Path {
+        syn::Path {
+            leading_colon: None,
+            segments: segments
+                .iter()
+                .map(|s| syn::PathSegment::from(super::ident(s)))
+                .collect(),
+        }
+    }
+
+    /// `if !(value > 0.0) { return Err(EvalError::{variant} { {field}: "{text}" }); }`
+    pub fn check(value: Expr, variant: &str, field: &str, text: &str) -> syn::Stmt {
+        let positive = paren(binary(
+            value,
+            '>',
+            lit(proc_macro2::Literal::f64_unsuffixed(0.0)),
+        ));
+        let cond = Expr::Unary(syn::ExprUnary {
+            attrs: Vec::new(),
+            op: UnOp::Not(Default::default()),
+            expr: Box::new(positive),
+        });
+        let error = Expr::Struct(syn::ExprStruct {
+            attrs: Vec::new(),
+            qself: None,
+            path: path(&["EvalError", variant]),
+            brace_token: Default::default(),
+            fields: std::iter::once(syn::FieldValue {
+                attrs: Vec::new(),
+                member: syn::Member::Named(super::ident(field)),
+                colon_token: Some(Default::default()),
+                expr: lit(proc_macro2::Literal::string(text)),
+            })
+            .collect(),
+            dot2_token: None,
+            rest: None,
+        });
+        let ret = Expr::Return(syn::ExprReturn {
+            attrs: Vec::new(),
+            return_token: Default::default(),
+            expr: Some(Box::new(call(var(super::ident("Err")), vec![error]))),
+        });
+        syn::Stmt::Expr(
+            Expr::If(syn::ExprIf {
+                attrs: Vec::new(),
+                if_token: Default::default(),
+                cond: Box::new(cond),
+                then_branch: syn::Block {
+                    brace_token: Default::default(),
+                    stmts: vec![syn::Stmt::Expr(ret, Some(Default::default()))],
+                },
+                else_branch: None,
+            }),
+            None,
+        )
+    }
+
+    fn ident_pat(name: Ident) -> syn::Pat {
+        syn::Pat::Ident(syn::PatIdent {
+            attrs: Vec::new(),
+            by_ref: None,
+            mutability: None,
+            ident: name,
+            subpat: None,
+        })
+    }
+
+    fn deref(name: &str) -> Expr {
+        Expr::Unary(syn::ExprUnary {
+            attrs: Vec::new(),
+            op: UnOp::Deref(Default::default()),
+            expr: Box::new(var(super::ident(name))),
+        })
+    }
+
+    fn let_pattern(pat: syn::Pat, init: Expr) -> syn::Stmt {
         syn::Stmt::Local(syn::Local {
             attrs: Vec::new(),
             let_token: Default::default(),
             modifiers: Default::default(),
-            pat: syn::Pat::Ident(syn::PatIdent {
-                attrs: Vec::new(),
-                by_ref: None,
-                mutability: None,
-                ident: name,
-                subpat: None,
-            }),
+            pat,
             init: Some(syn::LocalInit {
                 eq_token: Default::default(),
-                expr: Box::new(value),
+                expr: Box::new(init),
                 diverge: None,
             }),
             semi_token: Default::default(),
         })
+    }
+
+    /// `let {ty} { a, b, .. } = *{from};`
+    pub fn unpack_struct(ty: &str, fields: Vec<Ident>, from: &str) -> syn::Stmt {
+        let mut punctuated: syn::punctuated::Punctuated<syn::FieldPat, syn::Token![,]> = fields
+            .into_iter()
+            .map(|f| syn::FieldPat {
+                attrs: Vec::new(),
+                member: syn::Member::Named(f.clone()),
+                colon_token: None,
+                pat: Box::new(ident_pat(f)),
+            })
+            .collect();
+        punctuated.push_punct(Default::default());
+        let pat = syn::Pat::Struct(syn::PatStruct {
+            attrs: Vec::new(),
+            qself: None,
+            path: path(&[ty]),
+            brace_token: Default::default(),
+            fields: punctuated,
+            rest: Some(syn::PatRest {
+                attrs: Vec::new(),
+                dot2_token: Default::default(),
+            }),
+        });
+        let_pattern(pat, deref(from))
+    }
+
+    /// `let [a, _, b] = *{from};` (`None` for an element not used).
+    pub fn unpack_array(names: Vec<Option<Ident>>, from: Ident) -> syn::Stmt {
+        let pat = syn::Pat::Slice(syn::PatSlice {
+            attrs: Vec::new(),
+            bracket_token: Default::default(),
+            elems: names
+                .into_iter()
+                .map(|n| match n {
+                    Some(n) => ident_pat(n),
+                    None => syn::Pat::Wild(syn::PatWild {
+                        attrs: Vec::new(),
+                        underscore_token: Default::default(),
+                    }),
+                })
+                .collect(),
+        });
+        let_pattern(pat, deref(&from.to_string()))
+    }
+
+    pub fn let_stmt(name: Ident, value: Expr) -> syn::Stmt {
+        let_pattern(ident_pat(name), value)
     }
 }
 
@@ -831,11 +949,7 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (syn::ItemFn, 
         let v = em.at(*e, POSTFIX);
         body.extend(em.take_pending());
         stats.checks += 1;
-        body.push(syn::parse_quote! {
-            if !(#v > 0.0) {
-                return Err(#error_path::OutOfDomain { constraint: #text });
-            }
-        });
+        body.push(ast::check(v, "OutOfDomain", "constraint", text));
     }
     for &c in &spec.program.checks {
         bind_shared(c, true, &mut em, &mut body);
@@ -843,11 +957,7 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (syn::ItemFn, 
         body.extend(em.take_pending());
         stats.checks += 1;
         let text = c.to_string();
-        body.push(syn::parse_quote! {
-            if !(#v > 0.0) {
-                return Err(#error_path::Singular { pivot: #text });
-            }
-        });
+        body.push(ast::check(v, "Singular", "pivot", &text));
     }
     let redundant = redundant_checks(spec, &temps);
     for t in &temps {
@@ -864,11 +974,12 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (syn::ItemFn, 
         if t.must_be_positive && !redundant.contains(&t.symbol) {
             stats.checks += 1;
             let text = name.to_string();
-            body.push(syn::parse_quote! {
-                if !(#name > 0.0) {
-                    return Err(#error_path::Singular { pivot: #text });
-                }
-            });
+            body.push(ast::check(
+                ast::var(name.clone()),
+                "Singular",
+                "pivot",
+                &text,
+            ));
         }
     }
     for &o in &outputs {
@@ -896,8 +1007,8 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (syn::ItemFn, 
         quote!(p)
     };
     if !params.is_empty() {
-        let names = params.iter().map(|s| ident(&s.name()));
-        unpack.push(syn::parse_quote!(let Params { #(#names,)* .. } = *p;));
+        let names = params.iter().map(|s| ident(&s.name())).collect();
+        unpack.push(ast::unpack_struct("Params", names, "p"));
     }
     let mut arg_decls = Vec::new();
     for a in &spec.args {
@@ -910,15 +1021,12 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (syn::ItemFn, 
         });
         arg_decls.push(quote!(#an: &[f64; #n]));
         if used_any {
-            let pats = a.symbols.iter().map(|s| {
-                if used.contains(s) {
-                    let id = em.symbol(*s);
-                    quote!(#id)
-                } else {
-                    quote!(_)
-                }
-            });
-            unpack.push(syn::parse_quote!(let [#(#pats),*] = *#an;));
+            let names = a
+                .symbols
+                .iter()
+                .map(|s| used.contains(s).then(|| em.symbol(*s)))
+                .collect();
+            unpack.push(ast::unpack_array(names, an.clone()));
         }
     }
     let name = ident(spec.name);

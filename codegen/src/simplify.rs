@@ -134,41 +134,111 @@ pub(crate) fn coefficient_gcd(coefficients: impl IntoIterator<Item = Rational>) 
     }
 }
 
+/// A term as Horner's rule works on it: its coefficient and its factors' exponents. Dividing a
+/// factor out or scaling the coefficient edits the lists; the term is interned only once, when
+/// it leaves the rule.
+#[derive(Clone, Debug, PartialEq)]
+struct Term {
+    coefficient: Rational,
+    factors: Vec<(Expr, Rational)>,
+}
+
+impl Term {
+    fn of(t: Expr) -> Term {
+        let (coefficient, factors) = monomial(t);
+        Term {
+            coefficient,
+            factors,
+        }
+    }
+
+    fn expr(&self) -> Expr {
+        product(
+            std::iter::once(num(self.coefficient))
+                .chain(self.factors.iter().map(|&(b, e)| pow(b, num(e)))),
+        )
+    }
+
+    /// The term times `base^e`.
+    fn times(&self, base: Expr, e: Rational) -> Option<Term> {
+        let mut t = self.clone();
+        match t.factors.iter().position(|f| f.0 == base) {
+            Some(i) => {
+                let sum = t.factors[i].1.checked_add(e)?;
+                if sum.is_zero() {
+                    t.factors.remove(i);
+                } else {
+                    t.factors[i].1 = sum;
+                }
+            }
+            None => t.factors.push((base, e)),
+        }
+        Some(t)
+    }
+
+    /// The factors in an order that does not depend on their exponents, to compare terms.
+    fn sorted_factors(&self) -> Vec<(Expr, Rational)> {
+        let mut f = self.factors.clone();
+        f.sort_by_key(|p| p.0);
+        f
+    }
+
+    fn same_monomial(&self, other: &Term) -> bool {
+        self.factors.len() == other.factors.len() && self.sorted_factors() == other.sorted_factors()
+    }
+}
+
 /// Greedy multivariate Horner form of a sum: pull out the factor shared by the most terms, recurse
 /// on the terms that had it and on the others. Only integer powers are pulled out (a fractional
 /// one would assume its base non-negative), and only powers of one sign, so that nothing is divided
 /// by what was a numerator.
 fn horner(terms: &[Expr]) -> Expr {
+    horner_terms(terms.iter().map(|&t| Term::of(t)).collect())
+}
+
+fn horner_terms(mut terms: Vec<Term>) -> Expr {
     if terms.len() < 2 {
-        return sum(terms.iter().copied());
+        return sum(terms.iter().map(Term::expr));
     }
-    if let Some(fewer) = pythagorean(terms).or_else(|| binomial_square(terms)) {
-        return horner(&fewer);
+    if let Some(fewer) = pythagorean(&terms).or_else(|| binomial_square(&terms)) {
+        return horner_terms(fewer);
     }
-    let monomials: Vec<(Rational, Vec<(Expr, Rational)>)> =
-        terms.iter().map(|&t| monomial(t)).collect();
     // A coefficient the terms share comes out first when that leaves fewer multiplications by
     // numbers: `-4 a / 3 - 4 b / 3` costs one as `-4 (a + b) / 3` and one per term otherwise,
     // however the rest factors; `a + 4 b / 3` stays as it is.
-    let g = coefficient_gcd(monomials.iter().map(|m| m.0));
+    let g = coefficient_gcd(terms.iter().map(|t| t.coefficient));
     let scaled_numbers = |scale: Rational| {
-        monomials
+        terms
             .iter()
-            .filter(|(c, _)| {
-                let c = scale.recip().and_then(|r| c.checked_mul(r)).unwrap_or(*c);
+            .filter(|t| {
+                let c = scale
+                    .recip()
+                    .and_then(|r| t.coefficient.checked_mul(r))
+                    .unwrap_or(t.coefficient);
                 !(c.is_one() || c.checked_neg().is_some_and(|n| n.is_one()))
             })
             .count()
     };
-    if scaled_numbers(g) + 1 < scaled_numbers(Rational::ONE) {
-        let inv = num(g.recip().unwrap_or(Rational::ONE));
-        let scaled: Vec<Expr> = terms.iter().map(|&t| product([t, inv])).collect();
-        return product([num(g), horner(&scaled)]);
+    if scaled_numbers(g) + 1 < scaled_numbers(Rational::ONE)
+        && let Some(inv) = g.recip()
+    {
+        let scaled: Option<Vec<Term>> = terms
+            .iter()
+            .map(|t| {
+                t.coefficient.checked_mul(inv).map(|c| Term {
+                    coefficient: c,
+                    factors: t.factors.clone(),
+                })
+            })
+            .collect();
+        if let Some(scaled) = scaled {
+            return product([num(g), horner_terms(scaled)]);
+        }
     }
     // For each (base, sign of exponent): how many terms have it, and the smallest |exponent|.
     let mut counts: FxHashMap<(Expr, bool), (usize, Rational)> = FxHashMap::default();
-    for (_, fs) in &monomials {
-        for &(b, e) in fs {
+    for t in &terms {
+        for &(b, e) in &t.factors {
             if !e.is_integer() || e.is_zero() {
                 continue;
             }
@@ -205,62 +275,66 @@ fn horner(terms: &[Expr]) -> Expr {
             )
         });
     let Some((base, exponent)) = best else {
-        return sum(terms.iter().copied());
+        return sum(terms.iter().map(Term::expr));
     };
-    let has = |fs: &[(Expr, Rational)]| {
-        fs.iter()
+    let has = |t: &Term| {
+        t.factors
+            .iter()
             .any(|&(b, e)| b == base && e.is_integer() && e.is_negative() == exponent.is_negative())
     };
-    let (mut group, mut rest) = (Vec::new(), Vec::new());
-    for (t, (_, fs)) in terms.iter().zip(&monomials) {
-        if has(fs) {
-            group.push(*t)
-        } else {
-            rest.push(*t)
-        }
-    }
-    let divide = pow(base, num(exponent.checked_neg().unwrap_or(exponent)));
-    let inner: Vec<Expr> = group.iter().map(|&t| product([t, divide])).collect();
-    let factored = product([pow(base, num(exponent)), horner(&inner)]);
+    let (group, rest): (Vec<Term>, Vec<Term>) = terms.drain(..).partition(has);
+    let divide = exponent.checked_neg().unwrap_or(exponent);
+    let inner: Vec<Term> = group.iter().filter_map(|t| t.times(base, divide)).collect();
+    let factored = product([pow(base, num(exponent)), horner_terms(inner)]);
     if rest.is_empty() {
         factored
     } else {
-        sum([factored, horner(&rest)])
+        sum([factored, horner_terms(rest)])
     }
 }
 
 /// The terms with one pair `c R sin(u)^2 + c R cos(u)^2` among them written as `c R` (a rod's
 /// kinetic energy, `(l θ' cos θ)^2 + (l θ' sin θ)^2`, has one). `None` if there is no such pair.
-fn pythagorean(terms: &[Expr]) -> Option<Vec<Expr>> {
+fn pythagorean(terms: &[Term]) -> Option<Vec<Term>> {
     // Each term holding `f(u)^k`, `k >= 2`, `f` sine or cosine, divided by `f(u)^2`.
-    let reduced = |t: Expr, func: Func| -> Vec<(Expr, Expr)> {
-        monomial(t)
-            .1
-            .into_iter()
-            .filter_map(|(b, e)| {
+    let reduced = |t: &Term, func: Func| -> Vec<(Expr, Term)> {
+        t.factors
+            .iter()
+            .filter_map(|&(b, e)| {
                 let arg = b.with_node(|n| match n {
                     Node::Call(f, u) if *f == func => Some(*u),
                     _ => None,
                 })?;
-                (e.is_integer() && e >= Rational::int(2))
-                    .then(|| (arg, product([t, pow(b, num(Rational::int(-2)))])))
+                if !(e.is_integer() && e >= Rational::int(2)) {
+                    return None;
+                }
+                Some((arg, t.times(b, Rational::int(-2))?))
             })
             .collect()
     };
-    for (i, &ti) in terms.iter().enumerate() {
-        for (u, rest) in reduced(ti, Func::Sin) {
-            let partner = terms.iter().enumerate().position(|(j, &tj)| {
-                j != i
-                    && reduced(tj, Func::Cos)
-                        .into_iter()
-                        .any(|(v, r)| v == u && r == rest)
+    let cosines: Vec<(usize, Expr, Term)> = terms
+        .iter()
+        .enumerate()
+        .flat_map(|(j, t)| {
+            reduced(t, Func::Cos)
+                .into_iter()
+                .map(move |(u, r)| (j, u, r))
+        })
+        .collect();
+    if cosines.is_empty() {
+        return None;
+    }
+    for (i, t) in terms.iter().enumerate() {
+        for (u, rest) in reduced(t, Func::Sin) {
+            let partner = cosines.iter().find(|(j, v, r)| {
+                *j != i && *v == u && r.coefficient == rest.coefficient && r.same_monomial(&rest)
             });
-            if let Some(j) = partner {
-                let mut fewer: Vec<Expr> = terms
+            if let Some(&(j, _, _)) = partner {
+                let mut fewer: Vec<Term> = terms
                     .iter()
                     .enumerate()
                     .filter(|&(k, _)| k != i && k != j)
-                    .map(|(_, &t)| t)
+                    .map(|(_, t)| t.clone())
                     .collect();
                 fewer.push(rest);
                 return Some(fewer);
@@ -274,42 +348,48 @@ fn pythagorean(terms: &[Expr]) -> Option<Vec<Expr>> {
 /// `c G^2 (a ± b)^2`, `G` the monomial `A` and `B` share: three terms and their products become
 /// one square, which no choice of common factors finds (the Coriolis terms of Appendix A hold
 /// `(X X' + Y Y')^2 / h^4`). `None` if there is no such triple.
-fn binomial_square(terms: &[Expr]) -> Option<Vec<Expr>> {
-    let monomials: Vec<(Rational, Vec<(Expr, Rational)>)> =
-        terms.iter().map(|&t| monomial(t)).collect();
+fn binomial_square(terms: &[Term]) -> Option<Vec<Term>> {
     // The square roots of the terms that are squares: every exponent an even integer.
-    let roots: Vec<(usize, Vec<(Expr, Rational)>)> = monomials
+    let roots: Vec<(usize, Term)> = terms
         .iter()
         .enumerate()
-        .filter_map(|(i, (_, fs))| {
-            fs.iter()
+        .filter_map(|(i, t)| {
+            let factors = t
+                .factors
+                .iter()
                 .map(|&(b, e)| {
                     let half = e.checked_mul(Rational::HALF)?;
                     half.is_integer().then_some((b, half))
                 })
-                .collect::<Option<Vec<_>>>()
-                .map(|r| (i, r))
+                .collect::<Option<Vec<_>>>()?;
+            Some((
+                i,
+                Term {
+                    coefficient: Rational::ONE,
+                    factors,
+                },
+            ))
         })
         .collect();
     if roots.len() < 2 {
         return None;
     }
-    let monomial_expr = |fs: &[(Expr, Rational)]| product(fs.iter().map(|&(b, e)| pow(b, num(e))));
-    let rests: Vec<Expr> = monomials.iter().map(|(_, fs)| monomial_expr(fs)).collect();
     for (n, (i, a)) in roots.iter().enumerate() {
         for (j, b) in &roots[n + 1..] {
-            let c = monomials[*i].0;
-            if monomials[*j].0 != c {
+            let c = terms[*i].coefficient;
+            if terms[*j].coefficient != c {
                 continue;
             }
-            let (a_expr, b_expr) = (monomial_expr(a), monomial_expr(b));
-            let cross = product([a_expr, b_expr]);
+            let cross = b
+                .factors
+                .iter()
+                .try_fold(a.clone(), |acc, &(base, e)| acc.times(base, e))?;
             let twice = c.checked_mul(Rational::int(2))?;
             let Some((k, sign)) = (0..terms.len()).find_map(|k| {
-                if k == *i || k == *j || rests[k] != cross {
+                if k == *i || k == *j || !terms[k].same_monomial(&cross) {
                     return None;
                 }
-                let ck = monomials[k].0;
+                let ck = terms[k].coefficient;
                 if ck == twice {
                     Some((k, Rational::ONE))
                 } else if twice.checked_neg() == Some(ck) {
@@ -323,9 +403,10 @@ fn binomial_square(terms: &[Expr]) -> Option<Vec<Expr>> {
             // The shared monomial: each common base to the exponent nearer zero, when both have
             // the same sign.
             let shared: Vec<(Expr, Rational)> = a
+                .factors
                 .iter()
                 .filter_map(|&(base, ea)| {
-                    let &(_, eb) = b.iter().find(|f| f.0 == base)?;
+                    let &(_, eb) = b.factors.iter().find(|f| f.0 == base)?;
                     (ea.is_negative() == eb.is_negative()).then_some((
                         base,
                         if ea.is_negative() {
@@ -336,20 +417,24 @@ fn binomial_square(terms: &[Expr]) -> Option<Vec<Expr>> {
                     ))
                 })
                 .collect();
-            let g = monomial_expr(&shared);
+            let g = Term {
+                coefficient: Rational::ONE,
+                factors: shared,
+            }
+            .expr();
             let g_inv = g.recip();
             let inner = sum([
-                product([a_expr, g_inv]),
-                product([num(sign), b_expr, g_inv]),
+                product([a.expr(), g_inv]),
+                product([num(sign), b.expr(), g_inv]),
             ]);
             let square = product([num(c), g.powi(2), inner.powi(2)]);
-            let mut fewer: Vec<Expr> = terms
+            let mut fewer: Vec<Term> = terms
                 .iter()
                 .enumerate()
                 .filter(|&(t, _)| t != *i && t != *j && t != k)
-                .map(|(_, &t)| t)
+                .map(|(_, t)| t.clone())
                 .collect();
-            fewer.push(square);
+            fewer.push(Term::of(square));
             return Some(fewer);
         }
     }
