@@ -34,13 +34,13 @@ pub fn for_emission(e: Expr) -> Expr {
 
 /// The expanded sum brought over a common denominator in each sum-valued base that appears with
 /// negative integer powers: `a / h^2 + b / h^4 = (a h^2 + b) / h^4` with `h^2` multiplied out, so
-/// that numerators can cancel (the Coriolis terms of Appendix A collapse this way). `None` when
-/// there is no such base.
+/// that numerators can cancel (the Coriolis terms of a pendulum written by its points' positions
+/// collapse this way). `None` when there is no such base, or when nothing cancels.
 fn together(e: Expr) -> Option<Expr> {
-    let terms = match e.node() {
-        Node::Add(ts) => ts.to_vec(),
-        _ => return None,
-    };
+    let terms = e.with_node(|n| match n {
+        Node::Add(ts) => Some(ts.to_vec()),
+        _ => None,
+    })?;
     // Per sum-valued base: the smallest and largest negative power among the terms.
     let mut denominators: FxHashMap<Expr, (i128, i128)> = FxHashMap::default();
     for &t in &terms {
@@ -71,41 +71,52 @@ fn together(e: Expr) -> Option<Expr> {
             expand(product(std::iter::once(t).chain(scale)))
         })
         .collect();
+    let numerator = sum(numerators);
+    // Without cancellation the combined form only costs more (and factoring it, time).
+    let numerator_terms = numerator.with_node(|n| match n {
+        Node::Add(ts) => ts.len(),
+        _ => 1,
+    });
+    if numerator_terms >= terms.len() {
+        return None;
+    }
     let denominator = bases.iter().map(|&(b, k)| pow(b, num(Rational::int(-k))));
-    Some(product(denominator.chain([sum(numerators)])))
+    Some(product(denominator.chain([numerator])))
 }
 
 /// Arithmetic operations of `e` with sharing (what the emitted code costs).
 fn op_count(e: Expr) -> usize {
     symbolic::post_order(&[e])
         .into_iter()
-        .map(|x| match x.node() {
-            Node::Add(ts) => ts.len() - 1,
-            Node::Mul(fs) => fs.len() - 1,
-            Node::Pow(..) | Node::Call(..) | Node::Atan2(..) => 1,
-            Node::Num(_) | Node::Sym(_) => 0,
+        .map(|x| {
+            x.with_node(|n| match n {
+                Node::Add(ts) => ts.len() - 1,
+                Node::Mul(fs) => fs.len() - 1,
+                Node::Pow(..) | Node::Call(..) | Node::Atan2(..) => 1,
+                Node::Num(_) | Node::Sym(_) => 0,
+            })
         })
         .sum()
 }
 
 /// A term as its coefficient and its factors' exponents.
 pub(crate) fn monomial(t: Expr) -> (Rational, Vec<(Expr, Rational)>) {
-    let factors = match t.node() {
-        Node::Mul(fs) => fs.to_vec(),
-        _ => vec![t],
-    };
     let mut coeff = Rational::ONE;
-    let mut out = Vec::with_capacity(factors.len());
-    for f in factors {
-        match f.node() {
-            Node::Num(r) => coeff = r,
+    let mut out = Vec::new();
+    let mut add = |f: Expr| {
+        f.with_node(|n| match n {
+            Node::Num(r) => coeff = *r,
             Node::Pow(b, x) => match x.as_num() {
-                Some(r) => out.push((b, r)),
+                Some(r) => out.push((*b, r)),
                 None => out.push((f, Rational::ONE)),
             },
             _ => out.push((f, Rational::ONE)),
-        }
-    }
+        })
+    };
+    t.with_node(|n| match n {
+        Node::Mul(fs) => fs.iter().for_each(|&f| add(f)),
+        _ => add(t),
+    });
     (coeff, out)
 }
 
@@ -465,20 +476,22 @@ fn factor_in(e: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
     if let Some(&r) = memo.get(&e) {
         return r;
     }
-    let r = match e.node() {
+    let r = e.with_node(|n| match n {
         Node::Num(_) | Node::Sym(_) => e,
         Node::Add(ts) => {
             let rebuilt = sum(ts.iter().map(|&t| factor_in(t, memo)).collect::<Vec<_>>());
-            match rebuilt.node() {
-                Node::Add(rs) => factor_sum(&rs).unwrap_or(rebuilt),
-                _ => rebuilt,
-            }
+            rebuilt
+                .with_node(|n| match n {
+                    Node::Add(rs) => factor_sum(rs),
+                    _ => None,
+                })
+                .unwrap_or(rebuilt)
         }
         Node::Mul(fs) => product(fs.iter().map(|&f| factor_in(f, memo)).collect::<Vec<_>>()),
-        Node::Pow(b, x) => pow(factor_in(b, memo), factor_in(x, memo)),
-        Node::Call(f, x) => symbolic::call(f, factor_in(x, memo)),
-        Node::Atan2(y, x) => symbolic::atan2(factor_in(y, memo), factor_in(x, memo)),
-    };
+        Node::Pow(b, x) => pow(factor_in(*b, memo), factor_in(*x, memo)),
+        Node::Call(f, x) => symbolic::call(*f, factor_in(*x, memo)),
+        Node::Atan2(y, x) => symbolic::atan2(factor_in(*y, memo), factor_in(*x, memo)),
+    });
     memo.insert(e, r);
     r
 }

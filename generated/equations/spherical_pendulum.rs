@@ -505,14 +505,11 @@ pub mod spherical_pendulum {
         let [X, X_dot, Y, Y_dot] = *zeta;
         let [v_x_, v_y_] = *v;
         let [_, _, v_X, v_Y] = *vf;
-        let s1 = L.powi(2);
-        let s2 = X.powi(2);
-        let s3 = -(s2);
-        let s4 = Y.powi(2);
-        let s5 = -(s4);
-        let s6 = s1 + s3 + s5;
-        let s7 = s6.sqrt();
-        if !(s7 > 0.0) {
+        let s1 = X.powi(2);
+        let s2 = Y.powi(2);
+        let s3 = L.powi(2) - s1 - s2;
+        let s4 = s3.sqrt();
+        if !(s4 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
@@ -520,117 +517,116 @@ pub mod spherical_pendulum {
         if !(m > 0.0) {
             return Err(EvalError::Singular { pivot: "m" });
         }
-        let s8 = 1.0 / s6;
-        let u_s11 = 1.0 + s2 * s8;
-        let s9 = X * s8;
-        let u_s21 = s9 * Y;
-        let u_s22 = 1.0 + s4 * s8;
+        let s5 = 1.0 / s3;
+        let u_s11 = 1.0 + s1 * s5;
+        let s6 = X * s5;
+        let u_s21 = s6 * Y;
+        let s7 = s2 * s5;
+        let u_s22 = 1.0 + s7;
         let u_det = u_s11 * u_s22 - u_s21.powi(2);
         if !(u_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_det",
             });
         }
-        let s10 = 1.0 / m;
-        let s11 = (3.0 / 4.0) * s10;
-        let u_inv_det = s11 / u_det;
-        let s12 = s7 * s8;
-        let s13 = X_dot.powi(2);
-        let s14 = Y_dot.powi(2);
-        let s15 = X * X_dot;
-        let s16 = Y * Y_dot;
-        let s17 = s15 + s16;
-        let s18 = s17.powi(2);
-        let s19 = (4.0 / 3.0) * s8;
-        let s20 = s8 * s18;
-        let s21 = g * s12 - s19 * (s13 + s14 + s20);
-        let u_y1_1 = v_X - CX * X_dot + m * (X * s21 - v_x_);
-        let u_y1_2 = v_Y - CY * Y_dot + m * (Y * s21 - v_y_);
-        let s22 = 1.0 / s6.powi(2);
-        let s23 = 2.0 * s22;
-        let s24 = X * s23;
-        let u_s11_dX = s24 * (s1 + s5);
-        let u_s21_dX = Y * s22 * (s1 + s2 + s5);
-        let u_s22_dX = s24 * s4;
-        let s25 = 2.0 * u_s21;
-        let u_det_dX = u_s11 * u_s22_dX + u_s11_dX * u_s22 - s25 * u_s21_dX;
-        let s26 = 1.0 / u_det.powi(2);
-        let s27 = s11 * s26;
-        let u_inv_det_dX = -(s27 * u_det_dX);
-        let s28 = s7 * s22;
-        let s29 = 4.0 * s20;
+        let s8 = 1.0 / m;
+        let s9 = (3.0 / 4.0) * s8;
+        let u_inv_det = s9 / u_det;
+        let s10 = s4 * s5;
+        let s11 = X_dot.powi(2);
+        let s12 = Y_dot.powi(2);
+        let s13 = X * X_dot;
+        let s14 = s13;
+        let s15 = Y * Y_dot;
+        let s16 = s14 + s15;
+        let s17 = s16.powi(2);
+        let s18 = (4.0 / 3.0) * s5;
+        let s19 = s5 * s17;
+        let s20 = g * s10 - s18 * (s11 + s12 + s19);
+        let u_y1_1 = v_X - CX * X_dot + m * (X * s20 - v_x_);
+        let u_y1_2 = v_Y - CY * Y_dot + m * (Y * s20 - v_y_);
+        let u_s11_dX = 2.0 * s6 * u_s11;
+        let s21 = Y * s5;
+        let s22 = 2.0 * s1;
+        let u_s21_dX = s21 * (1.0 + s22 * s5);
+        let s23 = 1.0 / s3.powi(2);
+        let u_s22_dX = 2.0 * X * s2 * s23;
+        let s24 = 2.0 * u_s21;
+        let u_det_dX = u_s11 * u_s22_dX + u_s11_dX * u_s22 - s24 * u_s21_dX;
+        let s25 = 1.0 / u_det.powi(2);
+        let s26 = s9 * s25;
+        let u_inv_det_dX = -(s26 * u_det_dX);
+        let s27 = s4 * s23;
+        let s28 = 4.0 * s19;
         let u_y1_1_dX = m
-            * (g * (s12 + s2 * s28)
-                - s19
-                    * (s13 + s14
-                        + s8
+            * (g * (s10 + s1 * s27)
+                - s18
+                    * (s11 + s12
+                        + s5
                             * (X
-                                * (X * (5.0 * s13 + 2.0 * s14 + s29) + 4.0 * X_dot * s16)
-                                + s4 * s14)));
-        let s30 = 1.0 / s6.powi(3);
-        let s31 = g * s7.powi(3);
-        let s32 = -(s1);
-        let s33 = s32 + s4;
-        let s34 = m * s30;
-        let s35 = (8.0 / 3.0) * Y_dot;
-        let s36 = (8.0 / 3.0) * X_dot;
-        let u_y1_2_dX = s34 * Y
+                                * (X * (5.0 * s11 + 2.0 * s12 + s28) + 4.0 * X_dot * s15)
+                                + s2 * s12)));
+        let s29 = g * s27;
+        let s30 = (8.0 / 3.0) * X_dot;
+        let u_y1_2_dX = m * Y
             * (X
-                * (s31 + s35 * (Y_dot * (s32 + s2 + s5) - 3.0 * s15 * Y)
-                    + (16.0 / 3.0) * s13 * s33) + s36 * s16 * s33);
-        let s37 = u_s22 * u_y1_1 - u_s21 * u_y1_2;
+                * (s29
+                    + s23
+                        * (s12 * (-(8.0 / 3.0) - (16.0 / 3.0) * s7)
+                            - (16.0 / 3.0) * X_dot * (X_dot + s6 * (s14 + 2.0 * s15))))
+                - s30 * s15 * s23);
+        let s31 = u_s22 * u_y1_1 - u_s21 * u_y1_2;
         let u_x1_1_dX = u_inv_det
             * (u_s22 * u_y1_1_dX - u_s21 * u_y1_2_dX - u_s21_dX * u_y1_2
-                + u_s22_dX * u_y1_1) + u_inv_det_dX * s37;
-        let s38 = X_dot + s9 * s17;
-        let s39 = (8.0 / 3.0) * m;
-        let s40 = s39 * s9;
-        let u_y1_1_dX_dot = -(CX) - s40 * s38;
-        let s41 = Y * s8;
-        let s42 = s39 * s41;
-        let u_y1_2_dX_dot = -(s42 * s38);
+                + u_s22_dX * u_y1_1) + u_inv_det_dX * s31;
+        let s32 = X_dot + s6 * s16;
+        let s33 = (8.0 / 3.0) * m;
+        let s34 = s6 * s33;
+        let u_y1_1_dX_dot = -(CX) - s34 * s32;
+        let s35 = s21 * s33;
+        let u_y1_2_dX_dot = -(s35 * s32);
         let u_x1_1_dX_dot = u_inv_det * (u_s22 * u_y1_1_dX_dot - u_s21 * u_y1_2_dX_dot);
-        let s43 = Y * s23;
-        let u_s11_dY = s43 * s2;
-        let u_s21_dY = X * s22 * (s1 + s3 + s4);
-        let u_s22_dY = s43 * (s1 + s3);
-        let u_det_dY = u_s11 * u_s22_dY + u_s11_dY * u_s22 - s25 * u_s21_dY;
-        let u_inv_det_dY = -(s27 * u_det_dY);
-        let s44 = s32 + s2;
-        let u_y1_1_dY = s34 * X
-            * (s35 * s15 * s44
-                + Y
-                    * (s31 + s36 * (X_dot * (s32 + s3 + s4) - 3.0 * X * s16)
-                        + (16.0 / 3.0) * s14 * s44));
+        let u_s11_dY = s22 * Y * s23;
+        let u_s21_dY = s6 * (1.0 + 2.0 * s7);
+        let u_s22_dY = 2.0 * s21 * u_s22;
+        let u_det_dY = u_s11 * u_s22_dY + u_s11_dY * u_s22 - s24 * u_s21_dY;
+        let u_inv_det_dY = -(s26 * u_det_dY);
+        let s36 = Y_dot * s13;
+        let u_y1_1_dY = m * X
+            * (Y
+                * (s29
+                    + s23
+                        * (X_dot
+                            * (s6 * (-((16.0 / 3.0) * s13) - (32.0 / 3.0) * s15) - s30)
+                            - (16.0 / 3.0) * s12 * u_s22)) - (8.0 / 3.0) * s36 * s23);
         let u_y1_2_dY = m
-            * (g * (s12 + s4 * s28)
-                - s19
-                    * (s13 + s14
-                        + s8
-                            * (Y
-                                * (4.0 * s15 * Y_dot + Y * (2.0 * s13 + 5.0 * s14 + s29))
-                                + s2 * s13)));
+            * (g * (s10 + s2 * s27)
+                - s18
+                    * (s11 + s12
+                        + s5
+                            * (Y * (4.0 * s36 + Y * (2.0 * s11 + 5.0 * s12 + s28))
+                                + s1 * s11)));
         let u_x1_1_dY = u_inv_det
             * (u_s22 * u_y1_1_dY - u_s21 * u_y1_2_dY - u_s21_dY * u_y1_2
-                + u_s22_dY * u_y1_1) + u_inv_det_dY * s37;
-        let s45 = Y_dot + s41 * s17;
-        let u_y1_1_dY_dot = -(s40 * s45);
-        let u_y1_2_dY_dot = -(CY) - s42 * s45;
+                + u_s22_dY * u_y1_1) + u_inv_det_dY * s31;
+        let s37 = Y_dot + s21 * s16;
+        let u_y1_1_dY_dot = -(s34 * s37);
+        let u_y1_2_dY_dot = -(CY) - s35 * s37;
         let u_x1_1_dY_dot = u_inv_det * (u_s22 * u_y1_1_dY_dot - u_s21 * u_y1_2_dY_dot);
-        let s46 = u_s11 * u_y1_2 - u_s21 * u_y1_1;
+        let s38 = u_s11 * u_y1_2 - u_s21 * u_y1_1;
         let u_x1_2_dX = u_inv_det
             * (u_s11 * u_y1_2_dX + u_s11_dX * u_y1_2 - u_s21 * u_y1_1_dX
-                - u_s21_dX * u_y1_1) + u_inv_det_dX * s46;
+                - u_s21_dX * u_y1_1) + u_inv_det_dX * s38;
         let u_x1_2_dX_dot = u_inv_det * (u_s11 * u_y1_2_dX_dot - u_s21 * u_y1_1_dX_dot);
         let u_x1_2_dY = u_inv_det
             * (u_s11 * u_y1_2_dY + u_s11_dY * u_y1_2 - u_s21 * u_y1_1_dY
-                - u_s21_dY * u_y1_1) + u_inv_det_dY * s46;
+                - u_s21_dY * u_y1_1) + u_inv_det_dY * s38;
         let u_x1_2_dY_dot = u_inv_det * (u_s11 * u_y1_2_dY_dot - u_s21 * u_y1_1_dY_dot);
-        let s47 = m * u_inv_det;
-        let u_x1_1_dv_x = -(s47 * u_s22);
-        let u_x1_1_dv_y = s47 * u_s21;
+        let s39 = m * u_inv_det;
+        let u_x1_1_dv_x = -(s39 * u_s22);
+        let u_x1_1_dv_y = s39 * u_s21;
         let u_x1_2_dv_x = u_x1_1_dv_y;
-        let u_x1_2_dv_y = -(s47 * u_s11);
+        let u_x1_2_dv_y = -(s39 * u_s11);
         Ok((
             [
                 [0.0, 1.0, 0.0, 0.0],

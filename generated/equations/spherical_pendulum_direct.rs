@@ -661,110 +661,111 @@ pub mod spherical_pendulum_direct {
         let s19 = (4.0 / 3.0) * s8;
         let s20 = s15 * s17;
         let s21 = X * Y_dot;
-        let s22 = X_dot * Y;
+        let s22 = 2.0 * s4;
+        let s23 = X_dot * Y;
         let u_y1_1 = v_X - CX * X_dot
             + m
                 * (s18 * X - v_x_
                     + s19
                         * (s10 * s20
                             + Y_dot
-                                * (s8 * (s21 * (s1 + s3 - 2.0 * s4) + 2.0 * s22 * s17)
-                                    + 2.0 * (s22 - s21))));
-        let s23 = s21 - s22;
-        let s24 = Y_dot * s1;
-        let s25 = X * s23 - s24;
-        let s26 = Y_dot.powi(2);
-        let s27 = s16 + s2;
-        let s28 = Y * s8;
+                                * (s8 * (s21 * (s1 + s3 - s22) + 2.0 * s23 * s17)
+                                    + 2.0 * (s23 - s21))));
+        let s24 = s21 - s23;
+        let s25 = Y_dot * s1;
+        let s26 = X * s24 - s25;
+        let s27 = Y_dot.powi(2);
+        let s28 = s16 + s2;
+        let s29 = X * s26;
+        let s30 = Y * s8;
         let u_y1_2 = v_Y - CY * Y_dot
             + m
                 * (s18 * Y - v_y_
                     + s19
-                        * (X_dot * (s8 * (2.0 * X * s25 + s22 * s9) + 2.0 * s23)
-                            + s28 * s26 * s27));
-        let s29 = 1.0 / s6.powi(2);
-        let s30 = 2.0 * s29;
-        let s31 = X * s30;
-        let u_s11_dX = s31 * s9;
-        let s32 = Y * s29;
-        let u_s21_dX = s32 * (s1 + s2 + s5);
-        let u_s22_dX = s31 * s4;
-        let s33 = 2.0 * u_s21;
-        let u_det_dX = u_s11 * u_s22_dX + u_s11_dX * u_s22 - s33 * u_s21_dX;
-        let s34 = 1.0 / u_det.powi(2);
-        let s35 = s13 * s34;
-        let u_inv_det_dX = -(s35 * u_det_dX);
-        let s36 = 1.0 / s6.powi(3);
-        let s37 = g * s7.powi(5);
-        let s38 = g * s7.powi(3);
-        let s39 = m * s36;
-        let s40 = X_dot * s17;
-        let s41 = Y * s21;
-        let s42 = Y_dot * s22;
-        let s43 = (16.0 / 3.0) * s42;
-        let s44 = (4.0 / 3.0) * s26;
-        let s45 = (4.0 / 3.0) * s15;
-        let u_y1_1_dX = s39
-            * (s37
+                        * (X_dot * (s8 * (2.0 * s29 + s23 * s9) + 2.0 * s24)
+                            + s30 * s27 * s28));
+        let s31 = 1.0 / s6.powi(2);
+        let s32 = 2.0 * s31;
+        let s33 = X * s32;
+        let u_s11_dX = s33 * s9;
+        let u_s21_dX = s30 * (1.0 + 2.0 * s2 * s8);
+        let u_s22_dX = s33 * s4;
+        let s34 = 2.0 * u_s21;
+        let u_det_dX = u_s11 * u_s22_dX + u_s11_dX * u_s22 - s34 * u_s21_dX;
+        let s35 = 1.0 / u_det.powi(2);
+        let s36 = s13 * s35;
+        let u_inv_det_dX = -(s36 * u_det_dX);
+        let s37 = 1.0 / s6.powi(3);
+        let s38 = g * s7.powi(5);
+        let s39 = g * s7.powi(3);
+        let s40 = m * s37;
+        let s41 = X_dot * s17;
+        let s42 = Y * s21;
+        let s43 = Y_dot * s23;
+        let s44 = (16.0 / 3.0) * s43;
+        let s45 = (4.0 / 3.0) * s27;
+        let s46 = (4.0 / 3.0) * s15;
+        let u_y1_1_dX = s40
+            * (s38
                 + X
                     * (X
-                        * (s38 + X_dot * (4.0 * s40 - (16.0 / 3.0) * s41)
-                            + s26 * ((4.0 / 3.0) * s2 - 4.0 * s4)) + s43 * s17)
-                + s44 * s1 * s17 - s45 * s9.powi(2));
-        let u_y1_2_dX = s39 * Y
+                        * (s39 + X_dot * (4.0 * s41 - (16.0 / 3.0) * s42)
+                            + s27 * ((4.0 / 3.0) * s2 - 4.0 * s4)) + s44 * s17)
+                + s45 * s1 * s17 - s46 * s9.powi(2));
+        let u_y1_2_dX = s40 * Y
             * (X
-                * (s38 + (8.0 / 3.0) * Y_dot * (Y_dot * (s16 + s2 + s5) - 3.0 * X * s22)
-                    + (16.0 / 3.0) * s20) + (8.0 / 3.0) * s42 * s17);
-        let s46 = u_s22 * u_y1_1 - u_s21 * u_y1_2;
+                * (s39 + (8.0 / 3.0) * Y_dot * (Y_dot * (s16 + s2 + s5) - 3.0 * X * s23)
+                    + (16.0 / 3.0) * s20) + (8.0 / 3.0) * s43 * s17);
+        let s47 = u_s22 * u_y1_1 - u_s21 * u_y1_2;
         let u_x1_1_dX = u_inv_det
             * (u_s22 * u_y1_1_dX - u_s21 * u_y1_2_dX - u_s21_dX * u_y1_2
-                + u_s22_dX * u_y1_1) + u_inv_det_dX * s46;
-        let s47 = (8.0 / 3.0) * m;
-        let s48 = s47 * s8;
-        let u_y1_1_dX_dot = s48
-            * (Y * (s10 * s22 + Y_dot * (1.0 + s8 * s17)) - s10 * X_dot * s1) - CX;
-        let u_y1_2_dX_dot = s47 * s32 * (s40 - s41);
+                + u_s22_dX * u_y1_1) + u_inv_det_dX * s47;
+        let s48 = (8.0 / 3.0) * m;
+        let s49 = s48 * s8;
+        let u_y1_1_dX_dot = s49
+            * (Y * (s10 * s23 + Y_dot * (1.0 + s8 * s17)) - s10 * X_dot * s1) - CX;
+        let s50 = s48 * s31;
+        let u_y1_2_dX_dot = s50 * Y * (s41 - s42);
         let u_x1_1_dX_dot = u_inv_det * (u_s22 * u_y1_1_dX_dot - u_s21 * u_y1_2_dX_dot);
-        let s49 = Y * s30;
-        let u_s11_dY = s49 * s2;
-        let s50 = X * s29;
-        let u_s21_dY = s50 * (s1 + s3 + s4);
-        let u_s22_dY = s49 * s11;
-        let u_det_dY = u_s11 * u_s22_dY + u_s11_dY * u_s22 - s33 * u_s21_dY;
-        let u_inv_det_dY = -(s35 * u_det_dY);
-        let s51 = (8.0 / 3.0) * X_dot;
-        let s52 = (16.0 / 3.0) * s27;
-        let u_y1_1_dY = s39 * X
-            * (s51 * s21 * s27
-                + Y * (s38 + s51 * (X_dot * (s16 + s3 + s4) - 3.0 * s41) + s52 * s26));
-        let u_y1_2_dY = s39
-            * (s37
+        let s51 = Y * s32;
+        let u_s11_dY = s51 * s2;
+        let u_s21_dY = s10 * (1.0 + s22 * s8);
+        let u_s22_dY = s51 * s11;
+        let u_det_dY = u_s11 * u_s22_dY + u_s11_dY * u_s22 - s34 * u_s21_dY;
+        let u_inv_det_dY = -(s36 * u_det_dY);
+        let s52 = (8.0 / 3.0) * X_dot;
+        let s53 = (16.0 / 3.0) * s28;
+        let u_y1_1_dY = s40 * X
+            * (s52 * s21 * s28
+                + Y * (s39 + s52 * (X_dot * (s16 + s3 + s4) - 3.0 * s42) + s53 * s27));
+        let u_y1_2_dY = s40
+            * (s38
                 + Y
-                    * (s52 * s21 * X_dot
+                    * (s53 * s21 * X_dot
                         + Y
-                            * (s38 + X * (4.0 * X * (s26 - s15) - s43) - 4.0 * s1 * s26
-                                + s45 * s4)) + s45 * s1 * s27 - s44 * s11.powi(2));
+                            * (s39 + X * (4.0 * X * (s27 - s15) - s44) - 4.0 * s1 * s27
+                                + s46 * s4)) + s46 * s1 * s28 - s45 * s11.powi(2));
         let u_x1_1_dY = u_inv_det
             * (u_s22 * u_y1_1_dY - u_s21 * u_y1_2_dY - u_s21_dY * u_y1_2
-                + u_s22_dY * u_y1_1) + u_inv_det_dY * s46;
-        let u_y1_1_dY_dot = s47 * s50 * s25;
-        let u_y1_2_dY_dot = s48 * (X * (s41 * s8 + X_dot * (1.0 + s8 * s27)) - s28 * s24)
+                + u_s22_dY * u_y1_1) + u_inv_det_dY * s47;
+        let u_y1_1_dY_dot = s50 * s29;
+        let u_y1_2_dY_dot = s49 * (X * (s42 * s8 + X_dot * (1.0 + s8 * s28)) - s30 * s25)
             - CY;
         let u_x1_1_dY_dot = u_inv_det * (u_s22 * u_y1_1_dY_dot - u_s21 * u_y1_2_dY_dot);
-        let s53 = u_s11 * u_y1_2 - u_s21 * u_y1_1;
+        let s54 = u_s11 * u_y1_2 - u_s21 * u_y1_1;
         let u_x1_2_dX = u_inv_det
             * (u_s11 * u_y1_2_dX + u_s11_dX * u_y1_2 - u_s21 * u_y1_1_dX
-                - u_s21_dX * u_y1_1) + u_inv_det_dX * s53;
+                - u_s21_dX * u_y1_1) + u_inv_det_dX * s54;
         let u_x1_2_dX_dot = u_inv_det * (u_s11 * u_y1_2_dX_dot - u_s21 * u_y1_1_dX_dot);
         let u_x1_2_dY = u_inv_det
             * (u_s11 * u_y1_2_dY + u_s11_dY * u_y1_2 - u_s21 * u_y1_1_dY
-                - u_s21_dY * u_y1_1) + u_inv_det_dY * s53;
+                - u_s21_dY * u_y1_1) + u_inv_det_dY * s54;
         let u_x1_2_dY_dot = u_inv_det * (u_s11 * u_y1_2_dY_dot - u_s21 * u_y1_1_dY_dot);
-        let s54 = m * u_inv_det;
-        let u_x1_1_dv_x = -(s54 * u_s22);
-        let u_x1_1_dv_y = s54 * u_s21;
+        let s55 = m * u_inv_det;
+        let u_x1_1_dv_x = -(s55 * u_s22);
+        let u_x1_1_dv_y = s55 * u_s21;
         let u_x1_2_dv_x = u_x1_1_dv_y;
-        let u_x1_2_dv_y = -(s54 * u_s11);
+        let u_x1_2_dv_y = -(s55 * u_s11);
         Ok((
             [
                 [0.0, 1.0, 0.0, 0.0],
