@@ -903,9 +903,10 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (syn::ItemFn, 
     roots.extend(temps.iter().map(|t| t.value));
     roots.extend(&outputs);
 
-    let present: FxHashSet<Expr> = post_order(&roots).into_iter().collect();
+    let order = post_order(&roots);
+    let present: FxHashSet<Expr> = order.iter().copied().collect();
     let counts = use_counts(&roots, &present);
-    let used: FxHashSet<Symbol> = roots.iter().flat_map(|&r| free_symbols(r)).collect();
+    let used: FxHashSet<Symbol> = order.iter().filter_map(|e| e.as_symbol()).collect();
     let mut mentioned: Vec<Symbol> = used.iter().copied().collect();
     mentioned.extend(spec.args.iter().flat_map(|a| a.symbols.iter().copied()));
     mentioned.extend(temps.iter().map(|t| t.symbol));
@@ -920,7 +921,7 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (syn::ItemFn, 
         ..OpStats::default()
     };
     stats.nodes = em.present.len();
-    stats.ops_tree = tree_ops(&roots);
+    stats.ops_tree = tree_ops(&roots, &order);
 
     // Shared subexpressions of a root are bound just before the root needs them. A node is visited
     // once for the whole function: if a later root needs it, it was shared, hence already bound.
@@ -1080,7 +1081,10 @@ fn redundant_checks(spec: &FunctionSpec, temps: &[crate::program::Temp]) -> FxHa
 /// The temporaries the outputs need, in program order: a program built for several purposes (the
 /// internal dynamics and their Jacobians) leaves some unused by any one function.
 fn live_temps<'a>(program: &'a Program, outputs: &[Expr]) -> Vec<&'a crate::program::Temp> {
-    let mut live: FxHashSet<Symbol> = outputs.iter().flat_map(|&o| free_symbols(o)).collect();
+    let mut live: FxHashSet<Symbol> = post_order(outputs)
+        .into_iter()
+        .filter_map(|e| e.as_symbol())
+        .collect();
     let mut keep = vec![false; program.temps.len()];
     for (i, t) in program.temps.iter().enumerate().rev() {
         // Pivot checks stay even when unused: a singular matrix must be reported.
@@ -1136,10 +1140,11 @@ fn count_ops(tokens: &TokenStream) -> u64 {
     ops
 }
 
-/// Operation count of the roots written out as trees (no sharing), saturating.
-fn tree_ops(roots: &[Expr]) -> u64 {
+/// Operation count of the roots written out as trees (no sharing), saturating; `order` is their
+/// nodes, children first.
+fn tree_ops(roots: &[Expr], order: &[Expr]) -> u64 {
     let mut memo: FxHashMap<Expr, u64> = FxHashMap::default();
-    for e in post_order(roots) {
+    for &e in order {
         let own = node_ops(e);
         let total = children(e)
             .iter()

@@ -311,9 +311,10 @@ pub fn pow(base: Expr, exponent: Expr) -> Expr {
     }
     let e = exponent.as_num();
     let raw = || Expr::intern(Node::Pow(base, exponent));
-    match (base.node(), e) {
-        (Node::Num(b), Some(e)) => pow_numbers(b, e).unwrap_or_else(raw),
-        (Node::Pow(inner, e_in), Some(e)) => {
+    // Shared, not cloned: a sum's base would otherwise copy its list of terms on every call.
+    match (&*base.shared(), e) {
+        (&Node::Num(b), Some(e)) => pow_numbers(b, e).unwrap_or_else(raw),
+        (&Node::Pow(inner, e_in), Some(e)) => {
             let combine = match e_in.as_num() {
                 // (x^a)^n = x^(a n) for integer n always.
                 _ if e.is_integer() => true,

@@ -66,28 +66,38 @@ pub fn substitute(e: Expr, map: &FxHashMap<Symbol, Expr>) -> Expr {
 /// Every node reachable from `roots`, children before parents, each once, in a deterministic order
 /// (depth-first, children in canonical order).
 pub fn post_order(roots: &[Expr]) -> Vec<Expr> {
-    let mut seen = FxHashSet::default();
-    let mut out = Vec::new();
-    let mut stack: Vec<(Expr, bool)> = roots.iter().rev().map(|&r| (r, false)).collect();
-    while let Some((e, expanded)) = stack.pop() {
-        if expanded {
-            out.push(e);
-            continue;
+    // One borrow of the arena for the whole walk: no per-node lookup of the thread-local, and no
+    // list of children allocated per node.
+    crate::graph::with_view(|view| {
+        let mut seen = FxHashSet::default();
+        let mut out = Vec::new();
+        let mut stack: Vec<(Expr, bool)> = roots.iter().rev().map(|&r| (r, false)).collect();
+        while let Some((e, expanded)) = stack.pop() {
+            if expanded {
+                out.push(e);
+                continue;
+            }
+            if !seen.insert(e) {
+                continue;
+            }
+            stack.push((e, true));
+            let mut push = |c: Expr| {
+                if !seen.contains(&c) {
+                    stack.push((c, false));
+                }
+            };
+            match view.node(e) {
+                Node::Num(_) | Node::Sym(_) => {}
+                Node::Add(xs) | Node::Mul(xs) => xs.iter().rev().for_each(|&c| push(c)),
+                &Node::Pow(a, b) | &Node::Atan2(a, b) => {
+                    push(b);
+                    push(a);
+                }
+                &Node::Call(_, x) => push(x),
+            }
         }
-        if !seen.insert(e) {
-            continue;
-        }
-        stack.push((e, true));
-        let children = children(e);
-        stack.extend(
-            children
-                .into_iter()
-                .rev()
-                .filter(|c| !seen.contains(c))
-                .map(|c| (c, false)),
-        );
-    }
-    out
+        out
+    })
 }
 
 /// The direct operands of a node.
