@@ -111,6 +111,20 @@ fn terms_of(e: Expr) -> Vec<Expr> {
 /// powers into a sum: `sqrt(s + 1) * sqrt(s + 1)` is `s + 1`, and `y (s + 1)` must be multiplied
 /// out for the result to be a polynomial in `s` term by term.
 fn multiply(a: Expr, t: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
+    // Products of sums that share factors multiply the same pairs of terms again and again, and a
+    // canonical product costs thousands of instructions: remembered for the thread.
+    thread_local! {
+        static PAIRS: std::cell::RefCell<FxHashMap<(Expr, Expr), Expr>> = std::cell::RefCell::new(FxHashMap::default());
+    }
+    if let Some(r) = PAIRS.with(|p| p.borrow().get(&(a, t)).copied()) {
+        return r;
+    }
+    let r = multiply_new(a, t, memo);
+    PAIRS.with(|p| p.borrow_mut().insert((a, t), r));
+    r
+}
+
+fn multiply_new(a: Expr, t: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
     let r = product([a, t]);
     let recombined = r.peek(|n| match n {
         Node::Mul(fs) => fs.iter().any(|&f| is_expandable_factor(f)),

@@ -140,6 +140,17 @@ struct Arena {
 }
 
 impl Arena {
+    /// Room for the nodes of a model's whole derivation (about two thousand for the pendulum), so
+    /// that the index is not rehashed on the way there.
+    fn with_capacity() -> Arena {
+        const NODES: usize = 1 << 12;
+        Arena {
+            nodes: Vec::with_capacity(NODES),
+            index: FxHashMap::with_capacity_and_hasher(NODES, Default::default()),
+            ..Arena::default()
+        }
+    }
+
     fn symbol(&mut self, name: &str, kind: SymbolKind) -> u32 {
         if let Some(&id) = self.symbol_index.get(&kind).and_then(|m| m.get(name)) {
             return id;
@@ -158,7 +169,7 @@ impl Arena {
 }
 
 thread_local! {
-    static ARENA: RefCell<Arena> = RefCell::new(Arena::default());
+    static ARENA: RefCell<Arena> = RefCell::new(Arena::with_capacity());
 }
 
 /// A read-only view of the current thread's arena, for passes that walk many nodes (the canonical

@@ -1,8 +1,6 @@
 //! Substitution and traversal: replacing subexpressions, rebuilding through the canonical
 //! constructors, and asking which symbols an expression depends on.
 
-use std::collections::BTreeSet;
-
 use rustc_hash::{FxHashMap, FxHashSet};
 
 use crate::graph::{Expr, Node, Symbol};
@@ -68,36 +66,38 @@ pub fn substitute(e: Expr, map: &FxHashMap<Symbol, Expr>) -> Expr {
 pub fn post_order(roots: &[Expr]) -> Vec<Expr> {
     // One borrow of the arena for the whole walk: no per-node lookup of the thread-local, and no
     // list of children allocated per node.
-    crate::graph::with_view(|view| {
-        let mut seen = FxHashSet::default();
-        let mut out = Vec::new();
-        let mut stack: Vec<(Expr, bool)> = roots.iter().rev().map(|&r| (r, false)).collect();
-        while let Some((e, expanded)) = stack.pop() {
-            if expanded {
-                out.push(e);
-                continue;
-            }
-            if !seen.insert(e) {
-                continue;
-            }
-            stack.push((e, true));
-            let mut push = |c: Expr| {
-                if !seen.contains(&c) {
-                    stack.push((c, false));
-                }
-            };
-            match view.node(e) {
-                Node::Num(_) | Node::Sym(_) => {}
-                Node::Add(xs) | Node::Mul(xs) => xs.iter().rev().for_each(|&c| push(c)),
-                &Node::Pow(a, b) | &Node::Atan2(a, b) => {
-                    push(b);
-                    push(a);
-                }
-                &Node::Call(_, x) => push(x),
-            }
+    crate::graph::with_view(|view| post_order_in(view, roots))
+}
+
+fn post_order_in(view: &crate::graph::View<'_>, roots: &[Expr]) -> Vec<Expr> {
+    let mut seen = FxHashSet::default();
+    let mut out = Vec::new();
+    let mut stack: Vec<(Expr, bool)> = roots.iter().rev().map(|&r| (r, false)).collect();
+    while let Some((e, expanded)) = stack.pop() {
+        if expanded {
+            out.push(e);
+            continue;
         }
-        out
-    })
+        if !seen.insert(e) {
+            continue;
+        }
+        stack.push((e, true));
+        let mut push = |c: Expr| {
+            if !seen.contains(&c) {
+                stack.push((c, false));
+            }
+        };
+        match view.node(e) {
+            Node::Num(_) | Node::Sym(_) => {}
+            Node::Add(xs) | Node::Mul(xs) => xs.iter().rev().for_each(|&c| push(c)),
+            &Node::Pow(a, b) | &Node::Atan2(a, b) => {
+                push(b);
+                push(a);
+            }
+            &Node::Call(_, x) => push(x),
+        }
+    }
+    out
 }
 
 /// The direct operands of a node.
@@ -112,11 +112,15 @@ pub fn children(e: Expr) -> Vec<Expr> {
 
 /// The symbols `e` depends on, in canonical symbol order.
 pub fn free_symbols(e: Expr) -> Vec<Symbol> {
-    let set: BTreeSet<Symbol> = post_order(&[e])
-        .into_iter()
-        .filter_map(Expr::as_symbol)
-        .collect();
-    let mut v: Vec<Symbol> = set.into_iter().collect();
+    let mut v: Vec<Symbol> = crate::graph::with_view(|view| {
+        post_order_in(view, &[e])
+            .into_iter()
+            .filter_map(|x| match view.node(x) {
+                Node::Sym(s) => Some(*s),
+                _ => None,
+            })
+            .collect()
+    });
     v.sort_by(|a, b| crate::order::cmp_symbols(*a, *b));
     v
 }
