@@ -140,7 +140,7 @@ fn scaled(c: Rational, rest: Expr) -> Expr {
 pub fn sum(terms: impl IntoIterator<Item = Expr>) -> Expr {
     let mut constant = Rational::ZERO;
     let mut unfolded: Vec<Expr> = Vec::new();
-    let mut coefficients: Collector<Rational> = Collector::new();
+    let mut coefficients: Collector<(Rational, Option<Expr>)> = Collector::new();
     let mut stack: Vec<Expr> = terms.into_iter().collect();
     while let Some(t) = stack.pop() {
         // Nested sums are flattened in place, without cloning their operand lists.
@@ -161,19 +161,30 @@ pub fn sum(terms: impl IntoIterator<Item = Expr>) -> Expr {
             Some(None) => {
                 let (c, rest) = split_coefficient(t);
                 match coefficients.get_mut(rest) {
-                    Some(acc) => match acc.checked_add(c) {
-                        Some(s) => *acc = s,
+                    Some((acc, original)) => match acc.checked_add(c) {
+                        Some(s) => {
+                            *acc = s;
+                            *original = None;
+                        }
                         None => unfolded.push(t),
                     },
-                    None => coefficients.insert_new(rest, c),
+                    // The term as it came, to be reused (not rebuilt) if nothing joins it.
+                    None => coefficients.insert_new(rest, (c, Some(t))),
                 }
             }
         }
     }
-    let mut out: Vec<(Expr, Rational)> = coefficients.items;
-    out.retain(|(_, c)| !c.is_zero());
+    let mut out: Vec<(Expr, Rational, Option<Expr>)> = coefficients
+        .items
+        .into_iter()
+        .map(|(rest, (c, original))| (rest, c, original))
+        .collect();
+    out.retain(|(_, c, _)| !c.is_zero());
+    let term = |(rest, c, original): (Expr, Rational, Option<Expr>)| {
+        original.unwrap_or_else(|| scaled(c, rest))
+    };
     let is_sum = |e: Expr| e.peek(|n| matches!(n, Node::Add(_)));
-    if out.iter().any(|&(rest, c)| c.is_one() && is_sum(rest)) {
+    if out.iter().any(|&(rest, c, _)| c.is_one() && is_sum(rest)) {
         // A multiple of a sum collected to coefficient one (`2 (a - 1) - (a - 1)`): that sum is
         // now a plain term and must be flattened into this one, its terms collected with the others.
         let mut terms: Vec<Expr> = Vec::with_capacity(out.len() + unfolded.len() + 1);
@@ -181,7 +192,7 @@ pub fn sum(terms: impl IntoIterator<Item = Expr>) -> Expr {
             terms.push(num(constant));
         }
         terms.extend(unfolded);
-        terms.extend(out.into_iter().map(|(rest, c)| scaled(c, rest)));
+        terms.extend(out.into_iter().map(term));
         return sum(terms);
     }
     out.sort_by(|a, b| cmp_exprs(a.0, b.0).then(a.1.cmp(&b.1)));
@@ -191,7 +202,7 @@ pub fn sum(terms: impl IntoIterator<Item = Expr>) -> Expr {
     }
     unfolded.sort_by(|a, b| cmp_exprs(*a, *b));
     list.extend(unfolded);
-    list.extend(out.into_iter().map(|(rest, c)| scaled(c, rest)));
+    list.extend(out.into_iter().map(term));
     match list.len() {
         0 => zero(),
         1 => list[0],
@@ -204,7 +215,7 @@ pub fn product(factors: impl IntoIterator<Item = Expr>) -> Expr {
     let mut coeff = Rational::ONE;
     let mut unfolded: Vec<Expr> = Vec::new();
     // Per base: its first exponent, and any further ones (rarely more than one).
-    let mut exponents: Collector<(Expr, Vec<Expr>)> = Collector::new();
+    let mut exponents: Collector<(Expr, Vec<Expr>, Option<Expr>)> = Collector::new();
     let mut stack: Vec<Expr> = factors.into_iter().collect();
     while let Some(f) = stack.pop() {
         enum Factor {
@@ -237,14 +248,25 @@ pub fn product(factors: impl IntoIterator<Item = Expr>) -> Expr {
             Factor::Power(b, e) => (b, e.unwrap_or_else(one)),
         };
         match exponents.get_mut(base) {
-            Some((_, more)) => more.push(exponent),
-            None => exponents.insert_new(base, (exponent, Vec::new())),
+            Some((_, more, original)) => {
+                more.push(exponent);
+                *original = None;
+            }
+            // The factor as it came, to be reused (not rebuilt) if its base is met only once; a
+            // numeric radical is rebuilt all the same, as `pow_numbers` hands raw ones over
+            // (`sqrt(1)` on the way to `sqrt(1/2) = sqrt(2) / 2`) for this product to fold.
+            None => {
+                let original = base.as_num().is_none().then_some(f);
+                exponents.insert_new(base, (exponent, Vec::new(), original))
+            }
         }
     }
     let mut out: Vec<Expr> = Vec::with_capacity(exponents.items.len());
     let mut redistribute = false;
-    for (base, (first, more)) in exponents.items {
-        let p = if more.is_empty() {
+    for (base, (first, more, original)) in exponents.items {
+        let p = if let Some(f) = original {
+            f
+        } else if more.is_empty() {
             pow(base, first)
         } else {
             pow(base, sum(std::iter::once(first).chain(more)))
