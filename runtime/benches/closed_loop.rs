@@ -43,9 +43,11 @@ fn case1(c: &mut Criterion) {
         t0: 0.0,
         t_end: 70.0,
         sample_dt: 0.01,
-        // rtol = atol = 1e-9: against a reference at rtol 1e-12, atol 1e-14 the samples of the
-        // 70 s run differ by at most 1.4e-9 m in position and 1.2e-8 m/s in velocity (atol 1e-12
-        // costs twice the evaluations for 1e-10 m).
+        // rtol = atol = 1e-9: against a reference at rtol 1e-12, atol 1e-13 the samples of the
+        // 70 s run differ by at most 1.3e-9 m in position and 1.7e-8 m/s in velocity, whatever
+        // the tolerances' last digits (the run restarts at the reference's breakpoint 16 pi;
+        // stepping across it, the error ranged from 1.1e-9 to 1.1e-8 m under perturbations of
+        // rtol by 1e-12 to 1e-2 relative). atol 1e-12 costs twice the evaluations for 1e-10 m.
         integrator: runtime::integrate::Settings::with_tolerances(1e-9, 1e-9),
     };
     let mut controller = Controller::new(design(), k, Law::Tracking).expect("controller");

@@ -13,8 +13,22 @@ use crate::model::{EvalError, MechanicalModel, ModelInfo};
 /// The desired state and feedforward input along a trajectory: what the controller tracks.
 pub trait Reference {
     /// The desired state `z_d(t)` (length 2n, ordered as `z`) and the feedforward `v_ff(t)`, the
-    /// desired actuated accelerations (length k).
+    /// desired actuated accelerations (length k); right-continuous at breakpoints.
     fn desired(&self, t: f64, z: &mut [f64], v: &mut [f64]) -> Result<(), EvalError>;
+
+    /// The left limit of [`desired`](Self::desired) at `t` (the same value except at a
+    /// breakpoint). The default is `desired` itself.
+    fn desired_before(&self, t: f64, z: &mut [f64], v: &mut [f64]) -> Result<(), EvalError> {
+        self.desired(t, z, v)
+    }
+
+    /// The times, increasing, where `z_d` or `v_ff` (or one of their derivatives) jumps:
+    /// a closed-loop simulation restarts its integrator at each, since a high-order method
+    /// stepping across a jump of its right-hand side loses its accuracy there and rejects step
+    /// after step to find it. The default is none.
+    fn breakpoints(&self) -> Vec<f64> {
+        Vec::new()
+    }
 }
 
 /// The stable inversion's `(z_d, v_ff)` (Section 4.4, Step 1), right-continuous at breakpoints.
@@ -26,6 +40,26 @@ impl Reference for crate::inversion::Inversion {
                 expected: self.state_dim(),
                 got: z.len(),
             })
+    }
+
+    fn desired_before(&self, t: f64, z: &mut [f64], v: &mut [f64]) -> Result<(), EvalError> {
+        self.desired_into(t, crate::trajectory::Side::Before, z, v)
+            .map_err(|_| EvalError::Dimension {
+                argument: "reference",
+                expected: self.state_dim(),
+                got: z.len(),
+            })
+    }
+
+    /// The trajectory's breakpoints where a derivative jumps (`y_d'` at both ends of the
+    /// paper's ellipse); `z_d` and `v_ff` follow `y_d` there.
+    fn breakpoints(&self) -> Vec<f64> {
+        self.trajectory()
+            .breakpoints()
+            .iter()
+            .filter(|b| b.jump_order.is_some())
+            .map(|b| b.t)
+            .collect()
     }
 }
 
@@ -200,11 +234,15 @@ impl Controller {
             v.fill(0.0);
             self.zd.as_mut_slice()[2 * k..].fill(0.0);
         }
-        let (zd, z) = (self.zd.as_slice(), self.z.as_slice());
+        // The tracking error once (into `z`, which is scratch), then one dot product per input.
+        let (zd, z) = (self.zd.as_slice(), self.z.as_mut_slice());
+        for (e, a) in z.iter_mut().zip(zd) {
+            *e = a - *e;
+        }
         for (vr, row) in v.iter_mut().zip(self.gain_rows.chunks_exact(zd.len())) {
             let mut acc = 0.0;
-            for ((g, a), b) in row.iter().zip(zd).zip(z) {
-                acc += g * (a - b);
+            for (g, e) in row.iter().zip(&*z) {
+                acc += g * e;
             }
             *vr += acc;
         }

@@ -270,15 +270,34 @@ impl Disturbances {
                 s[lane] = s_base;
                 c[lane] = c_base;
             }
+            // Harmonic k + 1 from k and k - 1 by the three-term recurrence
+            // sin(x + X) = 2 cos X sin x - sin(x - X) (and likewise for cos): two operations per
+            // value where a rotation takes three. The second harmonic comes by rotation.
             let mut sum = [0.0; LANES];
+            let (mut s_prev, mut c_prev) = ([0.0; LANES], [0.0; LANES]);
+            let twice_cos = 2.0 * c_step;
             for k in 0..HARMONICS {
                 let (sp, cp) = (&block.sin_phase[k], &block.cos_phase[k]);
                 for lane in 0..LANES {
                     sum[lane] += s[lane] * cp[lane] + c[lane] * sp[lane];
-                    (s[lane], c[lane]) = (
-                        s[lane] * c_step + c[lane] * s_step,
-                        c[lane] * c_step - s[lane] * s_step,
-                    );
+                }
+                if k + 1 == HARMONICS {
+                    break;
+                }
+                for lane in 0..LANES {
+                    let (sn, cn) = if k == 0 {
+                        (
+                            s[lane] * c_step + c[lane] * s_step,
+                            c[lane] * c_step - s[lane] * s_step,
+                        )
+                    } else {
+                        (
+                            twice_cos * s[lane] - s_prev[lane],
+                            twice_cos * c[lane] - c_prev[lane],
+                        )
+                    };
+                    (s_prev[lane], c_prev[lane]) = (s[lane], c[lane]);
+                    (s[lane], c[lane]) = (sn, cn);
                 }
             }
             for ((o, v), a) in out.iter_mut().zip(&sum).zip(&block.amplitude) {

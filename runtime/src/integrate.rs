@@ -624,7 +624,7 @@ where
     let mut eval = |t: f64, y: &[f64], out: &mut [f64], stats: &mut Stats| {
         stats.rhs_evaluations += 1;
         rhs(t, y, out).map_err(|source| IntegrateError::Rhs { t, source })?;
-        if out.iter().any(|v| !v.is_finite()) {
+        if !all_finite(out) {
             return Err(IntegrateError::NonFinite { t });
         }
         Ok(())
@@ -695,7 +695,7 @@ where
             )?;
         }
         stage_state(&y, &k, n, 12, hs, &mut y_new);
-        if y_new.iter().any(|v| !v.is_finite()) {
+        if !all_finite(&y_new) {
             return Err(IntegrateError::NonFinite { t: t + hs });
         }
 
@@ -807,6 +807,13 @@ where
     }
 }
 
+/// Whether every entry is finite; without early exit, so that it vectorizes (it checks every
+/// right-hand side evaluation).
+#[inline(always)]
+fn all_finite(xs: &[f64]) -> bool {
+    xs.iter().fold(true, |ok, x| ok & x.is_finite())
+}
+
 /// Weight of the previous error in the PI step-size controller (Hairer's `BETA`; his DOP853
 /// default is 0, his DOPRI5 default 0.04).
 const BETA: f64 = 0.04;
@@ -819,23 +826,65 @@ const FAC_MAX: f64 = 6.0;
 
 /// `out = y + hs * sum_j A[s][j] k[j]`.
 fn stage_state(y: &[f64], k: &[f64], n: usize, s: usize, hs: f64, out: &mut [f64]) {
-    out.fill(0.0);
-    accumulate(out, &k[..s * n], n, &A[s][..s]);
-    for (o, &yi) in out.iter_mut().zip(y) {
-        *o = yi + hs * *o;
+    match n {
+        4 => stage_state_n::<4>(y, k, s, hs, out),
+        6 => stage_state_n::<6>(y, k, s, hs, out),
+        8 => stage_state_n::<8>(y, k, s, hs, out),
+        _ => {
+            out.fill(0.0);
+            accumulate(out, &k[..s * n], n, &A[s][..s]);
+            for (o, &yi) in out.iter_mut().zip(y) {
+                *o = yi + hs * *o;
+            }
+        }
+    }
+}
+
+/// [`stage_state`] for `n = N`, the sum in a local array (see [`accumulate`]).
+#[inline(always)]
+fn stage_state_n<const N: usize>(y: &[f64], k: &[f64], s: usize, hs: f64, out: &mut [f64]) {
+    let mut sum = [0.0; N];
+    accumulate_n::<N>(&mut sum, &k[..s * N], &A[s][..s]);
+    for ((o, &yi), &a) in out[..N].iter_mut().zip(&y[..N]).zip(&sum) {
+        *o = yi + hs * a;
     }
 }
 
 /// `acc += a * row` for the nonzero weights of a stage combination (rows of `k`, `n` each);
-/// contiguous slices so that the loop vectorizes.
+/// contiguous slices so that the loop vectorizes. The common state sizes get a version whose
+/// accumulator is a local array: with `n` known the sum stays in registers across the rows
+/// instead of going through memory for each one (the stages run in every step, and these sums
+/// are most of the integrator's own work). Same operations in the same order either way.
 fn accumulate(acc: &mut [f64], k: &[f64], n: usize, weights: &[f64]) {
-    for (row, &w) in k.chunks_exact(n).zip(weights) {
+    match n {
+        4 => accumulate_n::<4>(acc, k, weights),
+        6 => accumulate_n::<6>(acc, k, weights),
+        8 => accumulate_n::<8>(acc, k, weights),
+        _ => {
+            for (row, &w) in k.chunks_exact(n).zip(weights) {
+                if w != 0.0 {
+                    for (a, &v) in acc.iter_mut().zip(row) {
+                        *a += w * v;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// [`accumulate`] for `n = N`.
+#[inline(always)]
+fn accumulate_n<const N: usize>(acc: &mut [f64], k: &[f64], weights: &[f64]) {
+    let mut sum = [0.0; N];
+    sum.copy_from_slice(&acc[..N]);
+    for (row, &w) in k.chunks_exact(N).zip(weights) {
         if w != 0.0 {
-            for (a, &v) in acc.iter_mut().zip(row) {
+            for (a, &v) in sum.iter_mut().zip(row) {
                 *a += w * v;
             }
         }
     }
+    acc[..N].copy_from_slice(&sum);
 }
 
 /// Hairer's error norm: the 5th-order estimate, damped by the 3rd-order one where the latter

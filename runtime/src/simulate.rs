@@ -96,7 +96,8 @@ pub enum SimError {
     Integrate(#[from] IntegrateError<EvalError>),
 }
 
-/// Runs `plant` under `controller` tracking `reference` from `(q0, qd0)` at `settings.t0`.
+/// Runs `plant` under `controller` tracking `reference` from `(q0, qd0)` at `settings.t0`. The
+/// integrator restarts at each of the reference's [`breakpoints`](Reference::breakpoints).
 #[allow(clippy::too_many_arguments)]
 pub fn simulate(
     plant: &dyn MechanicalModel,
@@ -132,88 +133,101 @@ pub fn simulate(
     y0.extend_from_slice(qd0);
 
     // The right-hand side: u from the controller at the plant state, v_f from the exogenous
-    // inputs, q'' from the plant's generated accelerations.
+    // inputs, q'' from the plant's generated accelerations. The run is cut at the reference's
+    // breakpoints inside it and the integrator restarted at each, so that no step straddles a
+    // jump of the right-hand side; a piece's last stages (at its end, up to rounding) see the
+    // reference's left limit there.
+    // Breakpoints closer to a piece's ends than rounding would leave a piece too short to step.
+    let mut cuts: Vec<(f64, f64)> = Vec::new();
+    let mut prev = settings.t0;
+    for b in reference.breakpoints() {
+        let gap = 1e-9 * (1.0 + b.abs());
+        if b > prev + gap && b < settings.t_end - gap {
+            cuts.push((b, b));
+            prev = b;
+        }
+    }
+    // The last piece ends at `t_end` with the reference's own (right-continuous) values.
+    cuts.push((settings.t_end, f64::INFINITY));
     let mut u = vec![0.0; k];
     let mut vf = vec![0.0; n];
-    let rhs = |t: f64, y: &[f64], dy: &mut [f64]| -> Result<(), EvalError> {
-        let (q, qd) = y.split_at(n);
-        controller.input(t, q, qd, reference, &mut u)?;
-        exogenous(t, q, qd, &mut vf);
-        let (dq, dqd) = dy.split_at_mut(n);
-        dq.copy_from_slice(qd);
-        plant.accelerations(q, qd, &u, &vf, dqd)
-    };
 
     let samples = ((settings.t_end - settings.t0) / settings.sample_dt).floor() as usize + 1;
-    let mut t_out = Vec::with_capacity(samples);
-    let mut y_out: Vec<f64> = Vec::with_capacity(samples * 2 * n);
-    let mut next = 0usize;
-    let mut y = vec![0.0; 2 * n];
-    let mut fell: Option<(f64, Vec<f64>)> = None;
-    let mut last_good = (settings.t0, y0.clone());
-    let observer = |step: &integrate::Step<'_>| -> Control {
-        // A fall inside this step ends the run there, located on the dense output.
-        let event = if margin(&step.y_end()[..n]) <= 0.0 {
-            step.find_event(|_, y| margin(&y[..n]), 8, 1e-10)
-                .ok()
-                .flatten()
-                .or(Some(step.t_end()))
-        } else {
-            None
-        };
-        let stop = event.unwrap_or(f64::INFINITY);
-        while next < samples {
-            let t = settings.t0 + next as f64 * settings.sample_dt;
-            if t > step.t_end() + 1e-12 || t > stop {
-                break;
-            }
-            if step
-                .interpolate(t.clamp(step.t_start(), step.t_end()), &mut y)
-                .is_err()
-            {
-                break;
-            }
-            t_out.push(t);
-            y_out.extend_from_slice(&y);
-            next += 1;
-        }
-        last_good = (step.t_end(), step.y_end().to_vec());
-        match event {
-            Some(te) => {
-                let mut ye = vec![0.0; 2 * n];
-                let _ = step.interpolate(te, &mut ye);
-                fell = Some((te, ye));
-                Control::StopAt(te)
-            }
-            None => Control::Continue,
-        }
+    let mut sampler = Sampler {
+        n,
+        t0: settings.t0,
+        dt: settings.sample_dt,
+        samples,
+        next: 0,
+        t_out: Vec::with_capacity(samples),
+        y_out: Vec::with_capacity(samples * 2 * n),
+        y: vec![0.0; 2 * n],
+        fell: None,
+        last_good: (settings.t0, y0.clone()),
+        margin,
     };
-    let result = integrate::integrate(
-        rhs,
-        settings.t0,
-        &y0,
-        settings.t_end,
-        &settings.integrator,
-        observer,
-    );
-    let (termination, stats) = match result {
-        Ok(sol) => match fell.take() {
+    let mut stats = integrate::Stats::default();
+    let mut outcome = Ok(());
+    let (mut start, mut y) = (settings.t0, y0);
+    for &(end, left_limit_from) in &cuts {
+        let rhs = |t: f64, y: &[f64], dy: &mut [f64]| -> Result<(), EvalError> {
+            let (q, qd) = y.split_at(n);
+            if t < left_limit_from {
+                controller.input(t, q, qd, reference, &mut u)?;
+            } else {
+                let before = LeftLimit {
+                    inner: reference,
+                    at: left_limit_from,
+                };
+                controller.input(t, q, qd, &before, &mut u)?;
+            }
+            exogenous(t, q, qd, &mut vf);
+            let (dq, dqd) = dy.split_at_mut(n);
+            dq.copy_from_slice(qd);
+            plant.accelerations(q, qd, &u, &vf, dqd)
+        };
+        let result = integrate::integrate(
+            rhs,
+            start,
+            &y,
+            end,
+            &settings.integrator,
+            |step: &integrate::Step<'_>| sampler.observe(step),
+        );
+        match result {
+            Ok(sol) => {
+                stats.accepted_steps += sol.stats.accepted_steps;
+                stats.rejected_steps += sol.stats.rejected_steps;
+                stats.rhs_evaluations += sol.stats.rhs_evaluations;
+                if sampler.fell.is_some() || sol.stopped {
+                    break;
+                }
+                (start, y) = (end, sol.y);
+            }
+            Err(e) => {
+                outcome = Err(e);
+                break;
+            }
+        }
+    }
+    let (termination, stats) = match outcome {
+        Ok(()) => match sampler.fell.take() {
             Some((t, ye)) => (
                 Termination::Fell {
                     t,
                     q: ye[..n].to_vec(),
                     qd: ye[n..].to_vec(),
                 },
-                sol.stats,
+                stats,
             ),
-            None => (Termination::Completed, sol.stats),
+            None => (Termination::Completed, stats),
         },
         // Leaving the model's domain between two accepted steps is a fall, not a failure.
         Err(IntegrateError::Rhs {
             t,
             source: EvalError::OutOfDomain { .. } | EvalError::Singular { .. },
         }) => {
-            let (_, y) = &last_good;
+            let (_, y) = &sampler.last_good;
             (
                 Termination::Fell {
                     t,
@@ -225,6 +239,9 @@ pub fn simulate(
         }
         Err(e) => return Err(e.into()),
     };
+    let Sampler {
+        mut t_out, y_out, ..
+    } = sampler;
 
     // Inputs and exogenous forces at the samples: the control law is a static function of the
     // time and the state, so evaluating it again at a sample gives exactly what was applied.
@@ -258,4 +275,77 @@ pub fn simulate(
         termination,
         stats,
     })
+}
+
+/// A reference's left limit at `at` whatever the time asked: what the last stages of a piece
+/// that ends at a breakpoint `at` (at it, or past it by rounding) see.
+struct LeftLimit<'a> {
+    inner: &'a dyn Reference,
+    at: f64,
+}
+
+impl Reference for LeftLimit<'_> {
+    fn desired(&self, _t: f64, z: &mut [f64], v: &mut [f64]) -> Result<(), EvalError> {
+        self.inner.desired_before(self.at, z, v)
+    }
+}
+
+/// What the observer keeps across the pieces of a run: the samples on the uniform grid, where
+/// the run fell (if it did), and the last accepted state.
+struct Sampler<'a> {
+    n: usize,
+    t0: f64,
+    dt: f64,
+    samples: usize,
+    next: usize,
+    t_out: Vec<f64>,
+    y_out: Vec<f64>,
+    y: Vec<f64>,
+    fell: Option<(f64, Vec<f64>)>,
+    last_good: (f64, Vec<f64>),
+    margin: Margin<'a>,
+}
+
+impl Sampler<'_> {
+    #[inline(always)]
+    fn observe(&mut self, step: &integrate::Step<'_>) -> Control {
+        let (n, margin) = (self.n, self.margin);
+        // A fall inside this step ends the run there, located on the dense output.
+        let event = if margin(&step.y_end()[..n]) <= 0.0 {
+            step.find_event(|_, y| margin(&y[..n]), 8, 1e-10)
+                .ok()
+                .flatten()
+                .or(Some(step.t_end()))
+        } else {
+            None
+        };
+        let stop = event.unwrap_or(f64::INFINITY);
+        while self.next < self.samples {
+            let t = self.t0 + self.next as f64 * self.dt;
+            if t > step.t_end() + 1e-12 || t > stop {
+                break;
+            }
+            if step
+                .interpolate(t.clamp(step.t_start(), step.t_end()), &mut self.y)
+                .is_err()
+            {
+                break;
+            }
+            self.t_out.push(t);
+            self.y_out.extend_from_slice(&self.y);
+            self.next += 1;
+        }
+        // In place: a fresh vector per step would be an allocation per step.
+        self.last_good.0 = step.t_end();
+        self.last_good.1.copy_from_slice(step.y_end());
+        match event {
+            Some(te) => {
+                let mut ye = vec![0.0; 2 * n];
+                let _ = step.interpolate(te, &mut ye);
+                self.fell = Some((te, ye));
+                Control::StopAt(te)
+            }
+            None => Control::Continue,
+        }
+    }
 }

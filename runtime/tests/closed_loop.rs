@@ -122,3 +122,78 @@ fn an_uncontrolled_pendulum_falls_and_says_when() {
     }
     assert!(run.q.iter().all(|x| x.is_finite()));
 }
+
+#[test]
+fn a_run_across_a_breakpoint_restarts_and_stays_accurate() {
+    use runtime::control::{Reference, coordinates_from};
+    use runtime::inversion::{InversionSettings, invert};
+    use runtime::trajectory::Trajectory;
+    // The paper's ellipse stops abruptly at 16 pi: y_d' and v_ff jump there. The inversion
+    // reports the jump, the reference has both one-sided values, and a simulation across it
+    // (restarted there) is as accurate as its tolerance says, whatever the tolerance's last digits
+    // (stepping across the jump made the error a matter of where the steps happened to fall).
+    let design = design_model();
+    let k = paper_gain(design.as_ref());
+    let settings = InversionSettings {
+        step: 4e-3,
+        pre_window: 5.0,
+        post_window: 5.0,
+        ..InversionSettings::default()
+    };
+    let inversion = invert(design.as_ref(), &Trajectory::paper_ellipse(), &settings).unwrap();
+    let stop = 16.0 * std::f64::consts::PI;
+    let breaks = Reference::breakpoints(&inversion);
+    assert_eq!(breaks.len(), 2);
+    assert!(breaks[0].abs() < 1e-12 && (breaks[1] - stop).abs() < 1e-12);
+    let (mut z, mut v) = (vec![0.0; 8], vec![0.0; 2]);
+    let (mut zb, mut vb) = (vec![0.0; 8], vec![0.0; 2]);
+    Reference::desired(&inversion, stop, &mut z, &mut v).unwrap();
+    Reference::desired_before(&inversion, stop, &mut zb, &mut vb).unwrap();
+    // x_d'' = a omega^2 cos(omega t) jumps by a omega^2 = 0.5 to rest.
+    assert!((vb[0] - v[0] - 0.5).abs() < 1e-9, "{vb:?} vs {v:?}");
+
+    let plant = generated::by_name("spherical_pendulum").unwrap();
+    let mut controller = Controller::new(design, k, Law::Tracking).unwrap();
+    let none =
+        |_: f64, _: &[f64], _: &[f64], out: &mut [f64]| out.iter_mut().for_each(|x| *x = 0.0);
+    // Start near the desired state a few seconds before the stop.
+    let t0 = stop - 3.0;
+    Reference::desired(&inversion, t0, &mut z, &mut v).unwrap();
+    let (mut q0, mut qd0) = (vec![0.0; 4], vec![0.0; 4]);
+    coordinates_from(controller.design(), &z, &mut q0, &mut qd0);
+    q0[0] += 0.01;
+    let mut run = |rtol: f64, atol: f64| {
+        let settings = SimSettings {
+            t0,
+            t_end: stop + 3.0,
+            sample_dt: 0.01,
+            integrator: runtime::integrate::Settings::with_tolerances(rtol, atol),
+        };
+        simulate(
+            plant.as_ref(),
+            &mut controller,
+            &inversion,
+            &none,
+            &pendulum_margin,
+            &q0,
+            &qd0,
+            &settings,
+        )
+        .unwrap()
+    };
+    let tight = run(1e-12, 1e-13);
+    for rtol in [1e-9, 1e-9 * (1.0 + 1e-10), 1e-9 * (1.0 + 1e-6), 1.003e-9] {
+        let r = run(rtol, 1e-9);
+        assert_eq!(r.termination, Termination::Completed);
+        assert_eq!(r.t.len(), tight.t.len());
+        let err =
+            r.q.iter()
+                .zip(&tight.q)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+        assert!(
+            err < 3e-9,
+            "rtol {rtol:e}: error {err:e} against the tight run"
+        );
+    }
+}

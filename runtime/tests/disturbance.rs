@@ -190,3 +190,20 @@ fn general_maps_and_validation() {
         Err(DisturbanceError::UnknownChannel { channel: 1, .. })
     ));
 }
+
+#[test]
+fn the_harmonic_recurrences_stay_accurate_over_long_runs() {
+    // The library gets the harmonics of a channel by a rotation and three-term recurrences, and
+    // the channels by rotations, all from one sin_cos: compare with one sin per term densely over
+    // a run longer than the paper's.
+    let d = Disturbances::paper(0.01, 0.02, 4).unwrap();
+    let rms = [0.01, 0.01, 0.01, 0.01, 0.02, 0.02];
+    let mut worst = 0.0f64;
+    for j in 0..5000 {
+        let t = j as f64 * 0.0213;
+        for (c, (&v, &r)) in d.delta(t).iter().zip(&rms).enumerate() {
+            worst = worst.max((v - by_hand(c + 1, t, 4, r)).abs());
+        }
+    }
+    assert!(worst < 1e-14, "largest deviation {worst:e}");
+}

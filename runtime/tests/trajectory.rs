@@ -132,22 +132,65 @@ fn smooth_ellipse_is_c4_and_the_same_size() {
 
 #[test]
 fn uniform_sampling_matches_pointwise_evaluation() {
-    let traj = Trajectory::paper_ellipse_smooth();
-    let (t0, h, n) = (-1.0, 1e-3, 70_000);
-    let m = traj.dim();
-    let mut grid = vec![0.0; n * 3 * m];
-    traj.eval_uniform(t0, h, n, Side::After, 2, &mut grid)
-        .unwrap();
-    let mut one = vec![0.0; 3 * m];
-    let mut worst: f64 = 0.0;
-    for j in (0..n).step_by(7) {
-        traj.eval_into(t0 + j as f64 * h, Side::After, 2, &mut one)
-            .unwrap();
-        for (a, b) in one.iter().zip(&grid[j * 3 * m..(j + 1) * 3 * m]) {
-            worst = worst.max((a - b).abs());
+    // The paper's ellipse is one constant-speed harmonic (rotation recurrence, order-2 fast
+    // path); the smooth one adds polynomial phases (the general formulas) at both ends.
+    for traj in [
+        Trajectory::paper_ellipse(),
+        Trajectory::paper_ellipse_smooth(),
+    ] {
+        for order in [2, MAX_ORDER] {
+            let (t0, h, n) = (-1.0, 1e-3, 70_000);
+            let m = traj.dim();
+            let stride = (order + 1) * m;
+            let mut grid = vec![0.0; n * stride];
+            traj.eval_uniform(t0, h, n, Side::After, order, &mut grid)
+                .unwrap();
+            let mut one = vec![0.0; stride];
+            let mut worst: f64 = 0.0;
+            for j in (0..n).step_by(7) {
+                traj.eval_into(t0 + j as f64 * h, Side::After, order, &mut one)
+                    .unwrap();
+                for (a, b) in one.iter().zip(&grid[j * stride..(j + 1) * stride]) {
+                    worst = worst.max((a - b).abs());
+                }
+            }
+            assert!(
+                worst < 1e-12,
+                "order {order}: uniform sampling drifts by {worst}"
+            );
         }
     }
-    assert!(worst < 1e-12, "uniform sampling drifts by {worst}");
+}
+
+#[test]
+fn the_order_two_fast_path_is_the_general_formula() {
+    // eval_into with order 2 takes a shortcut for constant-speed harmonics; the first three
+    // rows of the order-4 evaluation go through the general Faa di Bruno formulas.
+    let mut rng = 0x2545_f491_4f6c_dd1d_u64;
+    for traj in [
+        Trajectory::paper_ellipse(),
+        Trajectory::paper_ellipse_smooth(),
+        Trajectory::circle([0.5, -0.2], 0.7, 1.3, 0.4, 0.0, 10.0, Ease::Abrupt).unwrap(),
+    ] {
+        let m = traj.dim();
+        let (mut two, mut four) = (vec![0.0; 3 * m], vec![0.0; 5 * m]);
+        for _ in 0..2000 {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            let u = (rng >> 11) as f64 / (1u64 << 53) as f64;
+            let t = traj.start() - 1.0 + u * (traj.end() - traj.start() + 2.0);
+            traj.eval_into(t, Side::After, 2, &mut two).unwrap();
+            traj.eval_into(t, Side::After, MAX_ORDER, &mut four)
+                .unwrap();
+            for (a, b) in two.iter().zip(&four[..3 * m]) {
+                assert!(
+                    (a - b).abs() <= 1e-14 * (1.0 + b.abs()),
+                    "t = {t}: {a} vs {b}"
+                );
+            }
+        }
+    }
 }
 
 #[test]

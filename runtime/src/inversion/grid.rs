@@ -2,10 +2,15 @@
 //! divided; `Y_d` sampled on it (right limits at the nodes, left limits at segment ends); the
 //! per-segment integration coefficients; the iterate itself; and its cubic Hermite interpolant.
 //!
-//! Everything kept per node lives in one array of records `[t, xi, v, zeta, s]`: the passes over
-//! the grid touch a node's fields together, and one allocation instead of five keeps the
-//! allocator from returning the memory to the system between inversions (whose page faults
-//! cost more than the arithmetic of a whole iteration).
+//! What is kept per node lives in two arrays of records: `[t, xi, v]` (written once, when
+//! `Y_d` is sampled) and `[zeta, s]` (the iterate and its derivative), each node's `[zeta, s]`
+//! starting on a 64-byte boundary. The sweeps, the resampling and the residual check read and
+//! write only the second, half the bytes of the former single records, and for two unactuated
+//! coordinates a node's `[zeta, s]` is exactly one cache line: a closed loop interpolates the
+//! result in every right-hand side evaluation, and its run time grows with the memory it
+//! touches there (twice the nodes cost a quarter more per evaluation). Both live in one
+//! allocation ([`Records`]), which keeps the allocator from returning the memory to the system
+//! between inversions (whose page faults cost more than the arithmetic of a whole iteration).
 
 use nalgebra::DMatrix;
 
@@ -67,19 +72,17 @@ fn coefficients(split: &HyperbolicSplit, h: f64) -> Coefficients {
     }
 }
 
-/// Where the fields of a node record are.
+/// Where the fields of the node records are.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct Fields {
-    /// Record length.
+    /// Length of a `[t, xi, v]` record.
     pub len: usize,
     /// `xi` (`nx` values) starts here; `v` (`k` values) follows.
     pub yd: usize,
     pub nx: usize,
     pub k: usize,
-    /// `zeta` (`nz` values).
-    pub zeta: usize,
-    /// `s` (`nz` values): `zeta'` at the node once evaluated; during a sweep, scratch.
-    pub s: usize,
+    /// `zeta` and `s` (`nz` values each): a `[zeta, s]` record is `2 nz` long, `zeta` first.
+    /// `s` is `zeta'` at the node once evaluated; during a sweep, scratch.
     pub nz: usize,
 }
 
@@ -87,14 +90,81 @@ impl Fields {
     fn new(k: usize, nz: usize) -> Fields {
         let nx = 2 * k;
         Fields {
-            len: 1 + nx + k + 2 * nz,
+            len: 1 + nx + k,
             yd: 1,
             nx,
             k,
-            zeta: 1 + nx + k,
-            s: 1 + nx + k + nz,
             nz,
         }
+    }
+}
+
+/// Both arrays of node records in one zero-initialized allocation: `[t, xi, v]` records first,
+/// then, from the first element after them on a 64-byte boundary (a cache line), the
+/// `[zeta, s]` records. One allocation, because two of half the size each are handed back to the
+/// system by the allocator between repeated inversions, and faulting their pages in again cost
+/// more than the whole inversion saved (about 2,500 page faults per inversion). A clone is
+/// aligned afresh.
+#[derive(Debug)]
+pub(crate) struct Records {
+    buf: Vec<f64>,
+    rec_len: usize,
+    zs_base: usize,
+    zs_len: usize,
+}
+
+impl Records {
+    /// Zeros: `rec_len` for the `[t, xi, v]` records, `zs_len` for the aligned `[zeta, s]` ones.
+    pub fn zeros(rec_len: usize, zs_len: usize) -> Records {
+        let buf = vec![0.0; rec_len + 7 + zs_len];
+        // The address only picks the offset (no pointer is made from it).
+        let misaligned = (buf.as_ptr() as usize / 8 + rec_len) % 8;
+        Records {
+            buf,
+            rec_len,
+            zs_base: rec_len + (8 - misaligned) % 8,
+            zs_len,
+        }
+    }
+
+    /// The `[t, xi, v]` records.
+    #[inline(always)]
+    pub fn rec(&self) -> &[f64] {
+        &self.buf[..self.rec_len]
+    }
+
+    /// The `[t, xi, v]` records, mutably.
+    #[inline(always)]
+    pub fn rec_mut(&mut self) -> &mut [f64] {
+        &mut self.buf[..self.rec_len]
+    }
+
+    /// The `[zeta, s]` records.
+    #[inline(always)]
+    pub fn zs(&self) -> &[f64] {
+        &self.buf[self.zs_base..self.zs_base + self.zs_len]
+    }
+
+    /// The `[zeta, s]` records, mutably.
+    #[inline(always)]
+    pub fn zs_mut(&mut self) -> &mut [f64] {
+        &mut self.buf[self.zs_base..self.zs_base + self.zs_len]
+    }
+
+    /// The `[t, xi, v]` records to read and the `[zeta, s]` records to write, at once.
+    #[inline(always)]
+    pub fn split_mut(&mut self) -> (&[f64], &mut [f64]) {
+        let (rec, zs) = self.buf.split_at_mut(self.zs_base);
+        (&rec[..self.rec_len], &mut zs[..self.zs_len])
+    }
+}
+
+impl Clone for Records {
+    fn clone(&self) -> Records {
+        let mut r = Records::zeros(self.rec_len, self.zs_len);
+        r.rec_mut().copy_from_slice(self.rec());
+        r.zs_mut().copy_from_slice(self.zs());
+        r
     }
 }
 
@@ -106,7 +176,8 @@ pub(crate) struct Grid {
     pub segments: Vec<Segment>,
     pub coefs: Vec<Coefficients>,
     pub f: Fields,
-    pub rec: Vec<f64>,
+    /// `[t, xi, v]` and `[zeta, s]` per node.
+    pub nodes: Records,
     /// `(xi, v)` per segment end.
     pub yd_end: Vec<f64>,
     /// `s` per segment end.
@@ -123,14 +194,25 @@ pub(crate) fn fill(layout: &Layout, m: usize, y: &[f64], xi: &mut [f64], v: &mut
     }
 }
 
+/// Copies `(y, y', y'')` of the outputs into `(xi, v)` laid out as in a node record (`xi`,
+/// then `v`, in actuated order).
+#[inline(always)]
+pub(crate) fn fill_record(layout: &Layout, y: &[f64], xv: &mut [f64]) {
+    for (x, &g) in xv.iter_mut().zip(&layout.gather) {
+        *x = y[g];
+    }
+}
+
 /// Samples per trajectory call (bounds the scratch buffer).
 const BATCH: usize = 512;
 
-/// Calls `each(index, y)` with `(y, y', y'')` at `t0 + (index - first + offset) h` for every
-/// index in `range` that lies in the segment's `[first, first + n)`. The trajectory is sampled
-/// in batches aligned to multiples of `BATCH` from `first`, whatever `range` is, so that the
-/// samples (which [`Trajectory::eval_uniform`] computes incrementally) are bit-for-bit the same
-/// however the nodes are split between threads.
+/// Calls `each(first, ys)` with `ys` the samples `(y, y', y'')` (`3m` each) at
+/// `t0 + (index - seg.first + offset) h` for the consecutive indices from `first` on, batch by
+/// batch, for every index in `range` that lies in the segment's `[first, first + n)`. A batch at
+/// a time rather than a node at a time, so that the callers walk their records and the samples
+/// side by side. The trajectory is sampled in batches aligned to multiples of `BATCH` from
+/// `first`, whatever `range` is, so that the samples (which [`Trajectory::eval_uniform`] computes
+/// incrementally) are bit-for-bit the same however the nodes are split between threads.
 pub(crate) fn sample_segment(
     trajectory: &Trajectory,
     seg: &Segment,
@@ -153,9 +235,7 @@ pub(crate) fn sample_segment(
         trajectory.eval_uniform(t, seg.h, count, Side::After, 2, buf)?;
         let skip = lo.saturating_sub(batch);
         let take = hi.min(batch + count) - batch - skip;
-        for (c, y) in buf.chunks_exact(stride).enumerate().skip(skip).take(take) {
-            each(batch + c, y);
-        }
+        each(batch + skip, &buf[skip * stride..(skip + take) * stride]);
         batch += count;
     }
     Ok(())
@@ -205,15 +285,18 @@ impl Grid {
             let (xi, v) = out.split_at_mut(f.nx);
             fill(layout, m, &e, xi, v);
         }
-        let mut rec = vec![0.0; (total + 1) * f.len];
-        let results = for_chunks(threads, total, &mut rec, f.len, |range, chunk| {
+        let mut nodes = Records::zeros((total + 1) * f.len, (total + 1) * 2 * nz);
+        let results = for_chunks(threads, total, nodes.rec_mut(), f.len, |range, chunk| {
             let mut buf = Vec::new();
             for s in &segments {
-                sample_segment(trajectory, s, 0.0, &range, &mut buf, |i, y| {
-                    let r = &mut chunk[(i - range.start) * f.len..(i - range.start + 1) * f.len];
-                    r[0] = s.t0 + (i - s.first) as f64 * s.h;
-                    let (xi, v) = r[f.yd..f.zeta].split_at_mut(f.nx);
-                    fill(layout, m, y, xi, v);
+                sample_segment(trajectory, s, 0.0, &range, &mut buf, |first, ys| {
+                    let lo = (first - range.start) * f.len;
+                    let recs = &mut chunk[lo..lo + ys.len() / (3 * m) * f.len];
+                    let pairs = recs.chunks_exact_mut(f.len).zip(ys.chunks_exact(3 * m));
+                    for (c, (r, y)) in pairs.enumerate() {
+                        r[0] = s.t0 + (first + c - s.first) as f64 * s.h;
+                        fill_record(layout, y, &mut r[f.yd..]);
+                    }
                 })?;
             }
             Ok(())
@@ -221,15 +304,15 @@ impl Grid {
         results
             .into_iter()
             .collect::<Result<(), InversionError>>()?;
-        let last = &mut rec[total * f.len..];
+        let last = &mut nodes.rec_mut()[total * f.len..];
         last[0] = marks[marks.len() - 1];
-        last[f.yd..f.zeta].copy_from_slice(&yd_end[(nseg - 1) * st..]);
+        last[f.yd..].copy_from_slice(&yd_end[(nseg - 1) * st..]);
         let coefs = segments.iter().map(|s| coefficients(split, s.h)).collect();
         Ok(Grid {
             segments,
             coefs,
             f,
-            rec,
+            nodes,
             yd_end,
             s_end: vec![0.0; nseg * nz],
         })
@@ -237,35 +320,42 @@ impl Grid {
 
     /// Number of nodes.
     pub fn len(&self) -> usize {
-        self.rec.len() / self.f.len
+        self.nodes.rec().len() / self.f.len
     }
 
     /// Time of node `j`.
     #[inline(always)]
     pub fn t(&self, j: usize) -> f64 {
-        self.rec[j * self.f.len]
+        self.nodes.rec()[j * self.f.len]
     }
 
     /// `zeta` at node `j`.
     #[inline(always)]
     pub fn zeta(&self, j: usize) -> &[f64] {
-        let b = j * self.f.len + self.f.zeta;
-        &self.rec[b..b + self.f.nz]
+        let nz = self.f.nz;
+        &self.nodes.zs()[2 * nz * j..2 * nz * j + nz]
     }
 
     /// `s` (`zeta'`) at node `j` (right limit).
     #[inline(always)]
     pub fn s(&self, j: usize) -> &[f64] {
-        let b = j * self.f.len + self.f.s;
-        &self.rec[b..b + self.f.nz]
+        let nz = self.f.nz;
+        &self.nodes.zs()[2 * nz * j + nz..2 * nz * (j + 1)]
     }
 
     /// The segment and the interval within it that contain `t` (one-sided at segment ends);
     /// `t` must lie in the window.
     pub fn locate(&self, t: f64, side: Side) -> (usize, usize) {
-        let count = match side {
-            Side::After => self.segments.partition_point(|s| s.t0 <= t),
-            Side::Before => self.segments.partition_point(|s| s.t0 < t),
+        let starts_by = |s: &Segment| match side {
+            Side::After => s.t0 <= t,
+            Side::Before => s.t0 < t,
+        };
+        // Grids have few segments (the windows and the trajectory's pieces): a scan costs less
+        // than a binary search there, and a closed loop locates in every RHS evaluation.
+        let count = if self.segments.len() <= 8 {
+            self.segments.iter().take_while(|s| starts_by(s)).count()
+        } else {
+            self.segments.partition_point(starts_by)
         };
         let si = count.saturating_sub(1);
         (si, self.segments[si].interval(t))
@@ -285,11 +375,41 @@ impl Grid {
 
     /// The Hermite interpolant on interval `j` of segment `si` at `t`: value and derivative.
     pub fn hermite_at(&self, si: usize, j: usize, t: f64, z: &mut [f64], zd: &mut [f64]) {
+        match self.f.nz {
+            2 => self.hermite_n::<2>(si, j, t, z, zd),
+            4 => self.hermite_n::<4>(si, j, t, z, zd),
+            6 => self.hermite_n::<6>(si, j, t, z, zd),
+            _ => self.hermite_n::<0>(si, j, t, z, zd),
+        }
+    }
+
+    /// [`hermite_at`](Self::hermite_at) with `NZ = nz` when nonzero, so that the loop unrolls.
+    /// A closed loop calls it in every right-hand side evaluation: the two nodes' `[zeta, s]`
+    /// records are read as one slice (one bounds check, two adjacent cache lines).
+    #[inline(always)]
+    fn hermite_n<const NZ: usize>(
+        &self,
+        si: usize,
+        j: usize,
+        t: f64,
+        z: &mut [f64],
+        zd: &mut [f64],
+    ) {
+        let nz = if NZ > 0 { NZ } else { self.f.nz };
         let s = &self.segments[si];
         let node = s.first + j;
-        let u = ((t - self.t(node)) / s.h).clamp(0.0, 1.0);
-        let (y0, y1) = (self.zeta(node), self.zeta(node + 1));
-        let (d0, d1) = (self.s(node), self.s_right(si, j));
+        // The node's time as Grid::new computed it, without reading its `[t, xi, v]` record.
+        let t_node = s.t0 + j as f64 * s.h;
+        let u = ((t - t_node) / s.h).clamp(0.0, 1.0);
+        let pair = &self.nodes.zs()[2 * nz * node..2 * nz * (node + 2)];
+        let (y0, d0, y1) = (&pair[..nz], &pair[nz..2 * nz], &pair[2 * nz..3 * nz]);
+        // The right end's derivative is a left limit: at a segment's end it differs from the
+        // next segment's first node's.
+        let d1 = if j + 1 == s.n {
+            &self.s_end[si * nz..(si + 1) * nz]
+        } else {
+            &pair[3 * nz..]
+        };
         let h = s.h;
         let (u2, u3) = (u * u, u * u * u);
         let h00 = 2.0 * u3 - 3.0 * u2 + 1.0;
@@ -299,10 +419,11 @@ impl Grid {
         let g00 = (6.0 * u2 - 6.0 * u) / h;
         let g10 = 3.0 * u2 - 4.0 * u + 1.0;
         let g11 = 3.0 * u2 - 2.0 * u;
-        let rows = y0.iter().zip(y1).zip(d0.iter().zip(d1));
-        for ((zi, zdi), ((a, b), (da, db))) in z.iter_mut().zip(zd.iter_mut()).zip(rows) {
-            *zi = h00 * a + h10 * da + h01 * b + h11 * db;
-            *zdi = g00 * (a - b) + g10 * da + g11 * db;
+        let (z, zd) = (&mut z[..nz], &mut zd[..nz]);
+        for l in 0..nz {
+            let (a, b, da, db) = (y0[l], y1[l], d0[l], d1[l]);
+            z[l] = h00 * a + h10 * da + h01 * b + h11 * db;
+            zd[l] = g00 * (a - b) + g10 * da + g11 * db;
         }
     }
 
@@ -314,8 +435,8 @@ impl Grid {
         for_chunks(
             threads,
             total,
-            &mut self.rec,
-            f.len,
+            self.nodes.zs_mut(),
+            2 * f.nz,
             |range, chunk| match f.nz {
                 2 => resample_range::<2>(coarse, segments, f, &range, chunk),
                 4 => resample_range::<4>(coarse, segments, f, &range, chunk),
@@ -324,8 +445,8 @@ impl Grid {
             },
         );
         let nz = f.nz;
-        let b = total * f.len + f.zeta;
-        self.rec[b..b + nz].copy_from_slice(coarse.zeta(coarse.len() - 1));
+        let b = total * 2 * nz;
+        self.nodes.zs_mut()[b..b + nz].copy_from_slice(coarse.zeta(coarse.len() - 1));
     }
 }
 
@@ -353,10 +474,12 @@ fn resample_range<const NZ: usize>(
             let h10 = (u3 - 2.0 * u2 + u) * cs.h;
             let h01 = -2.0 * u3 + 3.0 * u2;
             let h11 = (u3 - u2) * cs.h;
-            let (y0, y1) = (&coarse.zeta(node)[..nz], &coarse.zeta(node + 1)[..nz]);
-            let (d0, d1) = (&coarse.s(node)[..nz], &coarse.s_right(si, jc)[..nz]);
-            let b = (i - range.start) * f.len + f.zeta;
+            let (y0, y1) = (coarse.zeta(node), coarse.zeta(node + 1));
+            let (d0, d1) = (coarse.s(node), coarse.s_right(si, jc));
+            let b = (i - range.start) * 2 * nz;
             let out = &mut chunk[b..b + nz];
+            // Every slice cut to `out`'s (constant) length: no bounds checks in the loop.
+            let (y0, y1, d0, d1) = (&y0[..nz], &y1[..nz], &d0[..nz], &d1[..nz]);
             for l in 0..nz {
                 out[l] = h00 * y0[l] + h10 * d0[l] + h01 * y1[l] + h11 * d1[l];
             }

@@ -52,7 +52,7 @@ use nalgebra::DMatrix;
 use crate::model::{EvalError, MechanicalModel};
 use crate::trajectory::{Side, Trajectory, TrajectoryError};
 
-use grid::{Grid, fill, sample_segment};
+use grid::{Grid, fill, fill_record, sample_segment};
 use picard::{Matrices, Work, model_error};
 pub use split::HyperbolicSplit;
 
@@ -316,6 +316,9 @@ pub(crate) struct Layout {
     pub nz: usize,
     /// `out_of[a]`: the trajectory output that is actuated coordinate `a` (input order).
     pub out_of: Vec<usize>,
+    /// Where each entry of `(xi, v)` (`3k`, as a node record holds them) is in a trajectory
+    /// sample `(y, y', y'')`: [`fill_record`] gathers with it.
+    pub gather: Vec<usize>,
     pub actuated: Vec<usize>,
     pub unactuated: Vec<usize>,
     pub n: usize,
@@ -364,10 +367,18 @@ fn layout_of<M: MechanicalModel + ?Sized>(
             MAX_STATE / 2
         )));
     }
+    let m = trajectory.dim();
+    let mut gather = vec![0; 3 * out_of.len()];
+    for (a, &o) in out_of.iter().enumerate() {
+        gather[2 * a] = o;
+        gather[2 * a + 1] = m + o;
+        gather[2 * out_of.len() + a] = 2 * m + o;
+    }
     Ok(Layout {
         k: info.k(),
         nz: 2 * info.u(),
         out_of,
+        gather,
         actuated: info.actuated.to_vec(),
         unactuated: info.unactuated.to_vec(),
         n: info.n(),
@@ -477,6 +488,20 @@ pub fn invert<M: MechanicalModel + ?Sized>(
         inv.report.residual_t = t;
     }
     Ok(inv)
+}
+
+/// The Hermite interpolant through `(y0, d0)` and `(y1, d1)` (`[y0, y1, d0, d1]`) at the middle
+/// of an interval of length `h`: value into `z`, derivative into `zd`. Every slice is cut to
+/// `z.len()` first, so that once inlined with a constant length the loop has no bounds checks
+/// and keeps `h` in a register.
+#[inline(always)]
+fn hermite_midpoint([y0, y1, d0, d1]: [&[f64]; 4], h: f64, z: &mut [f64], zd: &mut [f64]) {
+    let n = z.len();
+    let (y0, y1, d0, d1, zd) = (&y0[..n], &y1[..n], &d0[..n], &d1[..n], &mut zd[..n]);
+    for l in 0..n {
+        z[l] = 0.5 * (y0[l] + y1[l]) + 0.125 * h * (d0[l] - d1[l]);
+        zd[l] = 1.5 * (y1[l] - y0[l]) / h - 0.25 * (d0[l] + d1[l]);
+    }
 }
 
 /// The result of stable inversion: `z_d(t) = (xi_d, zeta_d)` and `v_ff(t)` at any time.
@@ -657,10 +682,10 @@ impl Inversion {
     ) -> Result<(f64, f64), InversionError> {
         let intervals = self.grid.len() - 1;
         let parts = par::for_ranges(threads, intervals, |range| match self.layout.nz {
-            2 => self.residual_range::<2, M>(model, iteration, &range),
-            4 => self.residual_range::<4, M>(model, iteration, &range),
-            6 => self.residual_range::<6, M>(model, iteration, &range),
-            _ => self.residual_range::<0, M>(model, iteration, &range),
+            2 => self.residual_range::<2, 2, M>(model, iteration, &range),
+            4 => self.residual_range::<4, 4, M>(model, iteration, &range),
+            6 => self.residual_range::<6, 6, M>(model, iteration, &range),
+            _ => self.residual_range::<0, MAX_STATE, M>(model, iteration, &range),
         });
         let mut worst = (-1.0f64, f64::NAN);
         for part in parts {
@@ -673,8 +698,11 @@ impl Inversion {
     }
 
     /// [`midpoint_residual`](Self::midpoint_residual) over the intervals in `range` (interval
-    /// `i` starts at node `i`); `NZ` is `nz` when nonzero, so that the loops unroll.
-    fn residual_range<const NZ: usize, M: MechanicalModel + ?Sized>(
+    /// `i` starts at node `i`); `NZ` is `nz` when nonzero, so that the loops unroll, and `CAP`
+    /// sizes the local arrays. The interpolant and the model's output live in those arrays rather
+    /// than in heap buffers: the compiler cannot tell heap buffers from the grid's records, and
+    /// checking for overlap at every midpoint cost more than the interpolation.
+    fn residual_range<const NZ: usize, const CAP: usize, M: MechanicalModel + ?Sized>(
         &self,
         model: &M,
         iteration: usize,
@@ -687,8 +715,10 @@ impl Inversion {
         let g = &self.grid;
         let mut buf = Vec::new();
         let vf = vec![0.0; n];
-        let (mut xi, mut v) = (vec![0.0; nx], vec![0.0; k]);
-        let (mut z, mut zd, mut s) = (vec![0.0; nz], vec![0.0; nz], vec![0.0; nz]);
+        // `(xi, v)` of the midpoint, as a node record holds them (k <= 32).
+        let mut xv = [0.0; 96];
+        let xv = &mut xv[..nx + k];
+        let stride = 3 * m;
         let mut worst = (-1.0f64, f64::NAN);
         let mut failure = None;
         for (si, seg) in g.segments.iter().enumerate() {
@@ -696,31 +726,53 @@ impl Inversion {
                 continue;
             }
             let h = seg.h;
-            sample_segment(&self.trajectory, seg, 0.5, range, &mut buf, |i, y| {
-                if failure.is_some() {
-                    return;
-                }
-                fill(&self.layout, m, y, &mut xi, &mut v);
-                // The Hermite interpolant at the midpoint, u = 1/2.
-                let j = i - seg.first;
-                let d1 = if j + 1 == seg.n {
-                    &g.s_end[si * nz..(si + 1) * nz]
-                } else {
-                    g.s(i + 1)
-                };
-                let (y0, y1) = (&g.zeta(i)[..nz], &g.zeta(i + 1)[..nz]);
-                let (d0, d1) = (&g.s(i)[..nz], &d1[..nz]);
-                let (z, zd) = (&mut z[..nz], &mut zd[..nz]);
-                for l in 0..nz {
-                    z[l] = 0.5 * (y0[l] + y1[l]) + 0.125 * h * (d0[l] - d1[l]);
-                    zd[l] = 1.5 * (y1[l] - y0[l]) / h - 0.25 * (d0[l] + d1[l]);
-                }
-                if let Err(e) = model.internal_dynamics(z, &xi, &v, &vf, &mut s) {
-                    failure = Some(model_error(e, seg.t0 + (j as f64 + 0.5) * h, iteration));
-                    return;
-                }
-                for (a, b) in zd.iter().zip(&s[..nz]) {
-                    let r = (a - b).abs();
+            let zs = g.nodes.zs();
+            let w = 2 * nz;
+            sample_segment(&self.trajectory, seg, 0.5, range, &mut buf, |first, ys| {
+                // The `[zeta, s]` records of both ends of every interval of the batch, pair by
+                // pair (one slice each, so that the loop indexes without bounds checks).
+                let count = ys.len() / stride;
+                let recs = &zs[w * first..w * (first + count + 1)];
+                let pairs = recs.windows(2 * w).step_by(w);
+                for (c, (y, pair)) in ys.chunks_exact(stride).zip(pairs).enumerate() {
+                    if failure.is_some() {
+                        return;
+                    }
+                    let j = first + c - seg.first;
+                    fill_record(&self.layout, y, xv);
+                    let (xi, v) = xv.split_at(nx);
+                    // The Hermite interpolant at the midpoint, u = 1/2; the right end's
+                    // derivative is a left limit, which at the segment's end is kept apart.
+                    let d1 = if j + 1 == seg.n {
+                        &g.s_end[si * nz..(si + 1) * nz]
+                    } else {
+                        &pair[w + nz..]
+                    };
+                    let (mut z, mut zd, mut s) = ([0.0; CAP], [0.0; CAP], [0.0; CAP]);
+                    hermite_midpoint(
+                        [&pair[..nz], &pair[w..w + nz], &pair[nz..w], d1],
+                        h,
+                        &mut z[..nz],
+                        &mut zd[..nz],
+                    );
+                    if let Err(e) = model.internal_dynamics(&z[..nz], xi, v, &vf, &mut s[..nz]) {
+                        failure = Some(model_error(e, seg.t0 + (j as f64 + 0.5) * h, iteration));
+                        return;
+                    }
+                    let mut r = 0.0f64;
+                    let mut nan = false;
+                    for (a, b) in zd[..nz].iter().zip(&s[..nz]) {
+                        let d = (a - b).abs();
+                        // Plain comparisons (not `f64::max`, whose NaN handling is slow); a NaN
+                        // is recorded as the worst residual.
+                        nan |= d.is_nan();
+                        if d > r {
+                            r = d;
+                        }
+                    }
+                    if nan {
+                        r = f64::NAN;
+                    }
                     // `!(r <= worst)` also catches NaN.
                     if !(r <= worst.0) {
                         worst = (r, seg.t0 + (j as f64 + 0.5) * h);

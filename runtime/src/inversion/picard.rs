@@ -291,17 +291,19 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
     ) -> Result<(), InversionError> {
         let g = &mut *self.grid;
         let f = g.f;
+        let nz = f.nz;
         let nn = g.len();
         let (model, vf) = (self.model, &self.vf[..]);
-        let results = for_chunks(self.threads, nn, &mut g.rec, f.len, |_, recs| {
+        let (rec, zs) = g.nodes.split_mut();
+        let results = for_chunks(self.threads, nn, zs, 2 * nz, |range, zs| {
             let mut q = vec![0.0; domain.map_or(0, |l| l.n)];
-            for r in recs.chunks_exact_mut(f.len) {
-                let (head, s) = r.split_at_mut(f.s);
-                let t = head[0];
-                let (x, rest) = head[f.yd..].split_at(f.nx);
-                let (v, z) = rest.split_at(f.k);
+            let recs = &rec[range.start * f.len..range.end * f.len];
+            for (r, zs) in recs.chunks_exact(f.len).zip(zs.chunks_exact_mut(2 * nz)) {
+                let (z, s) = zs.split_at_mut(nz);
+                let t = r[0];
+                let (x, v) = r[f.yd..].split_at(f.nx);
                 model
-                    .internal_dynamics(z, x, v, vf, &mut s[..f.nz])
+                    .internal_dynamics(z, x, v, vf, s)
                     .map_err(|e| model_error(e, t, iteration))?;
                 if let Some(layout) = domain {
                     for (a, &c) in layout.actuated.iter().enumerate() {
@@ -324,7 +326,7 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
         results
             .into_iter()
             .collect::<Result<(), InversionError>>()?;
-        let (nz, st) = (f.nz, f.nx + f.k);
+        let st = f.nx + f.k;
         for (si, (seg, s)) in g
             .segments
             .iter()
@@ -333,9 +335,14 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
         {
             let node = seg.first + seg.n;
             let (x, v) = g.yd_end[si * st..(si + 1) * st].split_at(f.nx);
-            let b = node * f.len + f.zeta;
             self.model
-                .internal_dynamics(&g.rec[b..b + nz], x, v, &self.vf, s)
+                .internal_dynamics(
+                    &g.nodes.zs()[2 * nz * node..2 * nz * node + nz],
+                    x,
+                    v,
+                    &self.vf,
+                    s,
+                )
                 .map_err(|e| model_error(e, seg.t1, iteration))?;
         }
         Ok(())
@@ -355,15 +362,15 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
         let nu = nz - ns;
         let g = &mut *self.grid;
         let m = self.mats;
-        let f = g.f;
-        let (fl, oz, os) = (f.len, f.zeta, f.s);
+        // In `[zeta, s]` records: `zeta` first, then `s` (offsets constant once specialized).
+        let (fl, oz, os) = (2 * nz, 0, nz);
         let nseg = g.segments.len();
         let total = g.len() - 1;
         let (p, p_inv, q) = (&m.p[..nz * nz], &m.p_inv[..nz * nz], &m.q[..nz * nz]);
         let psi = |s: &[f64], z: &[f64], out: &mut [f64; CAP]| {
             psi_into::<NZ, CAP>(p_inv, q, nz, s, z, out)
         };
-        let (segments, coefs, s_end, rec) = (&g.segments, &g.coefs, &g.s_end, &mut g.rec);
+        let (segments, coefs, s_end, rec) = (&g.segments, &g.coefs, &g.s_end, g.nodes.zs_mut());
         let psi_u_end = &mut self.psi_u_end[..];
         // Carried values live in local arrays (registers once the loops unroll): reading them
         // back from memory right after storing them would stall on store forwarding.
@@ -377,16 +384,19 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
             let c = &coefs[si];
             let (es, c0, c1) = (&c.es[..ns * ns], &c.cs0[..ns * ns], &c.cs1[..ns * ns]);
             let (first, end) = (seg.first, seg.first + seg.n);
-            for j in first..end {
-                let b = (j + 1) * fl;
-                let at_end = j + 1 == end;
+            // The records of nodes first + 1 ..= end, one chunk each (constant-length slices,
+            // so that the offsets into them need no checks).
+            let recs = rec[(first + 1) * fl..(end + 1) * fl].chunks_exact_mut(fl);
+            for (idx, r) in recs.enumerate() {
+                let at_end = idx + 1 == seg.n;
+                let (zr, sr) = r.split_at_mut(os);
                 if at_end {
                     // Left limit for this segment, right limit for the next.
-                    psi(&s_end[si * nz..], &rec[b + oz..], &mut next);
+                    psi(&s_end[si * nz..], zr, &mut next);
                     psi_u_end[si * nu..(si + 1) * nu].copy_from_slice(&next[ns..nz]);
-                    psi(&rec[b + os..], &rec[b + oz..], &mut right);
+                    psi(sr, zr, &mut right);
                 } else {
-                    psi(&rec[b + os..], &rec[b + oz..], &mut next);
+                    psi(sr, zr, &mut next);
                 }
                 let mut new = [0.0f64; CAP];
                 gemv(es, &cur[..ns], &mut new[..ns]);
@@ -394,9 +404,8 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
                 gemv(c1, &next[..ns], &mut new[..ns]);
                 cur = new;
                 now = if at_end { right } else { next };
-                let out = &mut rec[b + os..b + os + nz];
-                out[..ns].copy_from_slice(&cur[..ns]);
-                out[ns..].copy_from_slice(&now[ns..nz]);
+                sr[..ns].copy_from_slice(&cur[..ns]);
+                sr[ns..nz].copy_from_slice(&now[ns..nz]);
             }
         }
 
@@ -420,18 +429,19 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
             let (eu, d0, d1) = (&c.eu[..nu * nu], &c.du0[..nu * nu], &c.du1[..nu * nu]);
             let (first, end) = (seg.first, seg.first + seg.n);
             next[..nu].copy_from_slice(&psi_u_end[si * nu..(si + 1) * nu]);
-            for j in (first..end).rev() {
-                let b = j * fl;
-                now[..nu].copy_from_slice(&rec[b + os + ns..b + os + nz]);
+            let recs = rec[first * fl..end * fl].chunks_exact_mut(fl);
+            for (idx, r) in recs.enumerate().rev() {
+                let (zr, sr) = r.split_at_mut(os);
+                now[..nu].copy_from_slice(&sr[ns..nz]);
                 let mut new = [0.0f64; CAP];
                 gemv(eu, &cur[..nu], &mut new[..nu]);
                 gemv(d0, &now[..nu], &mut new[..nu]);
                 gemv(d1, &next[..nu], &mut new[..nu]);
                 cur = new;
                 next = now;
-                eta_j[..ns].copy_from_slice(&rec[b + os..b + os + ns]);
+                eta_j[..ns].copy_from_slice(&sr[..ns]);
                 eta_j[ns..nz].copy_from_slice(&cur[..nu]);
-                store::<NZ, CAP>(p, nz, j, &eta_j, &mut rec[b + oz..], &mut acc);
+                store::<NZ, CAP>(p, nz, first + idx, &eta_j, zr, &mut acc);
             }
         }
         let at = g.t(acc.at);

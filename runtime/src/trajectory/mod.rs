@@ -239,7 +239,12 @@ fn finite(x: f64, t: f64, what: &'static str) -> Result<f64, TrajectoryError> {
 }
 
 fn all_finite(xs: &[f64], t: f64, what: &'static str) -> Result<(), TrajectoryError> {
-    xs.iter().try_for_each(|&x| finite(x, t, what).map(|_| ()))
+    // Without early exit, so that the check vectorizes: it runs over every sample of a grid.
+    if xs.iter().fold(true, |ok, x| ok & x.is_finite()) {
+        Ok(())
+    } else {
+        Err(TrajectoryError::NotFinite { t, what })
+    }
 }
 
 fn interval(start: f64, end: f64) -> Result<(), TrajectoryError> {
@@ -434,6 +439,24 @@ impl Piece {
                     poly_derivs(phase, s, 1.0 / unit, order, &mut th);
                 }
                 let (sn, cs) = th[0].sin_cos();
+                if order == 2 && constant_rate(phase) {
+                    // What a closed loop asks for in every right-hand side evaluation, at
+                    // constant angular speed: rows split up front so that the stores need no
+                    // bounds checks; the arithmetic of `harmonic_derivs` with th[2] = 0.
+                    let t1 = th[1];
+                    let (pos, rest) = out.split_at_mut(m);
+                    let (vel, acc) = rest[..2 * m].split_at_mut(m);
+                    let rows = pos.iter_mut().zip(vel.iter_mut()).zip(acc.iter_mut());
+                    let coefs = center.iter().zip(cos).zip(sin);
+                    for (((p, v), a), ((&c, &ca), &sa)) in rows.zip(coefs) {
+                        let f0 = ca * cs + sa * sn;
+                        let f1 = sa * cs - ca * sn;
+                        *p = c + f0;
+                        *v = f1 * t1;
+                        *a = -f0 * t1 * t1;
+                    }
+                    return;
+                }
                 for i in 0..m {
                     harmonic_derivs(center[i], cos[i], sin[i], cs, sn, &th, order, m, i, out);
                 }
@@ -471,6 +494,22 @@ impl Piece {
                     (sn, cs) = (sn * dcs + cs * dsn, cs * dcs - sn * dsn);
                 }
                 // Constant angular speed: the r-th derivative is f^(r)(theta) rate^r.
+                if order == 2 {
+                    // What stable inversion samples (y, y', y''), rows split up front so that the
+                    // stores need no bounds checks; the same arithmetic as the general loop.
+                    let (pos, rest) = o.split_at_mut(m);
+                    let (vel, acc) = rest.split_at_mut(m);
+                    let rows = pos.iter_mut().zip(vel.iter_mut()).zip(acc.iter_mut());
+                    let coefs = cen.iter().zip(ca).zip(sa);
+                    for (((p, v), a), ((&c, &ca), &sa)) in rows.zip(coefs) {
+                        let f0 = ca * cs + sa * sn;
+                        let f1 = sa * cs - ca * sn;
+                        *p = c + f0;
+                        *v = f1 * rate;
+                        *a = -f0 * r2;
+                    }
+                    continue;
+                }
                 for i in 0..m {
                     let f0 = ca[i] * cs + sa[i] * sn;
                     let f1 = sa[i] * cs - ca[i] * sn;
@@ -499,6 +538,12 @@ impl Piece {
             );
         }
     }
+}
+
+/// Whether a phase polynomial is at most linear (constant angular speed).
+#[inline(always)]
+fn constant_rate(phase: &[f64]) -> bool {
+    phase.len() <= 2
 }
 
 /// Falling factorial `j (j - 1) ... (j - r + 1)` (0 for `r > j`).
@@ -760,6 +805,10 @@ impl Trajectory {
                 Extension::Rest => Region::RestAfter,
                 Extension::Continue => Region::Piece(self.pieces.len() - 1),
             };
+        }
+        if self.pieces.len() == 1 {
+            // One formula (every closed path and line here): nothing to search.
+            return Region::Piece(0);
         }
         let count = match side {
             Side::After => self.pieces.partition_point(|p| p.start <= t),
