@@ -992,7 +992,7 @@ pub fn function(spec: &FunctionSpec, error_path: &TokenStream) -> (syn::ItemFn, 
         .iter()
         .filter(|s| matches!(s, syn::Stmt::Local(_)))
         .count();
-    stats.ops_emitted = count_ops(&quote!(#(#body)* #value));
+    stats.ops_emitted = body.iter().map(stmt_ops).sum::<u64>() + expr_ops(&value);
 
     // Unpack exactly the arguments and parameters the body uses.
     let mut unpack: Vec<syn::Stmt> = Vec::new();
@@ -1103,41 +1103,50 @@ fn live_temps<'a>(program: &'a Program, outputs: &[Expr]) -> Vec<&'a crate::prog
 
 /// The floating-point operations in emitted code: binary and unary arithmetic, comparisons, and
 /// method calls (`powi(n)` as its multiplications); a division of two literals is folded by the
-/// compiler and not counted.
-fn count_ops(tokens: &TokenStream) -> u64 {
-    use proc_macro2::TokenTree;
-    let trees: Vec<TokenTree> = tokens.clone().into_iter().collect();
-    let mut ops = 0u64;
-    for (i, t) in trees.iter().enumerate() {
-        match t {
-            TokenTree::Group(g) => ops += count_ops(&g.stream()),
-            TokenTree::Punct(p) => {
-                let literal_division = p.as_char() == '/'
-                    && matches!(trees.get(i.wrapping_sub(1)), Some(TokenTree::Literal(_)))
-                    && matches!(trees.get(i + 1), Some(TokenTree::Literal(_)));
-                if matches!(p.as_char(), '+' | '-' | '*' | '/' | '>') && !literal_division {
-                    ops += 1;
-                }
-            }
-            TokenTree::Ident(id) => {
-                let name = id.to_string();
-                let after_dot = matches!(trees.get(i.wrapping_sub(1)), Some(TokenTree::Punct(p)) if p.as_char() == '.');
-                if after_dot && name == "powi" {
-                    let n: u32 = match trees.get(i + 1) {
-                        Some(TokenTree::Group(g)) => {
-                            g.stream().to_string().trim().parse().unwrap_or(2)
-                        }
-                        _ => 2,
-                    };
-                    ops += u64::from(32 - n.leading_zeros() - 1 + n.count_ones().saturating_sub(1));
-                } else if after_dot {
-                    ops += 1;
-                }
-            }
-            TokenTree::Literal(_) => {}
-        }
+/// compiler and not counted, nor is `!` (a branch on a comparison already counted).
+fn stmt_ops(s: &syn::Stmt) -> u64 {
+    match s {
+        syn::Stmt::Local(l) => l.init.as_ref().map_or(0, |i| expr_ops(&i.expr)),
+        syn::Stmt::Expr(e, _) => expr_ops(e),
+        syn::Stmt::Item(_) | syn::Stmt::Macro(_) => 0,
     }
-    ops
+}
+
+fn expr_ops(e: &syn::Expr) -> u64 {
+    use syn::Expr as E;
+    let all = |es: &mut dyn Iterator<Item = &syn::Expr>| es.map(expr_ops).sum::<u64>();
+    match e {
+        E::Binary(b) => {
+            let literals = matches!(&*b.left, E::Lit(_)) && matches!(&*b.right, E::Lit(_));
+            let folded = literals && matches!(b.op, syn::BinOp::Div(_));
+            u64::from(!folded) + expr_ops(&b.left) + expr_ops(&b.right)
+        }
+        E::Unary(u) => u64::from(matches!(u.op, syn::UnOp::Neg(_))) + expr_ops(&u.expr),
+        E::MethodCall(m) => {
+            let own = match (m.method.to_string().as_str(), m.args.first()) {
+                (
+                    "powi",
+                    Some(E::Lit(syn::ExprLit {
+                        lit: syn::Lit::Int(n),
+                        ..
+                    })),
+                ) => {
+                    let n: u32 = n.base10_parse().unwrap_or(2);
+                    u64::from(32 - n.leading_zeros() - 1 + n.count_ones().saturating_sub(1))
+                }
+                _ => 1,
+            };
+            own + expr_ops(&m.receiver) + all(&mut m.args.iter())
+        }
+        E::Paren(p) => expr_ops(&p.expr),
+        E::Array(a) => all(&mut a.elems.iter()),
+        E::Tuple(t) => all(&mut t.elems.iter()),
+        E::Call(c) => all(&mut c.args.iter()),
+        E::If(i) => expr_ops(&i.cond) + i.then_branch.stmts.iter().map(stmt_ops).sum::<u64>(),
+        E::Return(r) => r.expr.as_deref().map_or(0, expr_ops),
+        E::Struct(s) => s.fields.iter().map(|f| expr_ops(&f.expr)).sum(),
+        _ => 0,
+    }
 }
 
 /// Operation count of the roots written out as trees (no sharing), saturating; `order` is their
