@@ -753,22 +753,31 @@ fn shared_pairs(
             (b, a)
         }
     };
-    let mut pairs = Vec::new();
-    loop {
-        let mut tally: FxHashMap<(Expr, Expr), usize> = FxHashMap::default();
-        for (_, keys) in &products {
-            for (i, &a) in keys.iter().enumerate() {
-                for &b in &keys[i + 1..] {
-                    *tally.entry(ordered(a, b)).or_default() += 1;
-                }
+    // How many products hold each pair, kept up to date as pairs are replaced.
+    let mut tally: FxHashMap<(Expr, Expr), usize> = FxHashMap::default();
+    let count = |keys: &[Expr], tally: &mut FxHashMap<(Expr, Expr), usize>, add: bool| {
+        for (i, &a) in keys.iter().enumerate() {
+            for &b in &keys[i + 1..] {
+                let n = tally.entry(ordered(a, b)).or_default();
+                *n = if add { *n + 1 } else { n.saturating_sub(1) };
             }
         }
-        let best = tally.into_iter().filter(|&(_, n)| n >= 2).max_by(|x, y| {
-            x.1.cmp(&y.1)
-                .then_with(|| symbolic::order::cmp_exprs(y.0.0, x.0.0))
-                .then_with(|| symbolic::order::cmp_exprs(y.0.1, x.0.1))
-        });
-        let Some(((a, b), _)) = best else {
+    };
+    for (_, keys) in &products {
+        count(keys, &mut tally, true);
+    }
+    let mut pairs = Vec::new();
+    loop {
+        let best = tally
+            .iter()
+            .filter(|&(_, &n)| n >= 2)
+            .max_by(|x, y| {
+                x.1.cmp(y.1)
+                    .then_with(|| symbolic::order::cmp_exprs(y.0.0, x.0.0))
+                    .then_with(|| symbolic::order::cmp_exprs(y.0.1, x.0.1))
+            })
+            .map(|(&pair, _)| pair);
+        let Some((a, b)) = best else {
             break;
         };
         // A key no model can name: it is never printed, only replaced by its `let`'s name.
@@ -778,11 +787,12 @@ fn shared_pairs(
                 keys.iter().position(|&k| k == a),
                 keys.iter().position(|&k| k == b),
             ) {
+                count(keys, &mut tally, false);
                 keys[i.min(j)] = key;
                 keys.remove(i.max(j));
+                count(keys, &mut tally, true);
             }
         }
-        products.retain(|(_, keys)| keys.len() >= 2);
         pairs.push((key, a, b));
     }
     pairs
