@@ -166,7 +166,11 @@ fn free_motion_conserves_energy() {
 
 /// Evaluates every generated function of `model` at one point; `Err` if any reports an error,
 /// else whether every number it returned is finite.
-fn all_finite_or_error(model: &dyn MechanicalModel, q: &[f64], qd: &[f64]) -> Result<bool, String> {
+fn all_finite_or_error(
+    model: &dyn MechanicalModel,
+    q: &[f64],
+    qd: &[f64],
+) -> Result<bool, runtime::EvalError> {
     let info = model.info();
     let (n, k, nu) = (
         info.coordinates.len(),
@@ -190,16 +194,15 @@ fn all_finite_or_error(model: &dyn MechanicalModel, q: &[f64], qd: &[f64]) -> Re
         vec![0.0; 4 * nu * k],
         vec![0.0; 2 * nu * k],
     ];
-    let e = |r: Result<(), runtime::EvalError>| r.map_err(|e| e.to_string());
     {
         let [acc, h11, h12, h21, h22, input, s, jz, jx, jv] = &mut out[..] else {
             unreachable!()
         };
-        e(model.accelerations(q, qd, &u, &vf, acc))?;
-        e(model.h_blocks(q, qd, &vf, h11, h12, h21, h22))?;
-        e(model.input_for(q, qd, &u, &vf, input))?;
-        e(model.internal_dynamics(&zeta, &xi, &u, &vf, s))?;
-        e(model.internal_jacobian(&zeta, &xi, &u, &vf, jz, jx, jv))?;
+        model.accelerations(q, qd, &u, &vf, acc)?;
+        model.h_blocks(q, qd, &vf, h11, h12, h21, h22)?;
+        model.input_for(q, qd, &u, &vf, input)?;
+        model.internal_dynamics(&zeta, &xi, &u, &vf, s)?;
+        model.internal_jacobian(&zeta, &xi, &u, &vf, jz, jx, jv)?;
     }
     Ok(out.iter().flatten().all(|x| x.is_finite()))
 }
@@ -222,7 +225,10 @@ fn a_non_positive_mass_is_an_error_not_nan() {
                 assert_eq!(r, Ok(true), "{name} with {mass} = {value}");
             } else {
                 let err = r.expect_err(&format!("{name} with {mass} = {value}"));
-                assert!(err.contains("singular") || err.contains("pivot"), "{err}");
+                assert!(
+                    matches!(err, runtime::EvalError::Singular { .. }),
+                    "{name} with {mass} = {value}: {err}"
+                );
             }
         }
     }
@@ -245,7 +251,14 @@ fn near_the_domain_edge_results_are_finite_or_an_error() {
         for qd in [[0.0; 4], [1.0, -2.0, 3.0, -4.0], [-30.0, 20.0, 10.0, -10.0]] {
             match all_finite_or_error(model.as_ref(), &q, &qd) {
                 Ok(finite) => assert!(finite, "a NaN or infinity at q = {q:?}, qd = {qd:?}"),
-                Err(e) => assert!(!e.is_empty()),
+                Err(e) => assert!(
+                    matches!(
+                        e,
+                        runtime::EvalError::OutOfDomain { .. }
+                            | runtime::EvalError::Singular { .. }
+                    ),
+                    "q = {q:?}: {e}"
+                ),
             }
         }
     }

@@ -403,11 +403,11 @@ mod ast {
         })
     }
 
-    fn deref(name: &str) -> Expr {
+    fn deref(name: Ident) -> Expr {
         Expr::Unary(syn::ExprUnary {
             attrs: Vec::new(),
             op: UnOp::Deref(Default::default()),
-            expr: Box::new(var(super::ident(name))),
+            expr: Box::new(var(name)),
         })
     }
 
@@ -449,7 +449,7 @@ mod ast {
                 dot2_token: Default::default(),
             }),
         });
-        let_pattern(pat, deref(from))
+        let_pattern(pat, deref(super::ident(from)))
     }
 
     /// `let [a, _, b] = *{from};` (`None` for an element not used).
@@ -468,7 +468,7 @@ mod ast {
                 })
                 .collect(),
         });
-        let_pattern(pat, deref(&from.to_string()))
+        let_pattern(pat, deref(from))
     }
 
     pub fn let_stmt(name: Ident, value: Expr) -> syn::Stmt {
@@ -662,14 +662,7 @@ impl Emitter {
     /// order the pairs were chosen (the order [`shared_pairs`] replaced them in).
     fn with_pairs(&self, mut keys: Vec<Expr>) -> Vec<Expr> {
         for &(key, a, b) in &self.pairs {
-            let (Some(i), Some(j)) = (
-                keys.iter().position(|&k| k == a),
-                keys.iter().position(|&k| k == b),
-            ) else {
-                continue;
-            };
-            keys[i.min(j)] = key;
-            keys.remove(i.max(j));
+            replace_pair(&mut keys, (key, a, b));
         }
         keys
     }
@@ -693,6 +686,17 @@ impl Emitter {
             Some(r) if !self.names.contains_key(&k) => float(r),
             _ => self.at(k, PRODUCT),
         }
+    }
+}
+
+/// Replaces `a` and `b` in `keys` by `key`, where the first of them stood, if `keys` holds both.
+fn replace_pair(keys: &mut Vec<Expr>, (key, a, b): (Expr, Expr, Expr)) {
+    if let (Some(i), Some(j)) = (
+        keys.iter().position(|&k| k == a),
+        keys.iter().position(|&k| k == b),
+    ) {
+        keys[i.min(j)] = key;
+        keys.remove(i.max(j));
     }
 }
 
@@ -783,13 +787,9 @@ fn shared_pairs(
         // A key no model can name: it is never printed, only replaced by its `let`'s name.
         let key = Symbol::free(&format!("shared pair {}", pairs.len() + 1)).expr();
         for (_, keys) in &mut products {
-            if let (Some(i), Some(j)) = (
-                keys.iter().position(|&k| k == a),
-                keys.iter().position(|&k| k == b),
-            ) {
+            if keys.contains(&a) && keys.contains(&b) {
                 count(keys, &mut tally, false);
-                keys[i.min(j)] = key;
-                keys.remove(i.max(j));
+                replace_pair(keys, (key, a, b));
                 count(keys, &mut tally, true);
             }
         }

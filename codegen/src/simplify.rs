@@ -187,15 +187,11 @@ impl Term {
         Some(t)
     }
 
-    /// The factors in an order that does not depend on their exponents, to compare terms.
-    fn sorted_factors(&self) -> Vec<(Expr, Rational)> {
-        let mut f = self.factors.clone();
-        f.sort_by_key(|p| p.0);
-        f
-    }
-
+    /// Whether the two terms have the same factors to the same exponents, in whatever order
+    /// (each base appears once in a term, and terms have a handful of factors).
     fn same_monomial(&self, other: &Term) -> bool {
-        self.factors.len() == other.factors.len() && self.sorted_factors() == other.sorted_factors()
+        self.factors.len() == other.factors.len()
+            && self.factors.iter().all(|f| other.factors.contains(f))
     }
 }
 

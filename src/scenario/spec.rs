@@ -1032,6 +1032,11 @@ fn resolve_trajectory(
         Some(RawEase::SmoothRamp(ramp)) => Ease::Smooth { ramp },
     };
     let origin = || vec![0.0; outputs];
+    let velocity = || {
+        raw.velocity
+            .clone()
+            .ok_or_else(|| missing(source, kind, "velocity"))
+    };
     Ok(match kind {
         TrajectoryKind::PaperEllipse => TrajectorySpec::PaperEllipse,
         TrajectoryKind::PaperEllipseSmooth => TrajectorySpec::PaperEllipseSmooth,
@@ -1054,20 +1059,14 @@ fn resolve_trajectory(
         },
         TrajectoryKind::Line => TrajectorySpec::Line {
             start: raw.start.clone().unwrap_or_else(origin),
-            velocity: raw
-                .velocity
-                .clone()
-                .ok_or_else(|| missing(source, kind, "velocity"))?,
+            velocity: velocity()?,
             t0: raw.t0.unwrap_or(0.0),
             t1: need("t1", raw.t1)?,
             ease: ease(raw.ease),
         },
         TrajectoryKind::Ramp => TrajectorySpec::Ramp {
             start: raw.start.clone().unwrap_or_else(origin),
-            velocity: raw
-                .velocity
-                .clone()
-                .ok_or_else(|| missing(source, kind, "velocity"))?,
+            velocity: velocity()?,
             t0: raw.t0.unwrap_or(0.0),
             t1: need("t1", raw.t1)?,
         },

@@ -440,21 +440,9 @@ impl Piece {
                 }
                 let (sn, cs) = th[0].sin_cos();
                 if order == 2 && constant_rate(phase) {
-                    // What a closed loop asks for in every right-hand side evaluation, at
-                    // constant angular speed: rows split up front so that the stores need no
-                    // bounds checks; the arithmetic of `harmonic_derivs` with th[2] = 0.
-                    let t1 = th[1];
-                    let (pos, rest) = out.split_at_mut(m);
-                    let (vel, acc) = rest[..2 * m].split_at_mut(m);
-                    let rows = pos.iter_mut().zip(vel.iter_mut()).zip(acc.iter_mut());
-                    let coefs = center.iter().zip(cos).zip(sin);
-                    for (((p, v), a), ((&c, &ca), &sa)) in rows.zip(coefs) {
-                        let f0 = ca * cs + sa * sn;
-                        let f1 = sa * cs - ca * sn;
-                        *p = c + f0;
-                        *v = f1 * t1;
-                        *a = -f0 * t1 * t1;
-                    }
+                    // What a closed loop asks for in every right-hand side evaluation: the
+                    // arithmetic of `harmonic_derivs` with th[2] = 0.
+                    harmonic_order2(out, m, (center, cos, sin), (sn, cs), th[1]);
                     return;
                 }
                 for i in 0..m {
@@ -478,7 +466,7 @@ impl Piece {
             sin,
             phase,
         } = &self.shape
-            && phase.len() <= 2
+            && constant_rate(phase)
         {
             let rate = phase.get(1).copied().unwrap_or(0.0) / unit;
             let r2 = rate * rate;
@@ -495,19 +483,8 @@ impl Piece {
                 }
                 // Constant angular speed: the r-th derivative is f^(r)(theta) rate^r.
                 if order == 2 {
-                    // What stable inversion samples (y, y', y''), rows split up front so that the
-                    // stores need no bounds checks; the same arithmetic as the general loop.
-                    let (pos, rest) = o.split_at_mut(m);
-                    let (vel, acc) = rest.split_at_mut(m);
-                    let rows = pos.iter_mut().zip(vel.iter_mut()).zip(acc.iter_mut());
-                    let coefs = cen.iter().zip(ca).zip(sa);
-                    for (((p, v), a), ((&c, &ca), &sa)) in rows.zip(coefs) {
-                        let f0 = ca * cs + sa * sn;
-                        let f1 = sa * cs - ca * sn;
-                        *p = c + f0;
-                        *v = f1 * rate;
-                        *a = -f0 * r2;
-                    }
+                    // What stable inversion samples (y, y', y''): the same arithmetic as below.
+                    harmonic_order2(o, m, (cen, ca, sa), (sn, cs), rate);
                     continue;
                 }
                 for i in 0..m {
@@ -537,6 +514,31 @@ impl Piece {
                 &mut out[j * stride..(j + 1) * stride],
             );
         }
+    }
+}
+
+/// `y, y', y''` of a harmonic piece (its `center`, `cos`, `sin` coefficients) at the angle whose
+/// `(sin, cos)` is `(sn, cs)`, turning at the constant `rate`, into the first `3 m` entries of
+/// `out`; the rows are split up front so that the stores need no bounds checks.
+#[inline(always)]
+fn harmonic_order2(
+    out: &mut [f64],
+    m: usize,
+    (center, cos, sin): (&[f64], &[f64], &[f64]),
+    (sn, cs): (f64, f64),
+    rate: f64,
+) {
+    let r2 = rate * rate;
+    let (pos, rest) = out.split_at_mut(m);
+    let (vel, acc) = rest[..2 * m].split_at_mut(m);
+    let rows = pos.iter_mut().zip(vel.iter_mut()).zip(acc.iter_mut());
+    let coefs = center.iter().zip(cos).zip(sin);
+    for (((p, v), a), ((&c, &ca), &sa)) in rows.zip(coefs) {
+        let f0 = ca * cs + sa * sn;
+        let f1 = sa * cs - ca * sn;
+        *p = c + f0;
+        *v = f1 * rate;
+        *a = -f0 * r2;
     }
 }
 
