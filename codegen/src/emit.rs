@@ -1024,8 +1024,8 @@ pub fn function(spec: &FunctionSpec, error_type: &str) -> (syn::ItemFn, OpStats)
             ..t.clone()
         })
         .collect();
-    let mut roots: Vec<Expr> = spec.domain.iter().map(|d| d.0).collect();
-    roots.extend(&spec.program.checks);
+    let mut roots: Vec<Expr> = spec.domain.iter().map(|d| positivity_of(d.0)).collect();
+    roots.extend(spec.program.checks.iter().map(|&c| positivity_of(c)));
     roots.extend(temps.iter().map(|t| t.value));
     roots.extend(&outputs);
 
@@ -1077,18 +1077,21 @@ pub fn function(spec: &FunctionSpec, error_type: &str) -> (syn::ItemFn, OpStats)
         };
 
     for (e, text) in &spec.domain {
-        bind_shared(*e, true, &mut em, &mut body);
-        let v = em.at(*e, POSTFIX);
+        let e = positivity_of(*e);
+        bind_shared(e, true, &mut em, &mut body);
+        // A comparison binds more loosely than any arithmetic.
+        let v = em.at(e, SUM);
         body.extend(em.take_pending());
         stats.checks += 1;
         body.push(ast::check(v, "OutOfDomain", "constraint", text));
     }
     for &c in &spec.program.checks {
+        let text = c.to_string();
+        let c = positivity_of(c);
         bind_shared(c, true, &mut em, &mut body);
-        let v = em.at(c, POSTFIX);
+        let v = em.at(c, SUM);
         body.extend(em.take_pending());
         stats.checks += 1;
-        let text = c.to_string();
         body.push(ast::check(v, "Singular", "pivot", &text));
     }
     let redundant = redundant_checks(spec, &temps);
@@ -1180,16 +1183,29 @@ pub fn function(spec: &FunctionSpec, error_type: &str) -> (syn::ItemFn, OpStats)
     (item, stats)
 }
 
+/// What the emitted code compares with zero to check `e > 0`: the radicand for a square root,
+/// since `sqrt(b) > 0` exactly when `b > 0` (a NaN fails both), and the comparison need not wait
+/// for the root; `e` itself otherwise.
+fn positivity_of(e: Expr) -> Expr {
+    e.with_node(|n| match n {
+        Node::Pow(b, x) if x.as_num() == Some(Rational::HALF) => *b,
+        _ => e,
+    })
+}
+
 /// The pivots whose check cannot fail: positive by their structure given the checks before them
 /// (`m (1/3 + 4/3 X^2 / h^2)` once `m > 0` and `h > 0` are), and feeding a later pivot whose check
 /// stays, so that a NaN from overflow near the domain's edge is still caught there.
 fn redundant_checks(spec: &FunctionSpec, temps: &[crate::program::Temp]) -> FxHashSet<Symbol> {
     let mut facts = crate::sign::Facts::default();
-    for &(d, _) in &spec.domain {
-        facts.assume_positive(d);
-    }
-    for &c in &spec.program.checks {
+    for &c in spec
+        .domain
+        .iter()
+        .map(|(d, _)| d)
+        .chain(&spec.program.checks)
+    {
         facts.assume_positive(c);
+        facts.assume_positive(positivity_of(c));
     }
     let mut provable = Vec::with_capacity(temps.len());
     for t in temps {
@@ -1304,6 +1320,14 @@ mod tests {
     use super::*;
 
     fn emit(outputs: Vec<Expr>, args: &[Symbol]) -> (String, OpStats) {
+        emit_in(outputs, args, Vec::new())
+    }
+
+    fn emit_in(
+        outputs: Vec<Expr>,
+        args: &[Symbol],
+        domain: Vec<(Expr, String)>,
+    ) -> (String, OpStats) {
         let spec = FunctionSpec {
             name: "f",
             doc: " A test.".into(),
@@ -1313,7 +1337,7 @@ mod tests {
             }],
             program: Program::default(),
             output: Output::Vector(outputs),
-            domain: Vec::new(),
+            domain,
         };
         let (item, stats) = function(&spec, "EvalError");
         (quote!(#item).to_string(), stats)
@@ -1335,5 +1359,23 @@ mod tests {
         // three products would cost 3 + 3 (with the negation) + 4 (with the sum) = 10.
         assert_eq!(code.matches("(4.0 / 3.0)").count(), 1, "{code}");
         assert_eq!(stats.ops_emitted, 8, "{code}");
+    }
+
+    #[test]
+    fn a_square_root_is_checked_by_its_radicand_which_is_computed_once() {
+        let [x, l] = ["x", "l"].map(Symbol::coordinate);
+        let h2 = l.expr().powi(2) - x.expr().powi(2);
+        let h = h2.sqrt();
+        let (code, _) = emit_in(
+            vec![h2.recip() * x.expr(), h * x.expr()],
+            &[x, l],
+            vec![(h, "h > 0".into())],
+        );
+        // The check compares `l^2 - x^2` with zero before any root is taken, and the root and the
+        // reciprocal both reuse the radicand's binding.
+        let check = code.find("> 0.0").expect("a check");
+        assert!(!code[..check].contains("sqrt"), "{code}");
+        assert_eq!(code.matches("powi").count(), 2, "{code}");
+        assert!(code[check..].contains("sqrt"), "{code}");
     }
 }

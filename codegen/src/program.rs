@@ -18,6 +18,7 @@ use symbolic::{
 };
 
 use crate::names::rust_name;
+use crate::simplify::together;
 
 /// One temporary: `let name = value;`.
 #[derive(Clone, Debug)]
@@ -156,7 +157,13 @@ impl Program {
                 let s11 = self.bind(&format!("{tag}_s{}{}", m + 1, m + 1), e11, true);
                 let s21 = self.bind(&format!("{tag}_s{}{}", m + 2, m + 1), e21, false);
                 let s22 = self.bind(&format!("{tag}_s{}{}", m + 2, m + 2), e22, false);
-                let det = self.bind(&format!("{tag}_det"), s11 * s22 - s21.powi(2), true);
+                // Where the determinant collapses to one term over a common denominator (a
+                // beam's block: `L^2 / h2`), that term is cheaper than the entries' products.
+                let det = match together(expand(e11 * e22 - e21.powi(2)), true) {
+                    Some(t) if !t.with_node(|n| matches!(n, Node::Add(_))) => t,
+                    _ => s11 * s22 - s21.powi(2),
+                };
+                let det = self.bind(&format!("{tag}_det"), det, true);
                 let inv = self.bind(&format!("{tag}_inv_det"), (c * det).recip(), false);
                 // The inverse of the block, by its adjugate.
                 vec![vec![s22 * inv, -(s21 * inv)], vec![-(s21 * inv), s11 * inv]]
@@ -360,6 +367,53 @@ mod tests {
         for i in 0..3 {
             let ax: f64 = (0..3).map(|j| kv * m[i][j] * got[j]).sum();
             assert!((ax - bv[i]).abs() < 1e-13, "row {i}: {ax} vs {}", bv[i]);
+        }
+    }
+
+    #[test]
+    fn a_determinant_that_collapses_over_its_denominator_is_one_term() {
+        // A beam's unactuated block over its mass, D_uu / m: [[1 + X^2/h2, X Y/h2], [X Y/h2,
+        // 1 + Y^2/h2]] with h2 = L^2 - X^2 - Y^2; its determinant is L^2 / h2.
+        let [x, y] = ["X", "Y"].map(Symbol::coordinate);
+        let l = Symbol::parameter("L");
+        let (xe, ye, le) = (x.expr(), y.expr(), l.expr());
+        let h2inv = (le.powi(2) - xe.powi(2) - ye.powi(2)).recip();
+        let a = vec![
+            vec![1 + xe.powi(2) * h2inv, xe * ye * h2inv],
+            vec![xe * ye * h2inv, 1 + ye.powi(2) * h2inv],
+        ];
+        let b: Vec<Expr> = (1..=2)
+            .map(|i| Symbol::input(&format!("b{i}")).expr())
+            .collect();
+        let mut p = Program::new("t_");
+        let x_sol = p.ldl_solve("u", &a, std::slice::from_ref(&b)).remove(0);
+        let det = p
+            .temps
+            .iter()
+            .find(|t| t.symbol.name().ends_with("u_det"))
+            .expect("a determinant");
+        assert!(
+            !det.value.with_node(|n| matches!(n, Node::Add(_))),
+            "{}",
+            det.value
+        );
+        let (xv, yv, lv, bv) = (0.3, -0.4, 1.2, [0.7, -1.9]);
+        let point = [
+            (x, xv),
+            (y, yv),
+            (l, lv),
+            (Symbol::input("b1"), bv[0]),
+            (Symbol::input("b2"), bv[1]),
+        ];
+        let got = run(&p, &x_sol, &point);
+        let h2 = lv * lv - xv * xv - yv * yv;
+        let m = [
+            [1.0 + xv * xv / h2, xv * yv / h2],
+            [xv * yv / h2, 1.0 + yv * yv / h2],
+        ];
+        for i in 0..2 {
+            let r = m[i][0] * got[0] + m[i][1] * got[1] - bv[i];
+            assert!(r.abs() < 1e-12, "row {i}: residual {r}");
         }
     }
 }

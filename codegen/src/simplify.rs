@@ -19,7 +19,7 @@ pub fn for_emission(e: Expr) -> Expr {
     }
     let expanded = expand(e);
     let plain = factor(expanded);
-    let r = match together(expanded) {
+    let r = match together(expanded, false) {
         Some(t) => {
             let t = factor(t);
             if op_count(t) < op_count(plain) {
@@ -37,8 +37,10 @@ pub fn for_emission(e: Expr) -> Expr {
 /// The expanded sum brought over a common denominator in each sum-valued base that appears with
 /// negative integer powers: `a / h^2 + b / h^4 = (a h^2 + b) / h^4` with `h^2` multiplied out, so
 /// that numerators can cancel (the Coriolis terms of a pendulum written by its points' positions
-/// collapse this way). `None` when there is no such base, or when nothing cancels.
-fn together(e: Expr) -> Option<Expr> {
+/// collapse this way). With `whole`, terms without a base take part too (`1 + X^2 / h2 = (h2 +
+/// X^2) / h2`), which is slower and for emission rarely pays; the determinant of a pivot block
+/// asks for it. `None` when there is no such base, or when nothing cancels.
+pub(crate) fn together(e: Expr, whole: bool) -> Option<Expr> {
     let terms = e.with_node(|n| match n {
         Node::Add(ts) => Some(ts.to_vec()),
         _ => None,
@@ -53,6 +55,17 @@ fn together(e: Expr) -> Option<Expr> {
             {
                 let entry = denominators.entry(b).or_insert((-k, -k));
                 *entry = (entry.0.min(-k), entry.1.max(-k));
+            }
+        }
+    }
+    if whole {
+        // A term without the base has it to the power zero (`1 + X^2 / h2` is `(h2 + X^2) / h2`).
+        for (&b, entry) in denominators.iter_mut() {
+            if terms
+                .iter()
+                .any(|&t| !monomial(t).1.iter().any(|&(f, _)| f == b))
+            {
+                entry.0 = 0;
             }
         }
     }

@@ -147,7 +147,7 @@ pub mod spherical_pendulum {
     pub fn check_domain(p: &Params, q: &[f64; 4]) -> Result<(), EvalError> {
         let Params { L, .. } = *p;
         let [_, _, X, Y] = *q;
-        if !((L.powi(2) - X.powi(2) - Y.powi(2)).sqrt() > 0.0) {
+        if !(L.powi(2) - X.powi(2) - Y.powi(2) > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
@@ -166,7 +166,7 @@ pub mod spherical_pendulum {
         let [x_dot, y_dot, X_dot, Y_dot] = *qd;
         let s1 = Y.powi(2);
         let s2 = L.powi(2) - X.powi(2) - s1;
-        if !(s2.sqrt() > 0.0) {
+        if !(s2 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
@@ -185,13 +185,13 @@ pub mod spherical_pendulum {
     pub fn potential_energy(p: &Params, q: &[f64; 4]) -> Result<f64, EvalError> {
         let Params { L, g, m, .. } = *p;
         let [_, _, X, Y] = *q;
-        let s1 = (L.powi(2) - X.powi(2) - Y.powi(2)).sqrt();
+        let s1 = L.powi(2) - X.powi(2) - Y.powi(2);
         if !(s1 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
         }
-        Ok(g * m * s1)
+        Ok(g * m * s1.sqrt())
     }
 
     /// The mass matrix D(q) of (19): `D_ij = d^2 T / dq'_i dq'_j`.
@@ -201,7 +201,7 @@ pub mod spherical_pendulum {
         let s1 = X.powi(2);
         let s2 = Y.powi(2);
         let s3 = L.powi(2) - s1 - s2;
-        if !(s3.sqrt() > 0.0) {
+        if !(s3 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
@@ -220,13 +220,13 @@ pub mod spherical_pendulum {
     pub fn gravity(p: &Params, q: &[f64; 4]) -> Result<[f64; 4], EvalError> {
         let Params { L, g, m, .. } = *p;
         let [_, _, X, Y] = *q;
-        let s1 = (L.powi(2) - X.powi(2) - Y.powi(2)).sqrt();
+        let s1 = L.powi(2) - X.powi(2) - Y.powi(2);
         if !(s1 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
         }
-        let s2 = 1.0 / s1;
+        let s2 = 1.0 / s1.sqrt();
         let s3 = g * m;
         let s4 = s3 * s2;
         Ok([0.0, 0.0, -(s4 * X), -(s4 * Y)])
@@ -242,7 +242,7 @@ pub mod spherical_pendulum {
         let [_, _, X, Y] = *q;
         let [_, _, X_dot, Y_dot] = *qd;
         let s1 = L.powi(2) - X.powi(2) - Y.powi(2);
-        if !(s1.sqrt() > 0.0) {
+        if !(s1 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
@@ -292,8 +292,7 @@ pub mod spherical_pendulum {
         let s1 = X.powi(2);
         let s2 = Y.powi(2);
         let s3 = L.powi(2) - s1 - s2;
-        let s4 = s3.sqrt();
-        if !(s4 > 0.0) {
+        if !(s3 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
@@ -301,31 +300,31 @@ pub mod spherical_pendulum {
         if !(m > 0.0) {
             return Err(EvalError::Singular { pivot: "m" });
         }
-        let s5 = 1.0 / s3;
-        let s6 = (4.0 / 3.0) * s5;
-        let m_s33 = (1.0 / 3.0) + s6 * s1;
-        let m_s43 = s6 * X * Y;
-        let m_s44 = (1.0 / 3.0) + s6 * s2;
+        let s4 = 1.0 / s3;
+        let s5 = (4.0 / 3.0) * s4;
+        let m_s33 = (1.0 / 3.0) + s5 * s1;
+        let m_s43 = s5 * X * Y;
+        let m_s44 = (1.0 / 3.0) + s5 * s2;
         let m_det = m_s33 * m_s44 - m_s43.powi(2);
         if !(m_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_det",
             });
         }
-        let s7 = 1.0 / m;
-        let m_inv_det = s7 / m_det;
+        let s6 = 1.0 / m;
+        let m_inv_det = s6 / m_det;
         let m_y1_1 = Fx + v_x - Cx * x_dot;
         let m_y1_2 = Fy + v_y - Cy * y_dot;
-        let s8 = g / s4
-            - s6
-                * (X_dot.powi(2) + Y_dot.powi(2) + s5 * (X * X_dot + Y * Y_dot).powi(2));
-        let s9 = m * s8;
-        let m_y1_3 = v_X - m_y1_1 - CX * X_dot + s9 * X;
-        let m_y1_4 = v_Y - m_y1_2 - CY * Y_dot + s9 * Y;
+        let s7 = g / s3.sqrt()
+            - s5
+                * (X_dot.powi(2) + Y_dot.powi(2) + s4 * (X * X_dot + Y * Y_dot).powi(2));
+        let s8 = m * s7;
+        let m_y1_3 = v_X - m_y1_1 - CX * X_dot + s8 * X;
+        let m_y1_4 = v_Y - m_y1_2 - CY * Y_dot + s8 * Y;
         let m_x1_3 = m_inv_det * (m_s44 * m_y1_3 - m_s43 * m_y1_4);
         let m_x1_4 = m_inv_det * (m_s33 * m_y1_4 - m_s43 * m_y1_3);
-        let m_x1_2 = m_y1_2 * s7 - m_x1_4;
-        let m_x1_1 = m_y1_1 * s7 - m_x1_3;
+        let m_x1_2 = m_y1_2 * s6 - m_x1_4;
+        let m_x1_1 = m_y1_1 * s6 - m_x1_3;
         Ok([m_x1_1, m_x1_2, m_x1_3, m_x1_4])
     }
 
@@ -344,8 +343,7 @@ pub mod spherical_pendulum {
         let s1 = X.powi(2);
         let s2 = Y.powi(2);
         let s3 = L.powi(2) - s1 - s2;
-        let s4 = s3.sqrt();
-        if !(s4 > 0.0) {
+        if !(s3 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
@@ -353,37 +351,37 @@ pub mod spherical_pendulum {
         if !(m > 0.0) {
             return Err(EvalError::Singular { pivot: "m" });
         }
-        let s5 = 1.0 / s3;
-        let s6 = (4.0 / 3.0) * s5;
-        let m_s33 = (1.0 / 3.0) + s6 * s1;
-        let m_s43 = s6 * X * Y;
-        let m_s44 = (1.0 / 3.0) + s6 * s2;
+        let s4 = 1.0 / s3;
+        let s5 = (4.0 / 3.0) * s4;
+        let m_s33 = (1.0 / 3.0) + s5 * s1;
+        let m_s43 = s5 * X * Y;
+        let m_s44 = (1.0 / 3.0) + s5 * s2;
         let m_det = m_s33 * m_s44 - m_s43.powi(2);
         if !(m_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_det",
             });
         }
-        let s7 = 1.0 / m;
-        let m_inv_det = s7 / m_det;
+        let s6 = 1.0 / m;
+        let m_inv_det = s6 / m_det;
         let m_x1_3 = -(m_inv_det * m_s44);
         let m_x1_4 = m_inv_det * m_s43;
-        let m_x1_1 = s7 - m_x1_3;
+        let m_x1_1 = s6 - m_x1_3;
         let m_x2_3 = m_x1_4;
         let m_x2_4 = -(m_inv_det * m_s33);
-        let m_x2_2 = s7 - m_x2_4;
+        let m_x2_2 = s6 - m_x2_4;
         let m_y3_1 = v_x - Cx * x_dot;
         let m_y3_2 = v_y - Cy * y_dot;
-        let s8 = g / s4
-            - s6
-                * (X_dot.powi(2) + Y_dot.powi(2) + s5 * (X * X_dot + Y * Y_dot).powi(2));
-        let s9 = m * s8;
-        let m_y3_3 = v_X - m_y3_1 - CX * X_dot + s9 * X;
-        let m_y3_4 = v_Y - m_y3_2 - CY * Y_dot + s9 * Y;
+        let s7 = g / s3.sqrt()
+            - s5
+                * (X_dot.powi(2) + Y_dot.powi(2) + s4 * (X * X_dot + Y * Y_dot).powi(2));
+        let s8 = m * s7;
+        let m_y3_3 = v_X - m_y3_1 - CX * X_dot + s8 * X;
+        let m_y3_4 = v_Y - m_y3_2 - CY * Y_dot + s8 * Y;
         let m_x3_3 = m_inv_det * (m_s44 * m_y3_3 - m_s43 * m_y3_4);
         let m_x3_4 = m_inv_det * (m_s33 * m_y3_4 - m_s43 * m_y3_3);
-        let m_x3_2 = m_y3_2 * s7 - m_x3_4;
-        let m_x3_1 = m_y3_1 * s7 - m_x3_3;
+        let m_x3_2 = m_y3_2 * s6 - m_x3_4;
+        let m_x3_1 = m_y3_1 * s6 - m_x3_3;
         Ok((
             [[m_x1_1, -(m_x2_3)], [-(m_x1_4), m_x2_2]],
             [m_x3_1, m_x3_2],
@@ -407,10 +405,10 @@ pub mod spherical_pendulum {
         let [x_dot, y_dot, X_dot, Y_dot] = *qd;
         let [v_x_, v_y_] = *v;
         let [v_x, v_y, v_X, v_Y] = *vf;
-        let s1 = X.powi(2);
-        let s2 = Y.powi(2);
-        let s3 = L.powi(2) - s1 - s2;
-        let s4 = s3.sqrt();
+        let s1 = L.powi(2);
+        let s2 = X.powi(2);
+        let s3 = Y.powi(2);
+        let s4 = s1 - s2 - s3;
         if !(s4 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
@@ -419,18 +417,23 @@ pub mod spherical_pendulum {
         if !(m > 0.0) {
             return Err(EvalError::Singular { pivot: "m" });
         }
-        let s5 = 1.0 / s3;
-        let u_s11 = 1.0 + s1 * s5;
+        let s5 = 1.0 / s4;
+        let u_s11 = 1.0 + s2 * s5;
+        if !(u_s11 > 0.0) {
+            return Err(EvalError::Singular {
+                pivot: "u_s11",
+            });
+        }
         let u_s21 = X * Y * s5;
-        let u_s22 = 1.0 + s2 * s5;
-        let u_det = u_s11 * u_s22 - u_s21.powi(2);
+        let u_s22 = 1.0 + s3 * s5;
+        let u_det = s1 * s5;
         if !(u_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_det",
             });
         }
         let u_inv_det = (3.0 / 4.0) / (m * u_det);
-        let s6 = g / s4
+        let s6 = g / s4.sqrt()
             - (4.0 / 3.0) * s5
                 * (X_dot.powi(2) + Y_dot.powi(2) + s5 * (X * X_dot + Y * Y_dot).powi(2));
         let u_y1_1 = v_X - CX * X_dot + m * (X * s6 - v_x_);
@@ -456,10 +459,10 @@ pub mod spherical_pendulum {
         let [X, X_dot, Y, Y_dot] = *zeta;
         let [v_x_, v_y_] = *v;
         let [_, _, v_X, v_Y] = *vf;
-        let s1 = X.powi(2);
-        let s2 = Y.powi(2);
-        let s3 = L.powi(2) - s1 - s2;
-        let s4 = s3.sqrt();
+        let s1 = L.powi(2);
+        let s2 = X.powi(2);
+        let s3 = Y.powi(2);
+        let s4 = s1 - s2 - s3;
         if !(s4 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
@@ -468,18 +471,23 @@ pub mod spherical_pendulum {
         if !(m > 0.0) {
             return Err(EvalError::Singular { pivot: "m" });
         }
-        let s5 = 1.0 / s3;
-        let u_s11 = 1.0 + s1 * s5;
+        let s5 = 1.0 / s4;
+        let u_s11 = 1.0 + s2 * s5;
+        if !(u_s11 > 0.0) {
+            return Err(EvalError::Singular {
+                pivot: "u_s11",
+            });
+        }
         let u_s21 = X * Y * s5;
-        let u_s22 = 1.0 + s2 * s5;
-        let u_det = u_s11 * u_s22 - u_s21.powi(2);
+        let u_s22 = 1.0 + s3 * s5;
+        let u_det = s1 * s5;
         if !(u_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_det",
             });
         }
         let u_inv_det = (3.0 / 4.0) / (m * u_det);
-        let s6 = g / s4
+        let s6 = g / s4.sqrt()
             - (4.0 / 3.0) * s5
                 * (X_dot.powi(2) + Y_dot.powi(2) + s5 * (X * X_dot + Y * Y_dot).powi(2));
         let u_y1_1 = v_X - CX * X_dot + m * (X * s6 - v_x_);
@@ -502,10 +510,10 @@ pub mod spherical_pendulum {
         let [X, X_dot, Y, Y_dot] = *zeta;
         let [v_x_, v_y_] = *v;
         let [_, _, v_X, v_Y] = *vf;
-        let s1 = X.powi(2);
-        let s2 = Y.powi(2);
-        let s3 = L.powi(2) - s1 - s2;
-        let s4 = s3.sqrt();
+        let s1 = L.powi(2);
+        let s2 = X.powi(2);
+        let s3 = Y.powi(2);
+        let s4 = s1 - s2 - s3;
         if !(s4 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
@@ -514,115 +522,123 @@ pub mod spherical_pendulum {
         if !(m > 0.0) {
             return Err(EvalError::Singular { pivot: "m" });
         }
-        let s5 = 1.0 / s3;
-        let u_s11 = 1.0 + s1 * s5;
-        let s6 = X * s5;
-        let u_s21 = s6 * Y;
-        let s7 = s2 * s5;
-        let u_s22 = 1.0 + s7;
-        let u_det = u_s11 * u_s22 - u_s21.powi(2);
+        let s5 = 1.0 / s4;
+        let s6 = s2 * s5;
+        let u_s11 = 1.0 + s6;
+        if !(u_s11 > 0.0) {
+            return Err(EvalError::Singular {
+                pivot: "u_s11",
+            });
+        }
+        let s7 = X * s5;
+        let u_s21 = s7 * Y;
+        let s8 = s3 * s5;
+        let u_s22 = 1.0 + s8;
+        let u_det = s1 * s5;
         if !(u_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_det",
             });
         }
-        let s8 = 1.0 / m;
-        let s9 = (3.0 / 4.0) * s8;
-        let u_inv_det = s9 / u_det;
-        let s10 = s4 * s5;
-        let s11 = X_dot.powi(2);
-        let s12 = Y_dot.powi(2);
-        let s13 = X * X_dot;
-        let s14 = Y * Y_dot;
-        let s15 = s13 + s14;
-        let s16 = s15.powi(2);
-        let s17 = (4.0 / 3.0) * s5;
-        let s18 = s5 * s16;
-        let s19 = g * s10 - s17 * (s11 + s12 + s18);
-        let u_y1_1 = v_X - CX * X_dot + m * (X * s19 - v_x_);
-        let u_y1_2 = v_Y - CY * Y_dot + m * (Y * s19 - v_y_);
-        let u_s11_dX = 2.0 * s6 * u_s11;
-        let s20 = Y * s5;
-        let s21 = 2.0 * s1;
-        let u_s21_dX = s20 * (1.0 + s21 * s5);
-        let s22 = 1.0 / s3.powi(2);
-        let u_s22_dX = 2.0 * X * s2 * s22;
-        let s23 = 2.0 * u_s21;
-        let u_det_dX = u_s11 * u_s22_dX + u_s11_dX * u_s22 - s23 * u_s21_dX;
-        let s24 = 1.0 / u_det.powi(2);
-        let s25 = s9 * s24;
-        let u_inv_det_dX = -(s25 * u_det_dX);
-        let s26 = s4 * s22;
-        let s27 = 4.0 * s18;
+        let s9 = 1.0 / m;
+        let s10 = (3.0 / 4.0) * s9;
+        let u_inv_det = s10 / u_det;
+        let s11 = s4.sqrt();
+        let s12 = s11 * s5;
+        let s13 = X_dot.powi(2);
+        let s14 = Y_dot.powi(2);
+        let s15 = X * X_dot;
+        let s16 = Y * Y_dot;
+        let s17 = s15 + s16;
+        let s18 = s17.powi(2);
+        let s19 = (4.0 / 3.0) * s5;
+        let s20 = s5 * s18;
+        let s21 = g * s12 - s19 * (s13 + s14 + s20);
+        let u_y1_1 = v_X - CX * X_dot + m * (X * s21 - v_x_);
+        let u_y1_2 = v_Y - CY * Y_dot + m * (Y * s21 - v_y_);
+        let s22 = 1.0 / s4.powi(2);
+        let s23 = 2.0 * s22;
+        let s24 = X * s23;
+        let u_det_dX = s24 * s1;
+        let s25 = 1.0 / u_det.powi(2);
+        let s26 = s10 * s25;
+        let u_inv_det_dX = -(s26 * u_det_dX);
+        let s27 = Y * s5;
+        let u_s21_dX = s27 * (1.0 + 2.0 * s6);
+        let u_s22_dX = s24 * s3;
+        let s28 = s11 * s22;
+        let s29 = 4.0 * s20;
         let u_y1_1_dX = m
-            * (g * (s10 + s1 * s26)
-                - s17
-                    * (s11 + s12
+            * (g * (s12 + s2 * s28)
+                - s19
+                    * (s13 + s14
                         + s5
                             * (X
-                                * (X * (5.0 * s11 + 2.0 * s12 + s27) + 4.0 * X_dot * s14)
-                                + s2 * s12)));
-        let s28 = g * s26;
-        let s29 = (8.0 / 3.0) * X_dot;
+                                * (X * (5.0 * s13 + 2.0 * s14 + s29) + 4.0 * X_dot * s16)
+                                + s3 * s14)));
+        let s30 = g * s28;
+        let s31 = (8.0 / 3.0) * X_dot;
         let u_y1_2_dX = m * Y
             * (X
-                * (s28
+                * (s30
                     + s22
-                        * (s12 * (-(8.0 / 3.0) - (16.0 / 3.0) * s7)
-                            - (16.0 / 3.0) * X_dot * (X_dot + s6 * (s13 + 2.0 * s14))))
-                - s29 * s14 * s22);
-        let s30 = u_s22 * u_y1_1 - u_s21 * u_y1_2;
+                        * (s14 * (-(8.0 / 3.0) - (16.0 / 3.0) * s8)
+                            - (16.0 / 3.0) * X_dot * (X_dot + s7 * (s15 + 2.0 * s16))))
+                - s31 * s16 * s22);
+        let s32 = u_s22 * u_y1_1 - u_s21 * u_y1_2;
         let u_x1_1_dX = u_inv_det
             * (u_s22 * u_y1_1_dX - u_s21 * u_y1_2_dX - u_s21_dX * u_y1_2
-                + u_s22_dX * u_y1_1) + u_inv_det_dX * s30;
-        let s31 = X_dot + s6 * s15;
-        let s32 = (8.0 / 3.0) * m;
-        let s33 = s6 * s32;
-        let u_y1_1_dX_dot = -(CX) - s33 * s31;
-        let s34 = s20 * s32;
-        let u_y1_2_dX_dot = -(s34 * s31);
+                + u_s22_dX * u_y1_1) + u_inv_det_dX * s32;
+        let s33 = X_dot + s7 * s17;
+        let s34 = (8.0 / 3.0) * m;
+        let s35 = s7 * s34;
+        let u_y1_1_dX_dot = -(CX) - s35 * s33;
+        let s36 = s27 * s34;
+        let u_y1_2_dX_dot = -(s36 * s33);
         let u_x1_1_dX_dot = u_inv_det * (u_s22 * u_y1_1_dX_dot - u_s21 * u_y1_2_dX_dot);
-        let u_s11_dY = s21 * Y * s22;
-        let u_s21_dY = s6 * (1.0 + 2.0 * s7);
-        let u_s22_dY = 2.0 * s20 * u_s22;
-        let u_det_dY = u_s11 * u_s22_dY + u_s11_dY * u_s22 - s23 * u_s21_dY;
-        let u_inv_det_dY = -(s25 * u_det_dY);
-        let s35 = Y_dot * s13;
+        let s37 = Y * s23;
+        let u_det_dY = s37 * s1;
+        let u_inv_det_dY = -(s26 * u_det_dY);
+        let u_s21_dY = s7 * (1.0 + 2.0 * s8);
+        let u_s22_dY = 2.0 * s27 * u_s22;
+        let s38 = Y_dot * s15;
         let u_y1_1_dY = m * X
             * (Y
-                * (s28
+                * (s30
                     + s22
                         * (X_dot
-                            * (s6 * (-((16.0 / 3.0) * s13) - (32.0 / 3.0) * s14) - s29)
-                            - (16.0 / 3.0) * s12 * u_s22)) - (8.0 / 3.0) * s35 * s22);
+                            * (s7 * (-((16.0 / 3.0) * s15) - (32.0 / 3.0) * s16) - s31)
+                            - (16.0 / 3.0) * s14 * u_s22)) - (8.0 / 3.0) * s38 * s22);
         let u_y1_2_dY = m
-            * (g * (s10 + s2 * s26)
-                - s17
-                    * (s11 + s12
+            * (g * (s12 + s3 * s28)
+                - s19
+                    * (s13 + s14
                         + s5
-                            * (Y * (4.0 * s35 + Y * (2.0 * s11 + 5.0 * s12 + s27))
-                                + s1 * s11)));
+                            * (Y * (4.0 * s38 + Y * (2.0 * s13 + 5.0 * s14 + s29))
+                                + s2 * s13)));
         let u_x1_1_dY = u_inv_det
             * (u_s22 * u_y1_1_dY - u_s21 * u_y1_2_dY - u_s21_dY * u_y1_2
-                + u_s22_dY * u_y1_1) + u_inv_det_dY * s30;
-        let s36 = Y_dot + s20 * s15;
-        let u_y1_1_dY_dot = -(s33 * s36);
-        let u_y1_2_dY_dot = -(CY) - s34 * s36;
+                + u_s22_dY * u_y1_1) + u_inv_det_dY * s32;
+        let s39 = Y_dot + s27 * s17;
+        let u_y1_1_dY_dot = -(s35 * s39);
+        let u_y1_2_dY_dot = -(CY) - s36 * s39;
         let u_x1_1_dY_dot = u_inv_det * (u_s22 * u_y1_1_dY_dot - u_s21 * u_y1_2_dY_dot);
-        let s37 = u_s11 * u_y1_2 - u_s21 * u_y1_1;
+        let u_s11_dX = 2.0 * s7 * u_s11;
+        let s40 = u_s11 * u_y1_2 - u_s21 * u_y1_1;
         let u_x1_2_dX = u_inv_det
             * (u_s11 * u_y1_2_dX + u_s11_dX * u_y1_2 - u_s21 * u_y1_1_dX
-                - u_s21_dX * u_y1_1) + u_inv_det_dX * s37;
+                - u_s21_dX * u_y1_1) + u_inv_det_dX * s40;
         let u_x1_2_dX_dot = u_inv_det * (u_s11 * u_y1_2_dX_dot - u_s21 * u_y1_1_dX_dot);
+        let u_s11_dY = s37 * s2;
         let u_x1_2_dY = u_inv_det
             * (u_s11 * u_y1_2_dY + u_s11_dY * u_y1_2 - u_s21 * u_y1_1_dY
-                - u_s21_dY * u_y1_1) + u_inv_det_dY * s37;
+                - u_s21_dY * u_y1_1) + u_inv_det_dY * s40;
         let u_x1_2_dY_dot = u_inv_det * (u_s11 * u_y1_2_dY_dot - u_s21 * u_y1_1_dY_dot);
-        let s38 = m * u_inv_det;
-        let u_x1_1_dv_x = -(s38 * u_s22);
-        let u_x1_1_dv_y = s38 * u_s21;
+        let s41 = m * u_inv_det;
+        let u_x1_1_dv_x = -(s41 * u_s22);
+        let u_x1_1_dv_y = s41 * u_s21;
         let u_x1_2_dv_x = u_x1_1_dv_y;
-        let u_x1_2_dv_y = -(s38 * u_s11);
+        let u_x1_2_dv_y = -(s41 * u_s11);
         Ok((
             [
                 [0.0, 1.0, 0.0, 0.0],

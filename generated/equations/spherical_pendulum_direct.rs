@@ -144,7 +144,7 @@ pub mod spherical_pendulum_direct {
     pub fn check_domain(p: &Params, q: &[f64; 4]) -> Result<(), EvalError> {
         let Params { L, .. } = *p;
         let [_, _, X, Y] = *q;
-        if !((L.powi(2) - X.powi(2) - Y.powi(2)).sqrt() > 0.0) {
+        if !(L.powi(2) - X.powi(2) - Y.powi(2) > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
@@ -163,7 +163,7 @@ pub mod spherical_pendulum_direct {
         let [x_dot, y_dot, X_dot, Y_dot] = *qd;
         let s1 = L.powi(2);
         let s2 = s1 - X.powi(2) - Y.powi(2);
-        if !(s2.sqrt() > 0.0) {
+        if !(s2 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
@@ -182,13 +182,13 @@ pub mod spherical_pendulum_direct {
     pub fn potential_energy(p: &Params, q: &[f64; 4]) -> Result<f64, EvalError> {
         let Params { L, g, m, .. } = *p;
         let [_, _, X, Y] = *q;
-        let s1 = (L.powi(2) - X.powi(2) - Y.powi(2)).sqrt();
+        let s1 = L.powi(2) - X.powi(2) - Y.powi(2);
         if !(s1 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
         }
-        Ok(g * m * (s1 - L))
+        Ok(g * m * (s1.sqrt() - L))
     }
 
     /// The mass matrix D(q) of (19): `D_ij = d^2 T / dq'_i dq'_j`.
@@ -199,7 +199,7 @@ pub mod spherical_pendulum_direct {
         let s2 = -(X.powi(2));
         let s3 = -(Y.powi(2));
         let s4 = s1 + s2 + s3;
-        if !(s4.sqrt() > 0.0) {
+        if !(s4 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
@@ -219,13 +219,13 @@ pub mod spherical_pendulum_direct {
     pub fn gravity(p: &Params, q: &[f64; 4]) -> Result<[f64; 4], EvalError> {
         let Params { L, g, m, .. } = *p;
         let [_, _, X, Y] = *q;
-        let s1 = (L.powi(2) - X.powi(2) - Y.powi(2)).sqrt();
+        let s1 = L.powi(2) - X.powi(2) - Y.powi(2);
         if !(s1 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
         }
-        let s2 = 1.0 / s1;
+        let s2 = 1.0 / s1.sqrt();
         let s3 = g * m;
         let s4 = s3 * s2;
         Ok([0.0, 0.0, -(s4 * X), -(s4 * Y)])
@@ -242,7 +242,7 @@ pub mod spherical_pendulum_direct {
         let [_, _, X_dot, Y_dot] = *qd;
         let s1 = L.powi(2);
         let s2 = s1 - X.powi(2) - Y.powi(2);
-        if !(s2.sqrt() > 0.0) {
+        if !(s2 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
@@ -301,8 +301,7 @@ pub mod spherical_pendulum_direct {
         let s4 = Y.powi(2);
         let s5 = -(s4);
         let s6 = s1 + s3 + s5;
-        let s7 = s6.sqrt();
-        if !(s7 > 0.0) {
+        if !(s6 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
@@ -310,53 +309,54 @@ pub mod spherical_pendulum_direct {
         if !(m > 0.0) {
             return Err(EvalError::Singular { pivot: "m" });
         }
-        let s8 = 1.0 / s6;
-        let s9 = s1 + s5;
-        let s10 = (4.0 / 3.0) * s8;
-        let m_s33 = s10 * s9 - 1.0;
+        let s7 = 1.0 / s6;
+        let s8 = s1 + s5;
+        let s9 = (4.0 / 3.0) * s7;
+        let m_s33 = s9 * s8 - 1.0;
         if !(m_s33 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_s33",
             });
         }
-        let m_s43 = s10 * X * Y;
-        let m_s44 = s10 * (s1 + s3) - 1.0;
-        let m_det = m_s33 * m_s44 - m_s43.powi(2);
+        let m_s43 = s9 * X * Y;
+        let m_s44 = s9 * (s1 + s3) - 1.0;
+        let m_det = (s1 * ((1.0 / 9.0) * s1 + (2.0 / 9.0) * s2 + (2.0 / 9.0) * s4)
+            - (1.0 / 3.0) * (s2 + s4).powi(2)) / s6.powi(2);
         if !(m_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_det",
             });
         }
-        let s11 = 1.0 / m;
-        let m_inv_det = s11 / m_det;
+        let s10 = 1.0 / m;
+        let m_inv_det = s10 / m_det;
         let m_y1_1 = Fx + v_x - Cx * x_dot;
         let m_y1_2 = Fy + v_y - Cy * y_dot;
-        let s12 = s7 * s8;
-        let s13 = -(s1);
-        let s14 = s13 + s4;
-        let s15 = g * s12;
-        let s16 = X * Y_dot;
-        let s17 = X_dot * Y;
+        let s11 = s6.sqrt() * s7;
+        let s12 = -(s1);
+        let s13 = s12 + s4;
+        let s14 = g * s11;
+        let s15 = X * Y_dot;
+        let s16 = X_dot * Y;
         let m_y1_3 = v_X - m_y1_1 - CX * X_dot
             + m
-                * (s15 * X
-                    + s10
-                        * (X * X_dot.powi(2) * s8 * s14
+                * (s14 * X
+                    + s9
+                        * (X * X_dot.powi(2) * s7 * s13
                             + Y_dot
-                                * (s8 * (s16 * (s1 + s3 - 2.0 * s4) + 2.0 * s17 * s14)
-                                    + 2.0 * (s17 - s16))));
-        let s18 = s16 - s17;
+                                * (s7 * (s15 * (s1 + s3 - 2.0 * s4) + 2.0 * s16 * s13)
+                                    + 2.0 * (s16 - s15))));
+        let s17 = s15 - s16;
         let m_y1_4 = v_Y - m_y1_2 - CY * Y_dot
             + m
-                * (s15 * Y
-                    + s10
+                * (s14 * Y
+                    + s9
                         * (X_dot
-                            * (s8 * (2.0 * X * (X * s18 - Y_dot * s1) + s17 * s9)
-                                + 2.0 * s18) + Y * Y_dot.powi(2) * s8 * (s13 + s2)));
+                            * (s7 * (2.0 * X * (X * s17 - Y_dot * s1) + s16 * s8)
+                                + 2.0 * s17) + Y * Y_dot.powi(2) * s7 * (s12 + s2)));
         let m_x1_3 = m_inv_det * (m_s44 * m_y1_3 - m_s43 * m_y1_4);
         let m_x1_4 = m_inv_det * (m_s33 * m_y1_4 - m_s43 * m_y1_3);
-        let m_x1_2 = m_y1_2 * s11 - m_x1_4;
-        let m_x1_1 = m_y1_1 * s11 - m_x1_3;
+        let m_x1_2 = m_y1_2 * s10 - m_x1_4;
+        let m_x1_1 = m_y1_1 * s10 - m_x1_3;
         Ok([m_x1_1, m_x1_2, m_x1_3, m_x1_4])
     }
 
@@ -378,8 +378,7 @@ pub mod spherical_pendulum_direct {
         let s4 = Y.powi(2);
         let s5 = -(s4);
         let s6 = s1 + s3 + s5;
-        let s7 = s6.sqrt();
-        if !(s7 > 0.0) {
+        if !(s6 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
@@ -387,59 +386,60 @@ pub mod spherical_pendulum_direct {
         if !(m > 0.0) {
             return Err(EvalError::Singular { pivot: "m" });
         }
-        let s8 = 1.0 / s6;
-        let s9 = s1 + s5;
-        let s10 = (4.0 / 3.0) * s8;
-        let m_s33 = s10 * s9 - 1.0;
+        let s7 = 1.0 / s6;
+        let s8 = s1 + s5;
+        let s9 = (4.0 / 3.0) * s7;
+        let m_s33 = s9 * s8 - 1.0;
         if !(m_s33 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_s33",
             });
         }
-        let m_s43 = s10 * X * Y;
-        let m_s44 = s10 * (s1 + s3) - 1.0;
-        let m_det = m_s33 * m_s44 - m_s43.powi(2);
+        let m_s43 = s9 * X * Y;
+        let m_s44 = s9 * (s1 + s3) - 1.0;
+        let m_det = (s1 * ((1.0 / 9.0) * s1 + (2.0 / 9.0) * s2 + (2.0 / 9.0) * s4)
+            - (1.0 / 3.0) * (s2 + s4).powi(2)) / s6.powi(2);
         if !(m_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_det",
             });
         }
-        let s11 = 1.0 / m;
-        let m_inv_det = s11 / m_det;
+        let s10 = 1.0 / m;
+        let m_inv_det = s10 / m_det;
         let m_x1_3 = -(m_inv_det * m_s44);
         let m_x1_4 = m_inv_det * m_s43;
-        let m_x1_1 = s11 - m_x1_3;
+        let m_x1_1 = s10 - m_x1_3;
         let m_x2_3 = m_x1_4;
         let m_x2_4 = -(m_inv_det * m_s33);
-        let m_x2_2 = s11 - m_x2_4;
+        let m_x2_2 = s10 - m_x2_4;
         let m_y3_1 = v_x - Cx * x_dot;
         let m_y3_2 = v_y - Cy * y_dot;
-        let s12 = s7 * s8;
-        let s13 = -(s1);
-        let s14 = s13 + s4;
-        let s15 = g * s12;
-        let s16 = X * Y_dot;
-        let s17 = X_dot * Y;
+        let s11 = s6.sqrt() * s7;
+        let s12 = -(s1);
+        let s13 = s12 + s4;
+        let s14 = g * s11;
+        let s15 = X * Y_dot;
+        let s16 = X_dot * Y;
         let m_y3_3 = v_X - m_y3_1 - CX * X_dot
             + m
-                * (s15 * X
-                    + s10
-                        * (X * X_dot.powi(2) * s8 * s14
+                * (s14 * X
+                    + s9
+                        * (X * X_dot.powi(2) * s7 * s13
                             + Y_dot
-                                * (s8 * (s16 * (s1 + s3 - 2.0 * s4) + 2.0 * s17 * s14)
-                                    + 2.0 * (s17 - s16))));
-        let s18 = s16 - s17;
+                                * (s7 * (s15 * (s1 + s3 - 2.0 * s4) + 2.0 * s16 * s13)
+                                    + 2.0 * (s16 - s15))));
+        let s17 = s15 - s16;
         let m_y3_4 = v_Y - m_y3_2 - CY * Y_dot
             + m
-                * (s15 * Y
-                    + s10
+                * (s14 * Y
+                    + s9
                         * (X_dot
-                            * (s8 * (2.0 * X * (X * s18 - Y_dot * s1) + s17 * s9)
-                                + 2.0 * s18) + Y * Y_dot.powi(2) * s8 * (s13 + s2)));
+                            * (s7 * (2.0 * X * (X * s17 - Y_dot * s1) + s16 * s8)
+                                + 2.0 * s17) + Y * Y_dot.powi(2) * s7 * (s12 + s2)));
         let m_x3_3 = m_inv_det * (m_s44 * m_y3_3 - m_s43 * m_y3_4);
         let m_x3_4 = m_inv_det * (m_s33 * m_y3_4 - m_s43 * m_y3_3);
-        let m_x3_2 = m_y3_2 * s11 - m_x3_4;
-        let m_x3_1 = m_y3_1 * s11 - m_x3_3;
+        let m_x3_2 = m_y3_2 * s10 - m_x3_4;
+        let m_x3_1 = m_y3_1 * s10 - m_x3_3;
         Ok((
             [[m_x1_1, -(m_x2_3)], [-(m_x1_4), m_x2_2]],
             [m_x3_1, m_x3_2],
@@ -469,8 +469,7 @@ pub mod spherical_pendulum_direct {
         let s4 = Y.powi(2);
         let s5 = -(s4);
         let s6 = s1 + s3 + s5;
-        let s7 = s6.sqrt();
-        if !(s7 > 0.0) {
+        if !(s6 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
@@ -478,17 +477,17 @@ pub mod spherical_pendulum_direct {
         if !(m > 0.0) {
             return Err(EvalError::Singular { pivot: "m" });
         }
-        let s8 = 1.0 / s6;
-        let s9 = s1 + s5;
-        let u_s11 = s8 * s9;
+        let s7 = 1.0 / s6;
+        let s8 = s1 + s5;
+        let u_s11 = s7 * s8;
         if !(u_s11 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_s11",
             });
         }
-        let s10 = X * s8;
-        let u_s21 = s10 * Y;
-        let u_s22 = s8 * (s1 + s3);
+        let s9 = X * s7;
+        let u_s21 = s9 * Y;
+        let u_s22 = s7 * (s1 + s3);
         let u_det = u_s11 * u_s22 - u_s21.powi(2);
         if !(u_det > 0.0) {
             return Err(EvalError::Singular {
@@ -496,29 +495,29 @@ pub mod spherical_pendulum_direct {
             });
         }
         let u_inv_det = (3.0 / 4.0) / (m * u_det);
-        let s11 = s7 * s8;
-        let s12 = -(s1);
-        let s13 = s12 + s4;
-        let s14 = g * s11;
-        let s15 = (4.0 / 3.0) * s8;
-        let s16 = X * Y_dot;
-        let s17 = X_dot * Y;
+        let s10 = s6.sqrt() * s7;
+        let s11 = -(s1);
+        let s12 = s11 + s4;
+        let s13 = g * s10;
+        let s14 = (4.0 / 3.0) * s7;
+        let s15 = X * Y_dot;
+        let s16 = X_dot * Y;
         let u_y1_1 = v_X - CX * X_dot
             + m
-                * (s14 * X - v_x_
-                    + s15
-                        * (s10 * X_dot.powi(2) * s13
+                * (s13 * X - v_x_
+                    + s14
+                        * (s9 * X_dot.powi(2) * s12
                             + Y_dot
-                                * (s8 * (s16 * (s1 + s3 - 2.0 * s4) + 2.0 * s17 * s13)
-                                    + 2.0 * (s17 - s16))));
-        let s18 = s16 - s17;
+                                * (s7 * (s15 * (s1 + s3 - 2.0 * s4) + 2.0 * s16 * s12)
+                                    + 2.0 * (s16 - s15))));
+        let s17 = s15 - s16;
         let u_y1_2 = v_Y - CY * Y_dot
             + m
-                * (s14 * Y - v_y_
-                    + s15
+                * (s13 * Y - v_y_
+                    + s14
                         * (X_dot
-                            * (s8 * (2.0 * X * (X * s18 - Y_dot * s1) + s17 * s9)
-                                + 2.0 * s18) + Y * Y_dot.powi(2) * s8 * (s12 + s2)));
+                            * (s7 * (2.0 * X * (X * s17 - Y_dot * s1) + s16 * s8)
+                                + 2.0 * s17) + Y * Y_dot.powi(2) * s7 * (s11 + s2)));
         let u_x1_1 = u_inv_det * (u_s22 * u_y1_1 - u_s21 * u_y1_2);
         let u_x1_2 = u_inv_det * (u_s11 * u_y1_2 - u_s21 * u_y1_1);
         Ok([
@@ -546,8 +545,7 @@ pub mod spherical_pendulum_direct {
         let s4 = Y.powi(2);
         let s5 = -(s4);
         let s6 = s1 + s3 + s5;
-        let s7 = s6.sqrt();
-        if !(s7 > 0.0) {
+        if !(s6 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
@@ -555,17 +553,17 @@ pub mod spherical_pendulum_direct {
         if !(m > 0.0) {
             return Err(EvalError::Singular { pivot: "m" });
         }
-        let s8 = 1.0 / s6;
-        let s9 = s1 + s5;
-        let u_s11 = s8 * s9;
+        let s7 = 1.0 / s6;
+        let s8 = s1 + s5;
+        let u_s11 = s7 * s8;
         if !(u_s11 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_s11",
             });
         }
-        let s10 = X * s8;
-        let u_s21 = s10 * Y;
-        let u_s22 = s8 * (s1 + s3);
+        let s9 = X * s7;
+        let u_s21 = s9 * Y;
+        let u_s22 = s7 * (s1 + s3);
         let u_det = u_s11 * u_s22 - u_s21.powi(2);
         if !(u_det > 0.0) {
             return Err(EvalError::Singular {
@@ -573,29 +571,29 @@ pub mod spherical_pendulum_direct {
             });
         }
         let u_inv_det = (3.0 / 4.0) / (m * u_det);
-        let s11 = s7 * s8;
-        let s12 = -(s1);
-        let s13 = s12 + s4;
-        let s14 = g * s11;
-        let s15 = (4.0 / 3.0) * s8;
-        let s16 = X * Y_dot;
-        let s17 = X_dot * Y;
+        let s10 = s6.sqrt() * s7;
+        let s11 = -(s1);
+        let s12 = s11 + s4;
+        let s13 = g * s10;
+        let s14 = (4.0 / 3.0) * s7;
+        let s15 = X * Y_dot;
+        let s16 = X_dot * Y;
         let u_y1_1 = v_X - CX * X_dot
             + m
-                * (s14 * X - v_x_
-                    + s15
-                        * (s10 * X_dot.powi(2) * s13
+                * (s13 * X - v_x_
+                    + s14
+                        * (s9 * X_dot.powi(2) * s12
                             + Y_dot
-                                * (s8 * (s16 * (s1 + s3 - 2.0 * s4) + 2.0 * s17 * s13)
-                                    + 2.0 * (s17 - s16))));
-        let s18 = s16 - s17;
+                                * (s7 * (s15 * (s1 + s3 - 2.0 * s4) + 2.0 * s16 * s12)
+                                    + 2.0 * (s16 - s15))));
+        let s17 = s15 - s16;
         let u_y1_2 = v_Y - CY * Y_dot
             + m
-                * (s14 * Y - v_y_
-                    + s15
+                * (s13 * Y - v_y_
+                    + s14
                         * (X_dot
-                            * (s8 * (2.0 * X * (X * s18 - Y_dot * s1) + s17 * s9)
-                                + 2.0 * s18) + Y * Y_dot.powi(2) * s8 * (s12 + s2)));
+                            * (s7 * (2.0 * X * (X * s17 - Y_dot * s1) + s16 * s8)
+                                + 2.0 * s17) + Y * Y_dot.powi(2) * s7 * (s11 + s2)));
         let u_x1_1 = u_inv_det * (u_s22 * u_y1_1 - u_s21 * u_y1_2);
         let u_x1_2 = u_inv_det * (u_s11 * u_y1_2 - u_s21 * u_y1_1);
         Ok([X_dot, u_x1_1, Y_dot, u_x1_2])
@@ -620,8 +618,7 @@ pub mod spherical_pendulum_direct {
         let s4 = Y.powi(2);
         let s5 = -(s4);
         let s6 = s1 + s3 + s5;
-        let s7 = s6.sqrt();
-        if !(s7 > 0.0) {
+        if !(s6 > 0.0) {
             return Err(EvalError::OutOfDomain {
                 constraint: "sqrt(L^2 - X^2 - Y^2) > 0",
             });
@@ -629,33 +626,34 @@ pub mod spherical_pendulum_direct {
         if !(m > 0.0) {
             return Err(EvalError::Singular { pivot: "m" });
         }
-        let s8 = 1.0 / s6;
-        let s9 = s1 + s5;
-        let u_s11 = s8 * s9;
+        let s7 = 1.0 / s6;
+        let s8 = s1 + s5;
+        let u_s11 = s7 * s8;
         if !(u_s11 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_s11",
             });
         }
-        let s10 = X * s8;
-        let u_s21 = s10 * Y;
-        let s11 = s1 + s3;
-        let u_s22 = s8 * s11;
+        let s9 = X * s7;
+        let u_s21 = s9 * Y;
+        let s10 = s1 + s3;
+        let u_s22 = s7 * s10;
         let u_det = u_s11 * u_s22 - u_s21.powi(2);
         if !(u_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_det",
             });
         }
-        let s12 = 1.0 / m;
-        let s13 = (3.0 / 4.0) * s12;
-        let u_inv_det = s13 / u_det;
-        let s14 = s7 * s8;
+        let s11 = 1.0 / m;
+        let s12 = (3.0 / 4.0) * s11;
+        let u_inv_det = s12 / u_det;
+        let s13 = s6.sqrt();
+        let s14 = s13 * s7;
         let s15 = X_dot.powi(2);
         let s16 = -(s1);
         let s17 = s16 + s4;
         let s18 = g * s14;
-        let s19 = (4.0 / 3.0) * s8;
+        let s19 = (4.0 / 3.0) * s7;
         let s20 = s15 * s17;
         let s21 = X * Y_dot;
         let s22 = 2.0 * s4;
@@ -664,9 +662,9 @@ pub mod spherical_pendulum_direct {
             + m
                 * (s18 * X - v_x_
                     + s19
-                        * (s10 * s20
+                        * (s9 * s20
                             + Y_dot
-                                * (s8 * (s21 * (s1 + s3 - s22) + 2.0 * s23 * s17)
+                                * (s7 * (s21 * (s1 + s3 - s22) + 2.0 * s23 * s17)
                                     + 2.0 * (s23 - s21))));
         let s24 = s21 - s23;
         let s25 = Y_dot * s1;
@@ -674,27 +672,27 @@ pub mod spherical_pendulum_direct {
         let s27 = Y_dot.powi(2);
         let s28 = s16 + s2;
         let s29 = X * s26;
-        let s30 = Y * s8;
+        let s30 = Y * s7;
         let u_y1_2 = v_Y - CY * Y_dot
             + m
                 * (s18 * Y - v_y_
                     + s19
-                        * (X_dot * (s8 * (2.0 * s29 + s23 * s9) + 2.0 * s24)
+                        * (X_dot * (s7 * (2.0 * s29 + s23 * s8) + 2.0 * s24)
                             + s30 * s27 * s28));
         let s31 = 1.0 / s6.powi(2);
         let s32 = 2.0 * s31;
         let s33 = X * s32;
-        let u_s11_dX = s33 * s9;
-        let u_s21_dX = s30 * (1.0 + 2.0 * s2 * s8);
+        let u_s11_dX = s33 * s8;
+        let u_s21_dX = s30 * (1.0 + 2.0 * s2 * s7);
         let u_s22_dX = s33 * s4;
         let s34 = 2.0 * u_s21;
         let u_det_dX = u_s11 * u_s22_dX + u_s11_dX * u_s22 - s34 * u_s21_dX;
         let s35 = 1.0 / u_det.powi(2);
-        let s36 = s13 * s35;
+        let s36 = s12 * s35;
         let u_inv_det_dX = -(s36 * u_det_dX);
         let s37 = 1.0 / s6.powi(3);
-        let s38 = g * s7.powi(5);
-        let s39 = g * s7.powi(3);
+        let s38 = g * s13.powi(5);
+        let s39 = g * s13.powi(3);
         let s40 = m * s37;
         let s41 = X_dot * s17;
         let s42 = Y * s21;
@@ -708,7 +706,7 @@ pub mod spherical_pendulum_direct {
                     * (X
                         * (s39 + X_dot * (4.0 * s41 - (16.0 / 3.0) * s42)
                             + s27 * ((4.0 / 3.0) * s2 - 4.0 * s4)) + s44 * s17)
-                + s45 * s1 * s17 - s46 * s9.powi(2));
+                + s45 * s1 * s17 - s46 * s8.powi(2));
         let u_y1_2_dX = s40 * Y
             * (X
                 * (s39 + (8.0 / 3.0) * Y_dot * (Y_dot * (s16 + s2 + s5) - 3.0 * X * s23)
@@ -718,16 +716,16 @@ pub mod spherical_pendulum_direct {
             * (u_s22 * u_y1_1_dX - u_s21 * u_y1_2_dX - u_s21_dX * u_y1_2
                 + u_s22_dX * u_y1_1) + u_inv_det_dX * s47;
         let s48 = (8.0 / 3.0) * m;
-        let s49 = s48 * s8;
+        let s49 = s48 * s7;
         let u_y1_1_dX_dot = s49
-            * (Y * (s10 * s23 + Y_dot * (1.0 + s8 * s17)) - s10 * X_dot * s1) - CX;
+            * (Y * (s9 * s23 + Y_dot * (1.0 + s7 * s17)) - s9 * X_dot * s1) - CX;
         let s50 = s48 * s31;
         let u_y1_2_dX_dot = s50 * Y * (s41 - s42);
         let u_x1_1_dX_dot = u_inv_det * (u_s22 * u_y1_1_dX_dot - u_s21 * u_y1_2_dX_dot);
         let s51 = Y * s32;
         let u_s11_dY = s51 * s2;
-        let u_s21_dY = s10 * (1.0 + s22 * s8);
-        let u_s22_dY = s51 * s11;
+        let u_s21_dY = s9 * (1.0 + s22 * s7);
+        let u_s22_dY = s51 * s10;
         let u_det_dY = u_s11 * u_s22_dY + u_s11_dY * u_s22 - s34 * u_s21_dY;
         let u_inv_det_dY = -(s36 * u_det_dY);
         let s52 = (8.0 / 3.0) * X_dot;
@@ -741,12 +739,12 @@ pub mod spherical_pendulum_direct {
                     * (s53 * s21 * X_dot
                         + Y
                             * (s39 + X * (4.0 * X * (s27 - s15) - s44) - 4.0 * s1 * s27
-                                + s46 * s4)) + s46 * s1 * s28 - s45 * s11.powi(2));
+                                + s46 * s4)) + s46 * s1 * s28 - s45 * s10.powi(2));
         let u_x1_1_dY = u_inv_det
             * (u_s22 * u_y1_1_dY - u_s21 * u_y1_2_dY - u_s21_dY * u_y1_2
                 + u_s22_dY * u_y1_1) + u_inv_det_dY * s47;
         let u_y1_1_dY_dot = s50 * s29;
-        let u_y1_2_dY_dot = s49 * (X * (s42 * s8 + X_dot * (1.0 + s8 * s28)) - s30 * s25)
+        let u_y1_2_dY_dot = s49 * (X * (s42 * s7 + X_dot * (1.0 + s7 * s28)) - s30 * s25)
             - CY;
         let u_x1_1_dY_dot = u_inv_det * (u_s22 * u_y1_1_dY_dot - u_s21 * u_y1_2_dY_dot);
         let s54 = u_s11 * u_y1_2 - u_s21 * u_y1_1;
