@@ -46,10 +46,16 @@ pub struct Equations {
     pub input_matrix: Vec<Vec<Expr>>,
     /// Input-free generalized forces Q0(q, q', v_f): friction, disturbances, other forces.
     pub other_forces: Vec<Expr>,
-    /// Indices of the actuated coordinates (in input order: input j drives `actuated[j]`).
+    /// Indices of the actuated coordinates, the outputs: in input order where the inputs are
+    /// collocated (input j drives `actuated[j]`), in output order otherwise.
     pub actuated: Vec<usize>,
     /// Indices of the unactuated coordinates, in coordinate order.
     pub unactuated: Vec<usize>,
+    /// Whether every input drives only its own coordinate and the outputs are those coordinates
+    /// (the spherical pendulum, the cart-pole): then `q''_u` needs only `D_uu`. Otherwise (a
+    /// thrust that turns with the body, an output that is not the driven coordinate) the
+    /// internal dynamics and the input come from the blocks of (21) and `u = H11^-1 (v - H12)`.
+    pub collocated: bool,
 }
 
 impl Equations {
@@ -92,7 +98,9 @@ impl Equations {
         // Generalized forces: inputs, disturbance channels, friction (Rayleigh), other forces.
         let mut forces: Vec<Vec<Expr>> = vec![Vec::new(); n];
         for input in &model.inputs {
-            forces[input.coordinate].push(input.symbol.expr());
+            if let Some(c) = input.coordinate {
+                forces[c].push(input.symbol.expr());
+            }
         }
         for d in &model.disturbances {
             forces[d.coordinate].push(d.symbol.expr());
@@ -129,38 +137,40 @@ impl Equations {
             }
         }
 
-        let actuated: Vec<usize> = model.inputs.iter().map(|i| i.coordinate).collect();
+        let k = inputs.len();
+        if model.outputs.len() != k {
+            return Err(unsupported(format!(
+                "{k} input(s) and {} output(s): the partial feedback linearization (23) needs as many \
+                 outputs as inputs",
+                model.outputs.len()
+            )));
+        }
+        // Collocated: input j drives its own coordinate and nothing else, and the outputs are
+        // those coordinates. The internal dynamics then need only the unactuated block of D.
+        let direct: Option<Vec<usize>> = model.inputs.iter().map(|i| i.coordinate).collect();
+        let collocated = direct.as_ref().is_some_and(|a| {
+            let own_only = input_matrix.iter().enumerate().all(|(i, row)| {
+                row.iter()
+                    .enumerate()
+                    .all(|(j, b)| a[j] == i || b.is_zero())
+            });
+            let mut outputs = model.outputs.clone();
+            let mut sorted = a.clone();
+            outputs.sort_unstable();
+            sorted.sort_unstable();
+            own_only && outputs == sorted
+        });
+        let actuated = match direct {
+            Some(a) if collocated => a,
+            _ => model.outputs.clone(),
+        };
+        if !collocated && k > 2 {
+            return Err(unsupported(format!(
+                "{k} inputs that are not collocated (each driving only its own output coordinate): \
+                 H11 of (21) is inverted by its adjugate, for up to two inputs"
+            )));
+        }
         let unactuated: Vec<usize> = (0..n).filter(|i| !actuated.contains(i)).collect();
-        for (j, &a) in actuated.iter().enumerate() {
-            if actuated[..j].contains(&a) {
-                return Err(unsupported(format!(
-                    "two inputs act on coordinate `{}`; each actuated coordinate takes exactly one input",
-                    model.coords[a].name
-                )));
-            }
-        }
-        // Partial feedback linearization solves the actuated rows for u: the inputs must not reach
-        // the unactuated rows, and input j must reach only its own coordinate.
-        for (i, row) in input_matrix.iter().enumerate() {
-            for (j, &b) in row.iter().enumerate() {
-                let own = actuated[j] == i;
-                if !own && !b.is_zero() {
-                    return Err(unsupported(format!(
-                        "input `{}` reaches coordinate `{}` as well as its own; only collocated inputs are supported",
-                        model.inputs[j].name, model.coords[i].name
-                    )));
-                }
-            }
-        }
-        let mut outputs = model.outputs.clone();
-        outputs.sort_unstable();
-        let mut act_sorted = actuated.clone();
-        act_sorted.sort_unstable();
-        if outputs != act_sorted {
-            return Err(unsupported(
-                "the outputs must be exactly the actuated coordinates (collocated partial feedback linearization)".into(),
-            ));
-        }
 
         Ok(Equations {
             model: model.clone(),
@@ -173,6 +183,7 @@ impl Equations {
             other_forces,
             actuated,
             unactuated,
+            collocated,
         })
     }
 
@@ -212,6 +223,12 @@ impl Equations {
     /// outputs `(H11, H12, H21, H22)`.
     pub fn h_blocks(&self) -> (Program, HBlocks) {
         let mut p = Program::new("");
+        let h = self.h_blocks_in(&mut p);
+        (p, h)
+    }
+
+    /// The blocks of (21), bound in `p`: D^-1 applied to B's columns and to `Q0 - b`.
+    fn h_blocks_in(&self, p: &mut Program) -> HBlocks {
         let k = self.actuated.len();
         let mut rhs: Vec<Vec<Expr>> = (0..k)
             .map(|j| self.input_matrix.iter().map(|row| row[j]).collect())
@@ -237,12 +254,31 @@ impl Equations {
             .collect();
         let h12 = pick(&self.actuated, &cols[k]);
         let h22 = pick(&self.unactuated, &cols[k]);
-        (p, HBlocks { h11, h12, h21, h22 })
+        HBlocks { h11, h12, h21, h22 }
     }
 
-    /// The internal dynamics with `q''_a = v` imposed: `q''_u = -D_uu^-1 (D_ua v + b_u - Q_u)`,
-    /// bound in `p` (`Q_u` holds no input: the inputs are collocated). Returns `q''_u`.
+    /// The blocks of (21) and the input of (23) that realizes `q''_a = v`, `u = H11^-1 (v -
+    /// H12)`, bound in `p`: the general form, for inputs that are not collocated.
+    fn linearizing_input(&self, p: &mut Program, v: &[Expr]) -> (HBlocks, Vec<Expr>) {
+        let h = self.h_blocks_in(p);
+        let rhs: Vec<Expr> = v.iter().zip(&h.h12).map(|(&v, &h12)| v - h12).collect();
+        let u = p.adjugate_solve("h", &h.h11, &rhs);
+        (h, u)
+    }
+
+    /// The internal dynamics with `q''_a = v` imposed, bound in `p`: for collocated inputs
+    /// `q''_u = -D_uu^-1 (D_ua v + b_u - Q_u)` (`Q_u` holds no input), otherwise `q''_u = H21 u +
+    /// H22` with `u = H11^-1 (v - H12)` of (23). Returns `q''_u`.
     fn unactuated_accelerations(&self, p: &mut Program, v: &[Expr]) -> Vec<Expr> {
+        if !self.collocated {
+            let (h, u) = self.linearizing_input(p, v);
+            return h
+                .h21
+                .iter()
+                .zip(&h.h22)
+                .map(|(row, &h22)| sum(row.iter().zip(&u).map(|(&a, &uj)| a * uj).chain([h22])))
+                .collect();
+        }
         let (a, u) = (&self.actuated, &self.unactuated);
         let d = &self.mass_matrix;
         let duu: Vec<Vec<Expr>> = u
@@ -279,10 +315,15 @@ impl Equations {
         (p, s)
     }
 
-    /// The input that realizes `q''_a = v` (23): `u = B_a^-1 (D_aa v + D_au q''_u + b_a - Q0_a)`,
-    /// with `q''_u` from the internal dynamics. Returns the program and `u`.
+    /// The input that realizes `q''_a = v` (23): for collocated inputs `u = B_a^-1 (D_aa v +
+    /// D_au q''_u + b_a - Q0_a)`, with `q''_u` from the internal dynamics; otherwise `u = H11^-1
+    /// (v - H12)`. Returns the program and `u`.
     pub fn input_for(&self, v: &[Expr]) -> (Program, Vec<Expr>) {
         let mut p = Program::new("");
+        if !self.collocated {
+            let (_, u) = self.linearizing_input(&mut p, v);
+            return (p, u);
+        }
         let qu_dd = self.unactuated_accelerations(&mut p, v);
         let d = &self.mass_matrix;
         let bias = self.bias();

@@ -1097,9 +1097,18 @@ pub fn function(spec: &FunctionSpec, error_type: &str) -> (syn::ItemFn, OpStats)
     let redundant = redundant_checks(spec, &temps);
     for t in &temps {
         bind_shared(t.value, false, &mut em, &mut body);
-        let name = em.symbol(t.symbol);
         let value = em.expr(t.value);
         body.extend(em.take_pending());
+        // A temporary that is exactly a value already named (`cos(theta)`, bound for a domain
+        // check) takes that name rather than a `let` of its own.
+        if !t.must_be_positive
+            && !t.must_be_nonzero
+            && let Some(existing) = ast::as_var(&value)
+        {
+            em.symbols.insert(t.symbol, existing);
+            continue;
+        }
+        let name = em.symbol(t.symbol);
         body.push(ast::let_stmt(name.clone(), value));
         // Where the same value turns up again (`1 + Y^2 / h^2` in a pivot and in the Coriolis
         // terms), the temporary stands for it.
@@ -1115,6 +1124,13 @@ pub fn function(spec: &FunctionSpec, error_type: &str) -> (syn::ItemFn, OpStats)
                 "pivot",
                 &text,
             ));
+        }
+        if t.must_be_nonzero {
+            // `abs() > 0` fails for zero and for NaN alike.
+            stats.checks += 1;
+            let text = name.to_string();
+            let magnitude = ast::method(ast::var(name.clone()), "abs", Vec::new());
+            body.push(ast::check(magnitude, "Singular", "pivot", &text));
         }
     }
     for &o in &outputs {
@@ -1238,7 +1254,7 @@ fn live_temps<'a>(program: &'a Program, outputs: &[Expr]) -> Vec<&'a crate::prog
     let mut keep = vec![false; program.temps.len()];
     for (i, t) in program.temps.iter().enumerate().rev() {
         // Pivot checks stay even when unused: a singular matrix must be reported.
-        if live.contains(&t.symbol) || t.must_be_positive {
+        if live.contains(&t.symbol) || t.must_be_positive || t.must_be_nonzero {
             keep[i] = true;
             live.extend(free_symbols(t.value));
         }

@@ -309,10 +309,16 @@ fn piece_specs(eq: &Equations, piece: Piece) -> Vec<FunctionSpec> {
             let (program, u_for) = eq.input_for(&v_exprs);
             Vec::from([FunctionSpec {
                 name: "input_for",
-                doc: " The inputs that make the actuated coordinates accelerate as `v`: the \
+                doc: if eq.collocated {
+                    " The inputs that make the actuated coordinates accelerate as `v`: the \
                       partial feedback\n linearization (23), `u = H11^-1 (v - H12)`, computed \
                       from the actuated rows of (18) as\n `u = D_aa v + D_au q''_u + b_a - Q0_a`."
-                    .into(),
+                } else {
+                    " The inputs that make the actuated coordinates accelerate as `v`: the \
+                      partial feedback\n linearization (23), `u = H11^-1 (v - H12)`, with H11 \
+                      inverted by its adjugate."
+                }
+                .into(),
                 args: vec![arg("q", &q), arg("qd", &qd), arg("v", &v), arg("vf", &vf)],
                 program,
                 output: Output::Vector(u_for),
@@ -332,10 +338,16 @@ fn piece_specs(eq: &Equations, piece: Piece) -> Vec<FunctionSpec> {
             Vec::from([
                 FunctionSpec {
                     name: "internal_dynamics",
-                    doc: " The internal dynamics `zeta' = s(zeta, xi, v)` of (7) and (24)-(26): \
+                    doc: if eq.collocated {
+                        " The internal dynamics `zeta' = s(zeta, xi, v)` of (7) and (24)-(26): \
                           the unactuated\n coordinates with `q''_a = v` imposed, \
                           `q''_u = -D_uu^-1 (D_ua v + b_u - Q_u)`."
-                        .into(),
+                    } else {
+                        " The internal dynamics `zeta' = s(zeta, xi, v)` of (7) and (24)-(26): \
+                          the unactuated\n coordinates with `q''_a = v` imposed, \
+                          `q''_u = H21 u + H22` with `u = H11^-1 (v - H12)`."
+                    }
+                    .into(),
                     args: args.clone(),
                     program: program.clone(),
                     output: Output::Vector(s),
@@ -513,6 +525,7 @@ fn info_tokens(eq: &Equations, source: &str) -> TokenStream {
     });
     let domain = m.domain.iter().map(|d| format!("{d} > 0"));
     let dissipation = eq.dissipation_parameters().into_iter().map(|s| s.name());
+    let collocated = eq.collocated;
     quote! {
         /// Names, dimensions and structure of the model.
         pub static INFO: ModelInfo = ModelInfo {
@@ -525,6 +538,7 @@ fn info_tokens(eq: &Equations, source: &str) -> TokenStream {
             input_units: &[#(#input_units),*],
             outputs: &[#(#outputs),*],
             actuated: &[#(#actuated),*],
+            collocated: #collocated,
             unactuated: &[#(#unactuated),*],
             parameters: &[#(#params)*],
             domain: &[#(#domain),*],

@@ -30,6 +30,9 @@ pub struct Temp {
     /// Whether the value must be strictly positive (a pivot of a positive definite matrix); the
     /// emitted code checks it and reports a singular matrix otherwise.
     pub must_be_positive: bool,
+    /// Whether the value must be nonzero (the determinant of a block that need not be definite,
+    /// H11 of (21)); checked like a positive pivot.
+    pub must_be_nonzero: bool,
 }
 
 /// A straight-line program: temporaries in dependency order.
@@ -94,8 +97,47 @@ impl Program {
             symbol,
             value,
             must_be_positive,
+            must_be_nonzero: false,
         });
         symbol.expr()
+    }
+
+    /// Binds `value` to a temporary named `{prefix}{name}` that the emitted code checks nonzero.
+    pub fn bind_nonzero(&mut self, name: &str, value: Expr) -> Expr {
+        let symbol = Symbol::free(&format!("{}{}", self.prefix, name));
+        self.index.insert(symbol, self.temps.len());
+        self.temps.push(Temp {
+            symbol,
+            value,
+            must_be_positive: false,
+            must_be_nonzero: true,
+        });
+        symbol.expr()
+    }
+
+    /// Solves `A x = b` for a general (not necessarily symmetric or definite) `A` of size 1 or 2
+    /// by its adjugate: one reciprocal of the determinant, which is checked nonzero. This is how
+    /// `u = H11^-1 (v - H12)` of (23) is formed where the inputs are not collocated. `tag` names
+    /// the temporaries (`{prefix}{tag}_det`, `{prefix}{tag}_inv_det`).
+    pub fn adjugate_solve(&mut self, tag: &str, a: &[Vec<Expr>], b: &[Expr]) -> Vec<Expr> {
+        match a.len() {
+            1 => {
+                let det = self.bind_nonzero(&format!("{tag}_det"), a[0][0]);
+                vec![b[0] / det]
+            }
+            2 => {
+                let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+                let det = self.bind_nonzero(&format!("{tag}_det"), det);
+                let inv = self.bind(&format!("{tag}_inv_det"), det.recip(), false);
+                vec![
+                    inv * (a[1][1] * b[0] - a[0][1] * b[1]),
+                    inv * (a[0][0] * b[1] - a[1][0] * b[0]),
+                ]
+            }
+            n => unreachable!(
+                "adjugate_solve of a {n}x{n} block: derive admits at most 2 inputs here"
+            ),
+        }
     }
 
     /// Whether `s` is one of this program's temporaries.
@@ -146,6 +188,13 @@ impl Program {
             1 => {
                 let s11 = self.bind(&format!("{tag}_d{n}"), schur(m, m), true);
                 vec![vec![s11.recip()]]
+            }
+            2 if schur(m + 1, m).is_zero() => {
+                // A diagonal block (point masses, decoupled coordinates) needs no determinant:
+                // two pivots.
+                let s11 = self.bind(&format!("{tag}_d{}", m + 1), schur(m, m), true);
+                let s22 = self.bind(&format!("{tag}_d{}", m + 2), schur(m + 1, m + 1), true);
+                vec![vec![s11.recip(), zero()], vec![zero(), s22.recip()]]
             }
             2 => {
                 let entries = [schur(m, m), schur(m + 1, m), schur(m + 1, m + 1)];

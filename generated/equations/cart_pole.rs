@@ -85,6 +85,7 @@ pub mod cart_pole {
         input_units: &["N"],
         outputs: &[0],
         actuated: &[0],
+        collocated: true,
         unactuated: &[1],
         parameters: &[
             ParameterInfo {

@@ -98,6 +98,7 @@ pub mod rotary_pendulum {
         input_units: &["N m"],
         outputs: &[0],
         actuated: &[0],
+        collocated: true,
         unactuated: &[1],
         parameters: &[
             ParameterInfo {

@@ -94,6 +94,7 @@ pub mod spherical_pendulum {
         input_units: &["N", "N"],
         outputs: &[0, 1],
         actuated: &[0, 1],
+        collocated: true,
         unactuated: &[2, 3],
         parameters: &[
             ParameterInfo {
@@ -367,7 +368,6 @@ pub mod spherical_pendulum {
         let m_x1_3 = -(m_inv_det * m_s44);
         let m_x1_4 = m_inv_det * m_s43;
         let m_x1_1 = s6 - m_x1_3;
-        let m_x2_3 = m_x1_4;
         let m_x2_4 = -(m_inv_det * m_s33);
         let m_x2_2 = s6 - m_x2_4;
         let m_y3_1 = v_x - Cx * x_dot;
@@ -383,9 +383,9 @@ pub mod spherical_pendulum {
         let m_x3_2 = m_y3_2 * s6 - m_x3_4;
         let m_x3_1 = m_y3_1 * s6 - m_x3_3;
         Ok((
-            [[m_x1_1, -(m_x2_3)], [-(m_x1_4), m_x2_2]],
+            [[m_x1_1, -(m_x1_4)], [-(m_x1_4), m_x2_2]],
             [m_x3_1, m_x3_2],
-            [[m_x1_3, m_x2_3], [m_x1_4, m_x2_4]],
+            [[m_x1_3, m_x1_4], [m_x1_4, m_x2_4]],
             [m_x3_3, m_x3_4],
         ))
     }
@@ -637,7 +637,6 @@ pub mod spherical_pendulum {
         let s41 = m * u_inv_det;
         let u_x1_1_dv_x = -(s41 * u_s22);
         let u_x1_1_dv_y = s41 * u_s21;
-        let u_x1_2_dv_x = u_x1_1_dv_y;
         let u_x1_2_dv_y = -(s41 * u_s11);
         Ok((
             [
@@ -656,7 +655,7 @@ pub mod spherical_pendulum {
                 [0.0, 0.0],
                 [u_x1_1_dv_x, u_x1_1_dv_y],
                 [0.0, 0.0],
-                [u_x1_2_dv_x, u_x1_2_dv_y],
+                [u_x1_1_dv_y, u_x1_2_dv_y],
             ],
         ))
     }

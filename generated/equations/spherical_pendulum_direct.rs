@@ -91,6 +91,7 @@ pub mod spherical_pendulum_direct {
         input_units: &["N", "N"],
         outputs: &[0, 1],
         actuated: &[0, 1],
+        collocated: true,
         unactuated: &[2, 3],
         parameters: &[
             ParameterInfo {
@@ -409,7 +410,6 @@ pub mod spherical_pendulum_direct {
         let m_x1_3 = -(m_inv_det * m_s44);
         let m_x1_4 = m_inv_det * m_s43;
         let m_x1_1 = s10 - m_x1_3;
-        let m_x2_3 = m_x1_4;
         let m_x2_4 = -(m_inv_det * m_s33);
         let m_x2_2 = s10 - m_x2_4;
         let m_y3_1 = v_x - Cx * x_dot;
@@ -441,9 +441,9 @@ pub mod spherical_pendulum_direct {
         let m_x3_2 = m_y3_2 * s10 - m_x3_4;
         let m_x3_1 = m_y3_1 * s10 - m_x3_3;
         Ok((
-            [[m_x1_1, -(m_x2_3)], [-(m_x1_4), m_x2_2]],
+            [[m_x1_1, -(m_x1_4)], [-(m_x1_4), m_x2_2]],
             [m_x3_1, m_x3_2],
-            [[m_x1_3, m_x2_3], [m_x1_4, m_x2_4]],
+            [[m_x1_3, m_x1_4], [m_x1_4, m_x2_4]],
             [m_x3_3, m_x3_4],
         ))
     }
@@ -759,7 +759,6 @@ pub mod spherical_pendulum_direct {
         let s55 = m * u_inv_det;
         let u_x1_1_dv_x = -(s55 * u_s22);
         let u_x1_1_dv_y = s55 * u_s21;
-        let u_x1_2_dv_x = u_x1_1_dv_y;
         let u_x1_2_dv_y = -(s55 * u_s11);
         Ok((
             [
@@ -778,7 +777,7 @@ pub mod spherical_pendulum_direct {
                 [0.0, 0.0],
                 [u_x1_1_dv_x, u_x1_1_dv_y],
                 [0.0, 0.0],
-                [u_x1_2_dv_x, u_x1_2_dv_y],
+                [u_x1_1_dv_y, u_x1_2_dv_y],
             ],
         ))
     }

@@ -20,8 +20,8 @@
 //! ```
 
 use symbolic::{
-    DiffError, Expr, Rational, Symbol, SymbolKind, free_symbols, polynomial_coefficients, product,
-    sum, symbol_text, time_derivative,
+    DiffError, Expr, Rational, Symbol, SymbolKind, depends_on, free_symbols,
+    polynomial_coefficients, product, sum, symbol_text, time_derivative,
 };
 
 use crate::error::ModelError;
@@ -51,6 +51,8 @@ pub(crate) enum Culprit {
     Name,
     /// The name being declared, which already names something.
     Duplicate,
+    /// Where the named thing was declared (an input that nothing uses).
+    Declared(Symbol),
     /// The coordinate the call refers to (an input's, a force's, an output).
     Target,
     /// A line body's variable.
@@ -250,7 +252,7 @@ impl ModelBuilder {
 
     /// Declares a control input acting as a generalized force on the coordinate `coord`.
     pub fn input(&mut self, name: &str, coord: &str) -> Result<Symbol, ModelError> {
-        Ok(self.try_input(name, coord, "")?)
+        Ok(self.try_input(name, Some(coord), "")?)
     }
 
     /// [`input`](Self::input) with the input's unit (e.g. `"N"`), for labels.
@@ -260,7 +262,14 @@ impl ModelBuilder {
         coord: &str,
         unit: &str,
     ) -> Result<Symbol, ModelError> {
-        Ok(self.try_input(name, coord, unit)?)
+        Ok(self.try_input(name, Some(coord), unit)?)
+    }
+
+    /// Declares a control input that acts only through the generalized forces that use it
+    /// ([`force`](Self::force)): a thrust whose direction turns with the body, say. A model with
+    /// such inputs is linearized through the blocks of (21), `u = H11^-1 (v - H12)`.
+    pub fn free_input(&mut self, name: &str, unit: &str) -> Result<Symbol, ModelError> {
+        Ok(self.try_input(name, None, unit)?)
     }
 
     /// Makes the coordinate `coord` the next tracked output.
@@ -497,20 +506,26 @@ impl ModelBuilder {
     pub(crate) fn try_input(
         &mut self,
         name: &str,
-        coord: &str,
+        coord: Option<&str>,
         unit: &str,
     ) -> Result<Symbol, Issue> {
         self.check_name(name)?;
-        let coordinate = self.target(coord, &format!("input `{name}` must act on a coordinate"))?;
-        if let Some(other) = self.inputs.iter().find(|i| i.coordinate == coordinate) {
-            return Err(Issue::new(
-                Culprit::Target,
-                format!(
-                    "`{coord}` is already driven by input `{}`; each coordinate takes at most one input",
-                    other.name
-                ),
-            ));
-        }
+        let coordinate = match coord {
+            Some(coord) => {
+                let i = self.target(coord, &format!("input `{name}` must act on a coordinate"))?;
+                if let Some(other) = self.inputs.iter().find(|inp| inp.coordinate == Some(i)) {
+                    return Err(Issue::new(
+                        Culprit::Target,
+                        format!(
+                            "`{coord}` is already driven by input `{}`; each coordinate takes at most one input",
+                            other.name
+                        ),
+                    ));
+                }
+                Some(i)
+            }
+            None => None,
+        };
         let symbol = Symbol::input(name);
         self.scope.insert(name, Binding::Input(symbol));
         self.inputs.push(Input {
@@ -975,6 +990,22 @@ impl ModelBuilder {
                 extra_potential: self.potential,
             }
         };
+        for input in self.inputs.iter().filter(|i| i.coordinate.is_none()) {
+            if !self
+                .forces
+                .iter()
+                .any(|&(_, f)| depends_on(f, input.symbol))
+            {
+                return Err(Issue::new(
+                    Culprit::Declared(input.symbol),
+                    format!(
+                        "input `{0}` acts on nothing: name the coordinate it drives (`{0} -> x`), or \
+                         use it in `forces {{ }}`",
+                        input.name
+                    ),
+                ));
+            }
+        }
         let rayleigh = (!self.rayleigh.is_empty()).then(|| sum(self.rayleigh));
         Ok(Model {
             name: self.name,

@@ -2,15 +2,16 @@
 //! syn, checked, and turned into a typed [`Model`] whose expressions live in the symbolic engine.
 //!
 //! A model file holds one model (see `models/` for the spherical pendulum of the paper, in both
-//! forms, a cart-pole and a rotary (Furuta) pendulum):
+//! forms, a cart-pole, a rotary (Furuta) pendulum and a planar VTOL aircraft):
 //!
 //! ```text
 //! /// Documentation of the model (kept in `Model::doc`).
 //! model name {
 //!     params { m: 0.35 [kg] "mass of the beam", L: 0.3 [m], g: 9.8 [m / s^2] "gravity" }
 //!     coords { x [m], y [m], X, Y }     // q, in this order; units optional (labels)
-//!     inputs { Fx [N] -> x, Fy -> y }   // each input is a generalized force on one coordinate
-//!     outputs { x, y }                  // tracked outputs: coordinates
+//!     inputs { Fx [N] -> x, Fy -> y }   // each input is a generalized force on one coordinate,
+//!                                       // or, without `->`, enters only `forces { }` (a thrust)
+//!     outputs { x, y }                  // tracked outputs: coordinates, as many as inputs
 //!     let h = sqrt(L^2 - X^2 - Y^2);    // a definition; may use only what comes before it
 //!     domain { h > 0 }                  // where the model is valid (`a > b`, `a < b`)
 //!

@@ -49,8 +49,9 @@ pub struct Input {
     pub symbol: Symbol,
     /// The name as written.
     pub name: String,
-    /// Index into [`Model::coords`] of the coordinate it drives.
-    pub coordinate: usize,
+    /// Index into [`Model::coords`] of the coordinate it drives directly (`u -> x`), or `None`
+    /// for an input that acts only through `forces { }`.
+    pub coordinate: Option<usize>,
     /// Its unit as written (`inputs { F [N] -> x }`), or empty; for labels only.
     pub unit: String,
 }

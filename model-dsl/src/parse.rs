@@ -332,6 +332,7 @@ impl<'a> Lowering<'a> {
                 name.map_or(item, |n| n.sp)
             }
             Culprit::Target => target.map_or(item, |n| n.sp),
+            Culprit::Declared(s) => self.declared.get(&s.name()).copied().unwrap_or(item),
             Culprit::Symbol(s) => uses.find(s).unwrap_or(item),
             Culprit::Model => self.model_sp,
             Culprit::Body(i) => self.body_sps.get(i).copied().unwrap_or(self.model_sp),
@@ -426,8 +427,8 @@ impl<'a> Lowering<'a> {
                 for (name, unit, target) in is {
                     let unit = self.unit_text(*unit);
                     self.b
-                        .try_input(&name.text, &target.text, &unit)
-                        .map_err(|i| self.place(i, name.sp, Some(name), Some(target), &none))?;
+                        .try_input(&name.text, target.as_ref().map(|t| t.text.as_str()), &unit)
+                        .map_err(|i| self.place(i, name.sp, Some(name), target.as_ref(), &none))?;
                     self.declare(name);
                 }
             }

@@ -167,14 +167,18 @@ pub(crate) enum Function {
     Rayleigh,
 }
 
+/// An input: its name, its unit's span if any, and the coordinate it drives (none: it acts
+/// through `forces { }`).
+pub(crate) type InputAst = (Name, Option<Sp>, Option<Name>);
+
 /// An item of the model's body.
 #[derive(Clone, Debug)]
 pub(crate) enum Item {
     Params(Vec<ParamAst>),
     /// Each coordinate with the span of its bracketed unit, if any.
     Coords(Vec<(Name, Option<Sp>)>),
-    /// Each input, its unit's span if any, and the coordinate it drives.
-    Inputs(Vec<(Name, Option<Sp>, Name)>),
+    /// The inputs, in order.
+    Inputs(Vec<InputAst>),
     Outputs(Vec<Name>),
     Disturbances(Vec<(Option<Name>, Name)>),
     Let {
@@ -586,28 +590,23 @@ fn names(content: ParseStream, what: &str) -> syn::Result<Vec<Name>> {
     comma_list(content, |c, _| parse_name(c, what))
 }
 
-fn inputs(content: ParseStream) -> syn::Result<Vec<(Name, Option<Sp>, Name)>> {
+fn inputs(content: ParseStream) -> syn::Result<Vec<InputAst>> {
     comma_list(content, |c, _| {
         let name = parse_name(c, "an input name")?;
         let unit = bracketed_unit(c)?;
+        // Without `->` the input acts only through the `forces { }` that use it.
+        if c.is_empty() || c.peek(Token![,]) {
+            return Ok((name, unit, None));
+        }
         if !c.peek(Token![->]) {
-            if c.is_empty() || c.peek(Token![,]) {
-                return Err(syn::Error::new(
-                    name.span,
-                    format!(
-                        "input `{0}` acts on no coordinate: name the coordinate it drives, as in `{0} -> x`",
-                        name.text
-                    ),
-                ));
-            }
             return Err(error(
                 c,
-                &format!("`->` and the coordinate `{}` drives", name.text),
+                &format!("`->` and the coordinate `{}` drives, or `,`", name.text),
             ));
         }
         c.parse::<Token![->]>()?;
         let target = parse_name(c, "a coordinate")?;
-        Ok((name, unit, target))
+        Ok((name, unit, Some(target)))
     })
 }
 

@@ -29,7 +29,7 @@ fn parses_with_the_stated_structure() {
     assert_eq!(model.inputs.len(), 1);
     assert_eq!(
         (model.inputs[0].name.as_str(), model.inputs[0].coordinate),
-        ("F", 0)
+        ("F", Some(0))
     );
     assert_eq!(model.outputs, [0]);
     assert_eq!(

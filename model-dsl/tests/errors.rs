@@ -109,7 +109,7 @@ fn input_on_no_coordinate() {
         10,
         14,
         "F",
-        "input `F` acts on no coordinate",
+        "input `F` acts on nothing: name the coordinate it drives (`F -> x`), or use it in `forces { }`",
     );
 }
 
@@ -452,4 +452,27 @@ fn a_coordinate_followed_by_junk() {
     let loc = e.location.as_ref().expect("located");
     assert_eq!(loc.line, 9, "{e}");
     assert!(e.message.contains("a unit `[...]` or `,`"), "{e}");
+}
+
+#[test]
+fn an_input_without_a_coordinate_acts_through_the_forces() {
+    // A thrust along the rod: no `->`, it enters the generalized forces as written.
+    let text = BASE
+        .replacen("inputs { F -> x }", "inputs { F [N] }", 1)
+        .replacen(
+            "friction {",
+            "forces { x: sin(theta) * F, theta: l * F }\n    friction {",
+            1,
+        );
+    let model = parse_model(&text, "cart_pole.model").unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(model.inputs[0].coordinate, None);
+    // Something other than `->` or `,` after the name is still an error, at that token.
+    check(
+        "inputs { F -> x }",
+        "inputs { F = x }",
+        10,
+        16,
+        "=",
+        "expected `->` and the coordinate `F` drives, or `,`",
+    );
 }

@@ -101,12 +101,12 @@ fn the_model_file_matches_table_1() {
     );
     let coords: Vec<&str> = model.coords.iter().map(|c| c.name.as_str()).collect();
     assert_eq!(coords, NAMES);
-    let inputs: Vec<(&str, usize)> = model
+    let inputs: Vec<(&str, Option<usize>)> = model
         .inputs
         .iter()
         .map(|i| (i.name.as_str(), i.coordinate))
         .collect();
-    assert_eq!(inputs, [("Fx", 0), ("Fy", 1)]);
+    assert_eq!(inputs, [("Fx", Some(0)), ("Fy", Some(1))]);
     assert_eq!(model.outputs, [0, 1]);
     let channels: Vec<(String, usize)> = model
         .disturbances

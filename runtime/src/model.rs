@@ -39,8 +39,13 @@ pub struct ModelInfo {
     pub input_units: &'static [&'static str],
     /// Tracked outputs (indices into `coordinates`).
     pub outputs: &'static [usize],
-    /// Actuated coordinates, in input order (input j drives `actuated[j]`).
+    /// Actuated coordinates (the outputs): in input order where the inputs are collocated (input
+    /// j drives `actuated[j]`), in output order otherwise.
     pub actuated: &'static [usize],
+    /// Whether each input drives its own actuated coordinate and nothing else; otherwise the
+    /// inputs act through generalized forces (a thrust that turns with the body) and the
+    /// linearization inverts H11 of (21).
+    pub collocated: bool,
     /// Unactuated coordinates, in coordinate order.
     pub unactuated: &'static [usize],
     /// Parameters, in order.

@@ -15,13 +15,21 @@ pub fn run() -> Result<(), CliError> {
             lines.push(format!("  {first}"));
         }
         lines.push(format!("  coordinates: {}", info.coordinates.join(", ")));
-        let inputs: Vec<String> = info
-            .inputs
-            .iter()
-            .zip(info.actuated)
-            .map(|(u, &c)| format!("{u} -> {}", info.coordinates[c]))
-            .collect();
-        lines.push(format!("  inputs:      {}", inputs.join(", ")));
+        let inputs = if info.collocated {
+            let driven: Vec<String> = info
+                .inputs
+                .iter()
+                .zip(info.actuated)
+                .map(|(u, &c)| format!("{u} -> {}", info.coordinates[c]))
+                .collect();
+            driven.join(", ")
+        } else {
+            format!(
+                "{} (through the generalized forces)",
+                info.inputs.join(", ")
+            )
+        };
+        lines.push(format!("  inputs:      {inputs}"));
         let outputs: Vec<&str> = info.outputs.iter().map(|&i| info.coordinates[i]).collect();
         lines.push(format!("  outputs:     {}", outputs.join(", ")));
         lines.push("  parameters:".to_string());
