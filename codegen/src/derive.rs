@@ -460,4 +460,109 @@ mod tests {
             .collect();
         assert_eq!(names, ["c"]);
     }
+
+    fn derive_text(body: &str) -> Result<Equations, DeriveError> {
+        let text = format!(
+            "model m {{
+                params {{ m: 2 [kg], J: 0.1 [kg m^2], g: 9.81 [m / s^2] }}
+                coords {{ x [m], y [m], th [rad] }}
+                kinetic = m / 2 * (der(x)^2 + der(y)^2) + J / 2 * der(th)^2;
+                potential = m * g * y;
+                {body}
+            }}"
+        );
+        let model = model_dsl::parse_model(&text, "m.model").unwrap_or_else(|e| panic!("{e}"));
+        Equations::derive(&model)
+    }
+
+    #[test]
+    fn inputs_through_the_forces_are_not_collocated() {
+        let eq = derive_text(
+            "inputs { T, tau }
+             outputs { y, x }
+             forces { x: -sin(th) * T, y: cos(th) * T + tau / 10, th: tau }",
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        assert!(!eq.collocated);
+        // The actuated coordinates are the outputs, in their order.
+        assert_eq!(
+            (eq.actuated.as_slice(), eq.unactuated.as_slice()),
+            (&[1, 0][..], &[2][..])
+        );
+        let eq = derive_text("inputs { F -> x, G -> y } outputs { x, y }").unwrap();
+        assert!(eq.collocated);
+    }
+
+    #[test]
+    fn unsupported_structures_say_why() {
+        let reason = |body: &str| match derive_text(body) {
+            Err(DeriveError::Unsupported { reason, .. }) => reason,
+            other => panic!("expected Unsupported, got {other:?}"),
+        };
+        assert!(
+            reason("inputs { F -> x } outputs { x, y }").contains("1 input(s) and 2 output(s)"),
+        );
+        let three = reason(
+            "inputs { a, b, c } outputs { x, y, th }
+             forces { x: a + b, y: b + c, th: c + a }",
+        );
+        assert!(three.contains("up to two inputs"), "{three}");
+    }
+
+    /// Evaluates a program's temporaries in order, then `outputs`, at `point`.
+    fn run(p: &Program, outputs: &[Expr], point: &[(Symbol, f64)]) -> Vec<f64> {
+        let mut env: rustc_hash::FxHashMap<Symbol, f64> = point.iter().copied().collect();
+        for t in &p.temps {
+            let v = symbolic::eval(t.value, &env).unwrap_or_else(|e| panic!("{e:?}"));
+            env.insert(t.symbol, v);
+        }
+        outputs
+            .iter()
+            .map(|&o| symbolic::eval(o, &env).unwrap_or_else(|e| panic!("{e:?}")))
+            .collect()
+    }
+
+    #[test]
+    fn an_output_that_is_not_the_driven_coordinate_is_realized_through_h11() {
+        // A cart-pole driven on the cart but tracking the rod's angle: one input, H11 is 1x1.
+        let text = "model cp {
+            params { M: 1 [kg], m: 0.1 [kg], l: 0.5 [m], g: 9.81 [m / s^2] }
+            coords { x [m], th [rad] }
+            inputs { F -> x }
+            outputs { th }
+            point cart { mass M; at [x, 0]; }
+            body rod { line s in 0 .. 2 * l, density m / (2 * l); at [x + s * sin(th), s * cos(th)]; }
+            gravity [0, -g];
+        }";
+        let model = model_dsl::parse_model(text, "cp.model").unwrap_or_else(|e| panic!("{e}"));
+        let eq = Equations::derive(&model).unwrap_or_else(|e| panic!("{e}"));
+        assert!(!eq.collocated);
+        let v = eq.v_symbols();
+        let (p, u) = eq.input_for(&[v[0].expr()]);
+        let mut point: Vec<(Symbol, f64)> = model
+            .params
+            .iter()
+            .map(|p| (p.symbol, p.default.to_f64()))
+            .collect();
+        for (c, (q, qd)) in model.coords.iter().zip([(0.3, -0.7), (0.4, 1.1)]) {
+            point.push((c.symbol, q));
+            point.push((c.velocity(), qd));
+        }
+        point.push((v[0], 2.5));
+        let f = run(&p, &u, &point)[0];
+        // Under that force the rod accelerates exactly as commanded, and the internal dynamics
+        // give the cart's acceleration under it.
+        point.push((model.inputs[0].symbol, f));
+        let (pa, acc) = eq.accelerations();
+        let qdd = run(&pa, &acc, &point);
+        assert!((qdd[1] - 2.5).abs() < 1e-12, "theta'' = {}", qdd[1]);
+        let (ps, s) = eq.internal_dynamics(&[v[0].expr()]);
+        let s = run(&ps, &s, &point);
+        assert!(
+            (s[1] - qdd[0]).abs() < 1e-12,
+            "x'' = {} vs {}",
+            s[1],
+            qdd[0]
+        );
+    }
 }
