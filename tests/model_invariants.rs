@@ -267,6 +267,9 @@ fn a_non_positive_mass_is_an_error_not_nan() {
         ("cart_pole", "m"),
         ("cart_pole", "M"),
         ("rotary_pendulum", "m"),
+        ("pvtol", "m"),
+        ("pvtol", "J"),
+        ("double_cart", "m2"),
     ] {
         for value in [0.0, -0.35] {
             let mut model = generated::by_name(name).unwrap();
