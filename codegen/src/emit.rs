@@ -13,6 +13,7 @@ use symbolic::{
 
 use crate::names::rust_name;
 use crate::program::Program;
+use symbolic::ops::coefficient;
 
 /// The shape of what a function returns.
 #[derive(Clone, Debug)]
@@ -123,7 +124,7 @@ pub struct OpStats {
 
 /// The arithmetic operations a node costs by itself (children not counted).
 fn node_ops(e: Expr) -> u64 {
-    match e.node() {
+    e.with_node(|n| match n {
         Node::Num(_) | Node::Sym(_) => 0,
         Node::Add(ts) => ts.len() as u64 - 1,
         Node::Mul(fs) => fs.len() as u64 - 1,
@@ -138,7 +139,7 @@ fn node_ops(e: Expr) -> u64 {
             _ => 1,
         },
         Node::Call(..) | Node::Atan2(..) => 1,
-    }
+    })
 }
 
 struct Emitter {
@@ -620,15 +621,16 @@ impl Emitter {
         if let Some(name) = self.names.get(&e) {
             return (ast::var(name.clone()), POSTFIX);
         }
-        match e.node() {
-            Node::Num(r) => {
+        // The node is borrowed, not cloned: a sum's or product's list would be copied.
+        e.with_node(|n| match n {
+            &Node::Num(r) => {
                 if r.is_negative() {
                     (ast::neg(float(r.checked_neg().unwrap_or(r))), UNARY)
                 } else {
                     (float(r), POSTFIX)
                 }
             }
-            Node::Sym(s) => (ast::var(self.symbol(s)), POSTFIX),
+            &Node::Sym(s) => (ast::var(self.symbol(s)), POSTFIX),
             Node::Add(ts) => {
                 // Lead with a term that is not negated, so that `a - b` costs no negation.
                 let negated =
@@ -651,8 +653,8 @@ impl Emitter {
                 }
                 (acc.unwrap_or_else(|| float(Rational::ZERO)), SUM)
             }
-            Node::Mul(fs) => self.product(&fs),
-            Node::Pow(b, x) => match x.as_num() {
+            Node::Mul(fs) => self.product(fs),
+            &Node::Pow(b, x) => match x.as_num() {
                 Some(r) if r.is_negative() => self.product(&[e]),
                 Some(r) => (self.positive_power(b, r), POSTFIX),
                 None => (
@@ -660,7 +662,7 @@ impl Emitter {
                     POSTFIX,
                 ),
             },
-            Node::Call(f, x) => {
+            &Node::Call(f, x) => {
                 let name = match f {
                     Func::Sin => "sin",
                     Func::Cos => "cos",
@@ -670,11 +672,11 @@ impl Emitter {
                 };
                 (ast::method(self.receiver(x), name, Vec::new()), POSTFIX)
             }
-            Node::Atan2(y, x) => (
+            &Node::Atan2(y, x) => (
                 ast::method(self.receiver(y), "atan2", vec![self.expr(x)]),
                 POSTFIX,
             ),
-        }
+        })
     }
 
     /// A method-call receiver: a bare literal needs its type (`2.0_f64.sqrt()`).
@@ -919,18 +921,10 @@ fn join_star(xs: Vec<syn::Expr>) -> syn::Expr {
     it.fold(first, |acc, x| ast::binary(acc, '*', x))
 }
 
-/// The numeric coefficient of a term (`-3 x y` has -3).
-fn coefficient(t: Expr) -> Rational {
-    match t.node() {
-        Node::Num(r) => r,
-        Node::Mul(fs) => fs[0].as_num().unwrap_or(Rational::ONE),
-        _ => Rational::ONE,
-    }
-}
-
-/// The operands of a node as the emitted code uses them: a half-integer power `b^(k/2)` is computed
-/// from the node `sqrt(b)`, so that all powers of one square root share it.
-fn emit_children(e: Expr, present: &FxHashSet<Expr>) -> Vec<Expr> {
+/// Calls `f` on the operands of a node as the emitted code uses them: a half-integer power
+/// `b^(k/2)` is computed from the node `sqrt(b)`, so that all powers of one square root share it.
+/// (A callback, not a list: this runs several times per node of every function.)
+fn for_each_emit_child(e: Expr, present: &FxHashSet<Expr>, mut f: impl FnMut(Expr)) {
     let half_power = e.with_node(|n| match n {
         Node::Pow(b, x) => x
             .as_num()
@@ -939,11 +933,21 @@ fn emit_children(e: Expr, present: &FxHashSet<Expr>) -> Vec<Expr> {
         _ => None,
     });
     match half_power {
-        Some((b, r)) => match reciprocal_partner(b, r, present) {
-            Some(rec) => vec![symbolic::sqrt(b), rec],
-            None => vec![symbolic::sqrt(b)],
-        },
-        None => children(e),
+        Some((b, r)) => {
+            f(symbolic::sqrt(b));
+            if let Some(rec) = reciprocal_partner(b, r, present) {
+                f(rec);
+            }
+        }
+        None => e.with_node(|n| match n {
+            Node::Num(_) | Node::Sym(_) => {}
+            Node::Add(xs) | Node::Mul(xs) => xs.iter().for_each(|&c| f(c)),
+            &Node::Pow(a, b) | &Node::Atan2(a, b) => {
+                f(a);
+                f(b);
+            }
+            &Node::Call(_, x) => f(x),
+        }),
     }
 }
 
@@ -971,11 +975,14 @@ fn unvisited_post_order(
             out.push(e);
         } else if visited.insert(e) {
             stack.push((e, true));
-            for c in emit_children(e, present).into_iter().rev() {
+            // Pushed in reverse, so that the first operand is visited first.
+            let first = stack.len();
+            for_each_emit_child(e, present, |c| {
                 if !visited.contains(&c) {
                     stack.push((c, false));
                 }
-            }
+            });
+            stack[first..].reverse();
         }
     }
     out
@@ -990,9 +997,7 @@ fn use_counts(roots: &[Expr], present: &FxHashSet<Expr>) -> FxHashMap<Expr, usiz
         .flat_map(|&r| unvisited_post_order(r, &mut visited, present))
         .collect();
     for e in all {
-        for c in emit_children(e, present) {
-            *counts.entry(c).or_default() += 1;
-        }
+        for_each_emit_child(e, present, |c| *counts.entry(c).or_default() += 1);
     }
     for &r in roots {
         *counts.entry(r).or_default() += 1;
@@ -1002,13 +1007,13 @@ fn use_counts(roots: &[Expr], present: &FxHashSet<Expr>) -> FxHashMap<Expr, usiz
 
 /// Whether a node is worth a `let` when shared: anything but a leaf or a negated leaf.
 fn worth_binding(e: Expr) -> bool {
-    match e.node() {
+    e.with_node(|n| match n {
         Node::Num(_) | Node::Sym(_) => false,
         Node::Mul(fs) => {
             !(fs.len() == 2 && fs[0].as_num().is_some() && fs[1].as_symbol().is_some())
         }
         _ => true,
-    }
+    })
 }
 
 /// Emits one function as a syntax tree, returning `Result<_, error_type>` (a type's name); returns

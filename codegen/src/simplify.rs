@@ -49,8 +49,7 @@ pub(crate) fn together(e: Expr, whole: bool) -> Option<Expr> {
     let mut denominators: FxHashMap<Expr, (i128, i128)> = FxHashMap::default();
     for &t in &terms {
         for (b, x) in monomial(t).1 {
-            let is_sum = b.with_node(|n| matches!(n, Node::Add(_)));
-            if let (true, Some(k)) = (is_sum, x.as_integer())
+            if let (true, Some(k)) = (b.is_sum(), x.as_integer())
                 && k < 0
             {
                 let entry = denominators.entry(b).or_insert((-k, -k));
@@ -86,7 +85,7 @@ pub(crate) fn together(e: Expr, whole: bool) -> Option<Expr> {
             expand(product(std::iter::once(t).chain(scale)))
         })
         .collect();
-    let numerator = sum(numerators);
+    let numerator = symbolic::sum_expanded(&numerators);
     // Without cancellation the combined form only costs more (and factoring it, time).
     let numerator_terms = numerator.with_node(|n| match n {
         Node::Add(ts) => ts.len(),
@@ -115,28 +114,17 @@ fn op_count(e: Expr) -> usize {
 }
 
 /// A term as its coefficient and its factors' exponents.
-pub(crate) fn monomial(t: Expr) -> (Rational, Vec<(Expr, Rational)>) {
-    let mut coeff = Rational::ONE;
-    let mut out = Vec::new();
-    let mut add = |f: Expr| {
-        f.with_node(|n| match n {
-            Node::Num(r) => coeff = *r,
-            Node::Pow(b, x) => match x.as_num() {
-                Some(r) => out.push((*b, r)),
-                None => out.push((f, Rational::ONE)),
-            },
-            _ => out.push((f, Rational::ONE)),
-        })
-    };
-    t.with_node(|n| match n {
-        Node::Mul(fs) => fs.iter().for_each(|&f| add(f)),
-        _ => add(t),
-    });
-    (coeff, out)
-}
+pub(crate) use symbolic::monomial;
 
 fn gcd(a: i128, b: i128) -> i128 {
     let (mut a, mut b) = (a.abs(), b.abs());
+    // 128-bit division is a library call; coefficients nearly always fit 64 bits.
+    if let (Ok(mut x), Ok(mut y)) = (u64::try_from(a), u64::try_from(b)) {
+        while y != 0 {
+            (x, y) = (y, x % y);
+        }
+        return i128::from(x);
+    }
     while b != 0 {
         (a, b) = (b, a % b);
     }
@@ -179,10 +167,7 @@ impl Term {
     }
 
     fn expr(&self) -> Expr {
-        product(
-            std::iter::once(num(self.coefficient))
-                .chain(self.factors.iter().map(|&(b, e)| pow(b, num(e)))),
-        )
+        symbolic::from_monomial(self.coefficient, &self.factors)
     }
 
     /// The term times `base^e`.
@@ -230,11 +215,11 @@ fn horner_terms(mut terms: Vec<Term>) -> Expr {
     // however the rest factors; `a + 4 b / 3` stays as it is.
     let g = coefficient_gcd(terms.iter().map(|t| t.coefficient));
     let scaled_numbers = |scale: Rational| {
+        let inverse = scale.recip();
         terms
             .iter()
             .filter(|t| {
-                let c = scale
-                    .recip()
+                let c = inverse
                     .and_then(|r| t.coefficient.checked_mul(r))
                     .unwrap_or(t.coefficient);
                 !(c.is_one() || c.checked_neg().is_some_and(|n| n.is_one()))
@@ -257,8 +242,9 @@ fn horner_terms(mut terms: Vec<Term>) -> Expr {
             return product([num(g), horner_terms(scaled)]);
         }
     }
-    // For each (base, sign of exponent): how many terms have it, and the smallest |exponent|.
-    let mut counts: FxHashMap<(Expr, bool), (usize, Rational)> = FxHashMap::default();
+    // For each (base, sign of exponent): how many terms have it, and the smallest |exponent|. A
+    // list: a sum has few distinct bases, and the choice below does not depend on the order.
+    let mut counts: Vec<((Expr, bool), (usize, Rational))> = Vec::new();
     for t in &terms {
         for &(b, e) in &t.factors {
             if !e.is_integer() || e.is_zero() {
@@ -270,7 +256,15 @@ fn horner_terms(mut terms: Vec<Term>) -> Expr {
             } else {
                 e
             };
-            let entry = counts.entry((b, negative)).or_insert((0, magnitude));
+            let key = (b, negative);
+            let i = match counts.iter().position(|c| c.0 == key) {
+                Some(i) => i,
+                None => {
+                    counts.push((key, (0, magnitude)));
+                    counts.len() - 1
+                }
+            };
+            let entry = &mut counts[i].1;
             entry.0 += 1;
             if magnitude < entry.1 {
                 entry.1 = magnitude;
@@ -286,7 +280,7 @@ fn horner_terms(mut terms: Vec<Term>) -> Expr {
                 .then_with(|| symbolic::order::cmp_exprs(b.0.0, a.0.0))
                 .then_with(|| b.0.1.cmp(&a.0.1))
         })
-        .map(|(&(b, negative), &(_, magnitude))| {
+        .map(|&((b, negative), (_, magnitude))| {
             (
                 b,
                 if negative {
@@ -323,10 +317,7 @@ fn pythagorean(terms: &[Term]) -> Option<Vec<Term>> {
         t.factors
             .iter()
             .filter_map(|&(b, e)| {
-                let arg = b.with_node(|n| match n {
-                    Node::Call(f, u) if *f == func => Some(*u),
-                    _ => None,
-                })?;
+                let arg = b.as_call().filter(|c| c.0 == func)?.1;
                 if !(e.is_integer() && e >= Rational::int(2)) {
                     return None;
                 }
@@ -380,8 +371,9 @@ fn binomial_square(terms: &[Term]) -> Option<Vec<Term>> {
                 .factors
                 .iter()
                 .map(|&(b, e)| {
-                    let half = e.checked_mul(Rational::HALF)?;
-                    half.is_integer().then_some((b, half))
+                    // Half of a fraction is never an integer.
+                    let k = e.as_integer().filter(|k| k % 2 == 0)?;
+                    Some((b, Rational::int(k / 2)))
                 })
                 .collect::<Option<Vec<_>>>()?;
             Some((

@@ -5,6 +5,7 @@ use rustc_hash::FxHashMap;
 
 use crate::graph::{Expr, Node, Symbol};
 use crate::ops::{atan2, call, num, pow, product, sum, zero};
+use crate::poly::MAX_EXPANDED_POWER;
 use crate::rational::Rational;
 use crate::subs::depends_on;
 
@@ -50,9 +51,6 @@ pub fn expand(e: Expr) -> Expr {
     MEMO.with(|m| *m.borrow_mut() = memo);
     r
 }
-
-/// The highest integer power of a sum that is multiplied out.
-const MAX_EXPANDED_POWER: i128 = 16;
 
 fn expand_in(e: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
     if let Some(&r) = memo.get(&e) {
@@ -134,8 +132,15 @@ fn multiply_new(a: Expr, t: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
     if recombined { expand_in(r, memo) } else { r }
 }
 
-/// The product of already expanded factors, multiplied out.
+/// The product of already expanded factors, multiplied out: on lists of terms where the
+/// canonical rules allow it ([`crate::poly`]), through the constructors otherwise.
 fn distribute(factors: &[Expr], memo: &mut FxHashMap<Expr, Expr>) -> Expr {
+    crate::poly::distribute(factors, |a, t| multiply(a, t, memo))
+        .unwrap_or_else(|| distribute_by_constructors(factors, memo))
+}
+
+/// [`distribute`] through the canonical constructors, for what the fast path hands back.
+fn distribute_by_constructors(factors: &[Expr], memo: &mut FxHashMap<Expr, Expr>) -> Expr {
     let mut acc: Vec<Expr> = vec![num(Rational::ONE)];
     for &f in factors {
         let ts = terms_of(f);
@@ -222,4 +227,51 @@ pub fn integrate_polynomial(
         terms.push(product([scale, c, antiderivative_span]));
     }
     Ok(sum(terms))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ops::tests::Lcg;
+
+    /// An expanded sum of a few random terms.
+    fn expanded_sum(rng: &mut Lcg, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
+        let terms: Vec<Expr> = (0..1 + rng.below(4)).map(|_| rng.term()).collect();
+        expand_in(sum(terms), memo)
+    }
+
+    #[test]
+    fn distribution_on_term_lists_is_distribution_by_constructors() {
+        let mut rng = Lcg(17);
+        let mut memo = FxHashMap::default();
+        let mut plain = 0;
+        for _ in 0..1500 {
+            let factors: Vec<Expr> = (0..1 + rng.below(3))
+                .map(|_| expanded_sum(&mut rng, &mut memo))
+                .collect();
+            let fast = crate::poly::distribute(&factors, |a, t| multiply(a, t, &mut memo));
+            if let Some(e) = fast {
+                plain += 1;
+                let slow = distribute_by_constructors(&factors, &mut memo);
+                assert_eq!(e, slow, "{factors:?}: {e} vs {slow}");
+            }
+        }
+        assert!(plain > 200, "{plain}");
+    }
+
+    #[test]
+    fn sums_of_expanded_sums_are_sums() {
+        let mut rng = Lcg(19);
+        let mut memo = FxHashMap::default();
+        for _ in 0..1500 {
+            let mut parts: Vec<Expr> = (0..1 + rng.below(4))
+                .map(|_| expanded_sum(&mut rng, &mut memo))
+                .collect();
+            // Parts that cancel.
+            if rng.below(2) == 0 {
+                parts.push(expand_in(-parts[0], &mut memo));
+            }
+            assert_eq!(crate::sum_expanded(&parts), sum(parts.clone()), "{parts:?}");
+        }
+    }
 }

@@ -261,6 +261,19 @@ impl Expr {
         })
     }
 
+    /// The function and its argument, if this is a call.
+    pub fn as_call(self) -> Option<(Func, Expr)> {
+        self.peek(|n| match n {
+            Node::Call(f, x) => Some((*f, *x)),
+            _ => None,
+        })
+    }
+
+    /// Whether this is a sum.
+    pub fn is_sum(self) -> bool {
+        self.peek(|n| matches!(n, Node::Add(_)))
+    }
+
     /// Whether this is the constant zero.
     pub fn is_zero(self) -> bool {
         self.as_num().is_some_and(Rational::is_zero)

@@ -22,6 +22,7 @@ mod expand;
 mod graph;
 pub mod ops;
 pub mod order;
+mod poly;
 mod print;
 mod rational;
 mod subs;
@@ -32,7 +33,11 @@ pub use expand::{
     MAX_POLYNOMIAL_DEGREE, PolyError, expand, integrate_polynomial, polynomial_coefficients,
 };
 pub use graph::{Expr, Func, Node, Symbol, SymbolKind};
-pub use ops::{atan2, call, frac, int, neg, num, one, pow, powi, product, recip, sqrt, sum, zero};
+pub use ops::{
+    atan2, call, frac, from_monomial, int, monomial, neg, num, one, pow, powi, product, recip,
+    sqrt, sum, zero,
+};
+pub use poly::sum_expanded;
 pub use print::symbol_text;
 pub use rational::Rational;
 pub use subs::{children, dag_size, depends_on, free_symbols, post_order, rewrite, substitute};

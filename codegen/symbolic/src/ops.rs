@@ -6,9 +6,9 @@ use std::ops::{Add, Div, Mul, Neg, Sub};
 
 use rustc_hash::FxHashMap;
 
-use crate::graph::{Expr, Func, Node};
-use crate::order::cmp_exprs;
-use crate::rational::Rational;
+use crate::graph::{Expr, Func, Node, View, with_view};
+use crate::order::{cmp_exprs, sort_canonical_by_key};
+use crate::rational::{Headroom, Rational};
 
 /// The constant `r`.
 pub fn num(r: Rational) -> Expr {
@@ -62,8 +62,83 @@ pub(crate) fn split_coefficient(t: Expr) -> (Rational, Expr) {
     }
 }
 
+/// A term as its numeric coefficient and its factors' exponents: `3 x^2 sin(y)` is `(3, [(x, 2),
+/// (sin(y), 1)])`; a factor with a symbolic exponent is a base of its own, to the first power.
+/// Read in one borrow of the arena, since passes that factor sums take apart every term.
+pub fn monomial(t: Expr) -> (Rational, Vec<(Expr, Rational)>) {
+    with_view(|v| {
+        let mut coeff = Rational::ONE;
+        let mut out = Vec::with_capacity(match v.node(t) {
+            Node::Mul(fs) => fs.len(),
+            _ => 1,
+        });
+        let mut add = |f: Expr| match v.node(f) {
+            Node::Num(r) => coeff = *r,
+            &Node::Pow(b, x) => match v.node(x) {
+                Node::Num(r) => out.push((b, *r)),
+                _ => out.push((f, Rational::ONE)),
+            },
+            _ => out.push((f, Rational::ONE)),
+        };
+        match v.node(t) {
+            Node::Mul(fs) => fs.iter().for_each(|&f| add(f)),
+            _ => add(t),
+        }
+        (coeff, out)
+    })
+}
+
+/// The term `c * b1^e1 * b2^e2 ...`, canonical: the inverse of [`monomial`]. Distinct bases that
+/// no power rewrites (symbols, function calls, sums) are put together directly, as [`product`]
+/// would put them (it would only add up exponents and sort); anything else goes through it.
+pub fn from_monomial(c: Rational, powers: &[(Expr, Rational)]) -> Expr {
+    plain_monomial(c, powers).unwrap_or_else(|| {
+        product(std::iter::once(num(c)).chain(powers.iter().map(|&(b, e)| pow(b, num(e)))))
+    })
+}
+
+/// [`from_monomial`] without [`product`]; `None` unless every base is plain and appears once.
+fn plain_monomial(c: Rational, powers: &[(Expr, Rational)]) -> Option<Expr> {
+    if c.is_zero() {
+        return Some(zero());
+    }
+    let plain = with_view(|v| {
+        powers.iter().enumerate().all(|(i, &(b, _))| {
+            matches!(
+                v.node(b),
+                Node::Sym(_) | Node::Call(..) | Node::Atan2(..) | Node::Add(_)
+            ) && powers[..i].iter().all(|p| p.0 != b)
+        })
+    });
+    if !plain {
+        return None;
+    }
+    let mut factors: Vec<Expr> = powers
+        .iter()
+        .filter(|p| !p.1.is_zero())
+        .map(|&(b, e)| {
+            if e.is_one() {
+                b
+            } else {
+                Expr::intern(Node::Pow(b, num(e)))
+            }
+        })
+        .collect();
+    sort_canonical_by_key(&mut factors, |&f| f);
+    let mut list = Vec::with_capacity(factors.len() + usize::from(!c.is_one()));
+    if !c.is_one() {
+        list.push(num(c));
+    }
+    list.extend(factors);
+    Some(match list.len() {
+        0 => one(),
+        1 => list[0],
+        _ => Expr::intern(Node::Mul(list.into())),
+    })
+}
+
 /// The numeric coefficient of a term (`-3` for `-3 x y`), without building the rest.
-pub(crate) fn coefficient(t: Expr) -> Rational {
+pub fn coefficient(t: Expr) -> Rational {
     t.peek(|n| match n {
         Node::Mul(fs) => fs[0].as_num().unwrap_or(Rational::ONE),
         Node::Num(r) => *r,
@@ -82,9 +157,10 @@ struct Collector<V> {
 impl<V> Collector<V> {
     const LINEAR: usize = 12;
 
-    fn new() -> Self {
+    /// Room for `n` items, so that collecting a list of operands does not grow the list.
+    fn with_capacity(n: usize) -> Self {
         Collector {
-            items: Vec::new(),
+            items: Vec::with_capacity(n),
             index: None,
         }
     }
@@ -118,7 +194,7 @@ impl<V> Collector<V> {
 }
 
 /// `c * rest` for a `rest` that carries no coefficient of its own.
-fn scaled(c: Rational, rest: Expr) -> Expr {
+pub(crate) fn scaled(c: Rational, rest: Expr) -> Expr {
     if c.is_one() {
         return rest;
     }
@@ -128,20 +204,146 @@ fn scaled(c: Rational, rest: Expr) -> Expr {
     if rest.is_one() {
         return num(c);
     }
-    let mut fs = vec![num(c)];
-    rest.peek(|n| match n {
-        Node::Mul(inner) => fs.extend_from_slice(inner),
-        _ => fs.push(rest),
+    let c = num(c);
+    let fs: Box<[Expr]> = rest.peek(|n| match n {
+        Node::Mul(inner) => std::iter::once(c).chain(inner.iter().copied()).collect(),
+        _ => Box::from([c, rest]),
     });
-    Expr::intern(Node::Mul(fs.into()))
+    Expr::intern(Node::Mul(fs))
+}
+
+/// A term of a [`plain_sum`]: as it came, its coefficient so far, whether its rest is its factors
+/// after the first (the coefficient) rather than the whole term, and whether another term joined it.
+#[derive(Clone, Copy)]
+struct PlainTerm {
+    term: Expr,
+    coefficient: Rational,
+    tail: bool,
+    joined: bool,
+}
+
+impl PlainTerm {
+    /// The rest's factors (one: the rest itself).
+    fn rest<'a>(&'a self, v: &'a View<'_>) -> &'a [Expr] {
+        match v.node(self.term) {
+            Node::Mul(fs) if self.tail => &fs[1..],
+            Node::Mul(fs) => fs,
+            _ => std::slice::from_ref(&self.term),
+        }
+    }
+}
+
+/// The most terms [`plain_sum`] collects by scanning.
+const PLAIN_SUM_TERMS: usize = 32;
+
+/// [`sum`] of a few terms without building their rests: like terms are found by comparing the
+/// rests' factor lists, and sorted by them, and a term is only rebuilt when another joined it.
+/// `None` on overflow, for a term with an unfolded constant, or where a sum collects into a
+/// plain term of the sum (the general rules flatten it).
+fn plain_sum(terms: &[Expr]) -> Option<Expr> {
+    let mut constant = Rational::ZERO;
+    let mut collected: Vec<PlainTerm> = Vec::with_capacity(terms.len());
+    with_view(|v| {
+        let mut add = |t: Expr| -> Option<()> {
+            let (coefficient, tail) = match v.node(t) {
+                Node::Num(r) => {
+                    constant = constant.checked_add(*r)?;
+                    return Some(());
+                }
+                Node::Mul(fs) => match v.node(fs[0]) {
+                    Node::Num(_) if matches!(v.node(fs[1]), Node::Num(_)) => return None,
+                    Node::Num(c) => (*c, true),
+                    _ => (Rational::ONE, false),
+                },
+                _ => (Rational::ONE, false),
+            };
+            let new = PlainTerm {
+                term: t,
+                coefficient,
+                tail,
+                joined: false,
+            };
+            let rest = new.rest(v);
+            match collected.iter().position(|p| p.rest(v) == rest) {
+                Some(i) => {
+                    let p = &mut collected[i];
+                    p.coefficient = p.coefficient.checked_add(coefficient)?;
+                    p.joined = true;
+                }
+                None if collected.len() == PLAIN_SUM_TERMS => return None,
+                None => collected.push(new),
+            }
+            Some(())
+        };
+        // In the order the rules pop their stack, so that a sum that overflows does so here too.
+        for &t in terms.iter().rev() {
+            match v.node(t) {
+                Node::Add(inner) => inner.iter().rev().try_for_each(|&u| add(u))?,
+                _ => add(t)?,
+            }
+        }
+        collected.retain(|p| !p.coefficient.is_zero());
+        let sum_of_one = collected.iter().any(|p| {
+            p.coefficient.is_one() && matches!(p.rest(v), [r] if matches!(v.node(*r), Node::Add(_)))
+        });
+        if sum_of_one {
+            return None;
+        }
+        // Met from the back: reversed, the terms of sums already sorted need no moving.
+        collected.reverse();
+        collected.sort_by(|a, b| crate::order::cmp_factor_lists(v, a.rest(v), b.rest(v)));
+        Some(())
+    })?;
+    let mut list: Vec<Expr> = Vec::with_capacity(collected.len() + 1);
+    if !constant.is_zero() {
+        list.push(num(constant));
+    }
+    list.extend(
+        collected
+            .iter()
+            .map(|p| if p.joined { p.rebuilt() } else { p.term }),
+    );
+    Some(match list.len() {
+        0 => zero(),
+        1 => list[0],
+        _ => Expr::intern(Node::Add(list.into())),
+    })
+}
+
+impl PlainTerm {
+    /// The term with its collected coefficient, as [`scaled`] builds it from the rest.
+    fn rebuilt(&self) -> Expr {
+        let c = self.coefficient;
+        let rest: Box<[Expr]> = self.term.peek(|n| match n {
+            Node::Mul(fs) if self.tail => fs[1..].into(),
+            Node::Mul(fs) => fs.clone(),
+            _ => Box::from([self.term]),
+        });
+        match (c.is_one(), &*rest) {
+            (true, [r]) => *r,
+            (true, _) => Expr::intern(Node::Mul(rest)),
+            (false, _) => {
+                let c = num(c);
+                Expr::intern(Node::Mul(
+                    std::iter::once(c).chain(rest.iter().copied()).collect(),
+                ))
+            }
+        }
+    }
 }
 
 /// The canonical sum of `terms`.
 pub fn sum(terms: impl IntoIterator<Item = Expr>) -> Expr {
+    let terms: Vec<Expr> = terms.into_iter().collect();
+    plain_sum(&terms).unwrap_or_else(|| sum_by_rules(terms))
+}
+
+/// [`sum`] by the general rules, for what [`plain_sum`] hands back.
+fn sum_by_rules(mut stack: Vec<Expr>) -> Expr {
     let mut constant = Rational::ZERO;
     let mut unfolded: Vec<Expr> = Vec::new();
-    let mut coefficients: Collector<(Rational, Option<Expr>)> = Collector::new();
-    let mut stack: Vec<Expr> = terms.into_iter().collect();
+    let mut coefficients: Collector<(Rational, Option<Expr>)> =
+        Collector::with_capacity(stack.len());
     while let Some(t) = stack.pop() {
         // Nested sums are flattened in place, without cloning their operand lists.
         let r = t.peek(|n| match n {
@@ -196,7 +398,9 @@ pub fn sum(terms: impl IntoIterator<Item = Expr>) -> Expr {
         return sum(terms);
     }
     out.sort_by(|a, b| cmp_exprs(a.0, b.0).then(a.1.cmp(&b.1)));
-    let mut list: Vec<Expr> = Vec::with_capacity(out.len() + 1);
+    // Exactly the operands, so that the node's list is not copied to shrink it.
+    let mut list: Vec<Expr> =
+        Vec::with_capacity(out.len() + unfolded.len() + usize::from(!constant.is_zero()));
     if !constant.is_zero() {
         list.push(num(constant));
     }
@@ -212,11 +416,17 @@ pub fn sum(terms: impl IntoIterator<Item = Expr>) -> Expr {
 
 /// The canonical product of `factors`.
 pub fn product(factors: impl IntoIterator<Item = Expr>) -> Expr {
+    let factors: Vec<Expr> = factors.into_iter().collect();
+    plain_product(&factors).unwrap_or_else(|| product_by_rules(factors))
+}
+
+/// [`product`] by the general rules, for what [`plain_product`] hands back.
+fn product_by_rules(mut stack: Vec<Expr>) -> Expr {
     let mut coeff = Rational::ONE;
     let mut unfolded: Vec<Expr> = Vec::new();
     // Per base: its first exponent, and any further ones (rarely more than one).
-    let mut exponents: Collector<(Expr, Vec<Expr>, Option<Expr>)> = Collector::new();
-    let mut stack: Vec<Expr> = factors.into_iter().collect();
+    let mut exponents: Collector<(Expr, Vec<Expr>, Option<Expr>)> =
+        Collector::with_capacity(stack.len());
     while let Some(f) = stack.pop() {
         enum Factor {
             Flattened,
@@ -310,7 +520,8 @@ pub fn product(factors: impl IntoIterator<Item = Expr>) -> Expr {
     }
     out.sort_by(|a, b| cmp_exprs(*a, *b));
     unfolded.sort_by(|a, b| cmp_exprs(*a, *b));
-    let mut list: Vec<Expr> = Vec::with_capacity(out.len() + 2);
+    let mut list: Vec<Expr> =
+        Vec::with_capacity(out.len() + unfolded.len() + usize::from(!coeff.is_one()));
     if !coeff.is_one() {
         list.push(num(coeff));
     }
@@ -321,6 +532,98 @@ pub fn product(factors: impl IntoIterator<Item = Expr>) -> Expr {
         1 => list[0],
         _ => Expr::intern(Node::Mul(list.into())),
     }
+}
+
+/// A factor of a [`plain_product`]: a base, its exponent so far, the factor as it came while its
+/// base is met once, and the bound that keeps the exponents' sum independent of their order (the
+/// rules add them in an order of their own).
+type PlainPower = (Expr, Rational, Option<Expr>, Option<Headroom>);
+
+/// [`product`] of numbers and of powers of plain bases (symbols, function calls, sums) to numeric
+/// exponents, or of products of such, which is nearly every product code generation makes: there
+/// the rules reduce to folding the coefficient and adding up each base's exponents, with no power
+/// rebuilt through [`pow`]. `None` for any other factor, or on overflow: the general rules decide.
+fn plain_product(factors: &[Expr]) -> Option<Expr> {
+    let mut coeff = Rational::ONE;
+    let mut powers: Vec<PlainPower> = Vec::with_capacity(factors.len());
+    let mut is_zero = false;
+    with_view(|v| {
+        let mut add = |f: Expr| -> Option<()> {
+            let (base, exponent) = match v.node(f) {
+                Node::Num(r) => {
+                    is_zero |= r.is_zero();
+                    coeff = coeff.checked_mul(*r)?;
+                    return Some(());
+                }
+                &Node::Pow(b, x) => match v.node(x) {
+                    Node::Num(e) => (b, *e),
+                    _ => return None,
+                },
+                Node::Sym(_) | Node::Call(..) | Node::Atan2(..) | Node::Add(_) => {
+                    (f, Rational::ONE)
+                }
+                Node::Mul(_) => return None,
+            };
+            if !matches!(
+                v.node(base),
+                Node::Sym(_) | Node::Call(..) | Node::Atan2(..) | Node::Add(_)
+            ) {
+                return None;
+            }
+            match powers.iter_mut().find(|p| p.0 == base) {
+                Some(p) => {
+                    let headroom = match &mut p.3 {
+                        Some(h) => h,
+                        first => {
+                            let mut h = Headroom::default();
+                            h.add(p.1)?;
+                            first.insert(h)
+                        }
+                    };
+                    headroom.add(exponent)?;
+                    p.1 = p.1.checked_add(exponent)?;
+                    p.2 = None;
+                }
+                None => powers.push((base, exponent, Some(f), None)),
+            }
+            Some(())
+        };
+        // In the order the rules pop their stack, so that a coefficient that overflows does so
+        // here too.
+        for &f in factors.iter().rev() {
+            match v.node(f) {
+                Node::Mul(inner) => inner.iter().rev().try_for_each(|&g| add(g))?,
+                _ => add(f)?,
+            }
+        }
+        Some(())
+    })?;
+    if is_zero {
+        return Some(zero());
+    }
+    let mut out: Vec<Expr> = Vec::with_capacity(powers.len() + 1);
+    if !coeff.is_one() {
+        out.push(num(coeff));
+    }
+    let first = out.len();
+    for (base, exponent, original, _) in powers {
+        if exponent.is_zero() {
+            continue;
+        }
+        out.push(match original {
+            Some(f) => f,
+            None if exponent.is_one() => base,
+            None => Expr::intern(Node::Pow(base, num(exponent))),
+        });
+    }
+    // Met from the back: reversed, the factors of products already sorted need no moving.
+    out[first..].reverse();
+    sort_canonical_by_key(&mut out[first..], |&f| f);
+    Some(match out.len() {
+        0 => one(),
+        1 => out[0],
+        _ => Expr::intern(Node::Mul(out.into())),
+    })
 }
 
 /// `base ^ exponent`, canonical.
@@ -604,3 +907,117 @@ macro_rules! scalar_on_left {
 }
 
 scalar_on_left!(i64, i32, Rational);
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::graph::Symbol;
+
+    /// A small deterministic generator, so that the fast paths meet the same cases on every run.
+    pub(crate) struct Lcg(pub(crate) u64);
+
+    impl Lcg {
+        pub(crate) fn below(&mut self, n: u64) -> u64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (self.0 >> 33) % n
+        }
+
+        fn rational(&mut self) -> Rational {
+            let big = i128::MAX / 3;
+            let n = [1, -1, 2, 3, -4, big, -big][self.below(7) as usize];
+            let d = [1, 1, 2, 3, big][self.below(5) as usize];
+            Rational::new(n, d).unwrap_or(Rational::ONE)
+        }
+
+        /// A factor: symbols, calls, sums, numbers and numeric radicals, to assorted exponents.
+        fn factor(&mut self) -> Expr {
+            let (x, y, m) = (
+                Symbol::coordinate("x").expr(),
+                Symbol::coordinate("y").expr(),
+                Symbol::parameter("m").expr(),
+            );
+            let base = match self.below(7) {
+                0 => x,
+                1 => y,
+                2 => m,
+                3 => x.sin(),
+                4 => x - y * y,
+                5 => int(2),
+                _ => pow(x, y),
+            };
+            let e = [1, 2, -1, 3][self.below(4) as usize];
+            let half = self.below(3) == 0;
+            let e = Rational::new(if half { 2 * e - 1 } else { e }, if half { 2 } else { 1 });
+            pow(base, num(e.unwrap_or(Rational::ONE)))
+        }
+
+        /// A term: a coefficient times up to three factors.
+        pub(crate) fn term(&mut self) -> Expr {
+            let mut fs = vec![num(self.rational())];
+            for _ in 0..self.below(4) {
+                fs.push(self.factor());
+            }
+            product(fs)
+        }
+    }
+
+    #[test]
+    fn plain_sums_are_the_sums_of_the_rules() {
+        let mut rng = Lcg(7);
+        let mut plain = 0;
+        for _ in 0..3000 {
+            let mut terms: Vec<Expr> = (0..1 + rng.below(5)).map(|_| rng.term()).collect();
+            // Like terms, to collect and cancel.
+            for i in 0..terms.len() {
+                if rng.below(2) == 0 {
+                    terms.push(product([num(rng.rational()), terms[i]]));
+                }
+            }
+            if rng.below(4) == 0 {
+                terms.push(sum(terms.clone()));
+            }
+            if let Some(s) = plain_sum(&terms) {
+                plain += 1;
+                assert_eq!(s, sum_by_rules(terms.clone()), "{terms:?}");
+            }
+        }
+        assert!(plain > 1000, "{plain}");
+    }
+
+    #[test]
+    fn plain_products_are_the_products_of_the_rules() {
+        let mut rng = Lcg(11);
+        let mut plain = 0;
+        for _ in 0..3000 {
+            let factors: Vec<Expr> = (0..1 + rng.below(4))
+                .map(|_| match rng.below(3) {
+                    0 => rng.term(),
+                    _ => rng.factor(),
+                })
+                .collect();
+            if let Some(p) = plain_product(&factors) {
+                plain += 1;
+                assert_eq!(p, product_by_rules(factors.clone()), "{factors:?}");
+            }
+        }
+        assert!(plain > 1000, "{plain}");
+    }
+
+    #[test]
+    fn monomials_are_rebuilt_as_the_rules_build_them() {
+        let mut rng = Lcg(13);
+        for _ in 0..3000 {
+            let t = rng.term();
+            let (c, powers) = monomial(t);
+            let by_rules = product_by_rules(
+                std::iter::once(num(c))
+                    .chain(powers.iter().map(|&(b, e)| pow(b, num(e))))
+                    .collect(),
+            );
+            assert_eq!(from_monomial(c, &powers), by_rules, "{t}");
+        }
+    }
+}

@@ -25,6 +25,14 @@ pub fn cmp_symbols(a: Symbol, b: Symbol) -> Ordering {
     with_view(|v| cmp_symbols_in(v, a, b))
 }
 
+/// Sorts symbols by [`cmp_symbols`], in one borrow of the arena.
+pub(crate) fn sort_symbols(symbols: &mut [Symbol]) {
+    if symbols.len() < 2 {
+        return;
+    }
+    with_view(|v| symbols.sort_by(|a, b| cmp_symbols_in(v, *a, *b)));
+}
+
 fn cmp_symbols_in(v: &View<'_>, a: Symbol, b: Symbol) -> Ordering {
     if a == b {
         return Ordering::Equal;
@@ -36,12 +44,15 @@ fn cmp_symbols_in(v: &View<'_>, a: Symbol, b: Symbol) -> Ordering {
         .then(ka.1.cmp(&kb.1))
 }
 
+/// The rank of a product among the kinds of node.
+const MUL_RANK: u8 = 3;
+
 fn node_rank(n: &Node) -> u8 {
     match n {
         Node::Num(_) => 0,
         Node::Sym(_) => 1,
         Node::Pow(..) => 2,
-        Node::Mul(_) => 3,
+        Node::Mul(_) => MUL_RANK,
         Node::Add(_) => 4,
         Node::Call(..) => 5,
         Node::Atan2(..) => 6,
@@ -59,6 +70,37 @@ pub fn cmp_exprs(a: Expr, b: Expr) -> Ordering {
     with_view(|v| cmp_in(v, a, b))
 }
 
+/// Sorts `items` by the canonical order of `key`, stably, in one borrow of the arena (rather than
+/// one per comparison, as sorting with [`cmp_exprs`] would).
+pub(crate) fn sort_canonical_by_key<T>(items: &mut [T], key: impl Fn(&T) -> Expr) {
+    if items.len() < 2 {
+        return;
+    }
+    with_view(|v| items.sort_by(|a, b| cmp_in(v, key(a), key(b))));
+}
+
+/// Compares the rests of two terms given by their factors (one factor: that expression; more:
+/// their product) as [`cmp_exprs`] compares the rests themselves, without building them.
+pub(crate) fn cmp_factor_lists(v: &View<'_>, a: &[Expr], b: &[Expr]) -> Ordering {
+    match (a, b) {
+        ([x], [y]) => cmp_in(v, *x, *y),
+        // A single factor is never itself a product.
+        ([x], _) => node_rank(v.node(*x)).cmp(&MUL_RANK),
+        (_, [y]) => MUL_RANK.cmp(&node_rank(v.node(*y))),
+        _ => cmp_lists(v, a, b),
+    }
+}
+
+fn cmp_lists(v: &View<'_>, x: &[Expr], y: &[Expr]) -> Ordering {
+    for (p, q) in x.iter().zip(y.iter()) {
+        let c = cmp_in(v, *p, *q);
+        if c != Ordering::Equal {
+            return c;
+        }
+    }
+    x.len().cmp(&y.len())
+}
+
 fn cmp_in(v: &View<'_>, a: Expr, b: Expr) -> Ordering {
     if a == b {
         return Ordering::Equal;
@@ -74,15 +116,7 @@ fn cmp_in(v: &View<'_>, a: Expr, b: Expr) -> Ordering {
         (Node::Pow(b1, e1), Node::Pow(b2, e2)) => {
             cmp_in(v, *b1, *b2).then_with(|| cmp_in(v, *e1, *e2))
         }
-        (Node::Mul(x), Node::Mul(y)) | (Node::Add(x), Node::Add(y)) => {
-            for (p, q) in x.iter().zip(y.iter()) {
-                let c = cmp_in(v, *p, *q);
-                if c != Ordering::Equal {
-                    return c;
-                }
-            }
-            x.len().cmp(&y.len())
-        }
+        (Node::Mul(x), Node::Mul(y)) | (Node::Add(x), Node::Add(y)) => cmp_lists(v, x, y),
         (Node::Call(f, x), Node::Call(g, y)) => f.cmp(g).then_with(|| cmp_in(v, *x, *y)),
         (Node::Atan2(y1, x1), Node::Atan2(y2, x2)) => {
             cmp_in(v, *y1, *y2).then_with(|| cmp_in(v, *x1, *x2))

@@ -43,6 +43,23 @@ fn div(a: i128, b: i128) -> i128 {
     }
 }
 
+/// `a % b` for a `b` that is not zero, in 64 bits where both fit (as [`div`]).
+fn rem(a: i128, b: i128) -> i128 {
+    match (i64::try_from(a), i64::try_from(b)) {
+        (Ok(x), Ok(y)) if y != -1 => i128::from(x % y),
+        _ => a % b,
+    }
+}
+
+/// `a * b`, `None` on overflow; in 64 bits where both fit, where it cannot overflow (a checked
+/// 128-bit product is a library call).
+fn mul(a: i128, b: i128) -> Option<i128> {
+    match (i64::try_from(a), i64::try_from(b)) {
+        (Ok(x), Ok(y)) => Some(i128::from(x) * i128::from(y)),
+        _ => a.checked_mul(b),
+    }
+}
+
 /// The gcd as a divisor of `i128`s; `None` only for `2^127`, when both are `i128::MIN` or zero.
 fn gcd_i(a: i128, b: i128) -> Option<i128> {
     i128::try_from(gcd(a, b)).ok()
@@ -57,6 +74,39 @@ fn wide_mul(a: u128, b: u128) -> (u128, u128) {
     let low = (p00 & u64::MAX as u128) | (mid << 64);
     let high = p11 + (p01 >> 64) + (p10 >> 64) + (mid >> 64);
     (high, low)
+}
+
+/// A bound showing that adding up some rationals cannot overflow in any order: a partial sum's
+/// denominator divides the lcm `L` of all denominators and its magnitude is at most `N`, the sum
+/// of the numerators' magnitudes, so every intermediate of [`Rational::checked_add`] stays below
+/// `2 N L`. Where the constructors add the same numbers in an order of their own (and would leave
+/// a sum that overflows unfolded), a fast path that checks this bound folds exactly what they fold.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Headroom {
+    lcm: i128,
+    numerators: u128,
+}
+
+impl Default for Headroom {
+    fn default() -> Self {
+        Headroom {
+            lcm: 1,
+            numerators: 0,
+        }
+    }
+}
+
+impl Headroom {
+    /// Counts `r` among the numbers added; `None` once the bound is lost.
+    pub(crate) fn add(&mut self, r: Rational) -> Option<()> {
+        // Most numbers are integers, or share the denominators met before.
+        if r.den != 1 && r.den != self.lcm && rem(self.lcm, r.den) != 0 {
+            self.lcm = div(self.lcm, gcd_i(self.lcm, r.den)?).checked_mul(r.den)?;
+        }
+        self.numerators = self.numerators.checked_add(r.num.unsigned_abs())?;
+        let bits = |x: u128| 128 - x.leading_zeros();
+        (bits(self.numerators) + bits(self.lcm.unsigned_abs()) <= 126).then_some(())
+    }
 }
 
 impl Rational {
@@ -135,22 +185,33 @@ impl Rational {
             return Some(Rational::int(self.num.checked_add(o.num)?));
         }
         let g = gcd_i(self.den, o.den)?;
-        let l = div(self.den, g).checked_mul(o.den)?;
-        let a = self.num.checked_mul(div(l, self.den))?;
-        let b = o.num.checked_mul(div(l, o.den))?;
+        let l = mul(div(self.den, g), o.den)?;
+        let a = mul(self.num, div(l, self.den))?;
+        let b = mul(o.num, div(l, o.den))?;
         Rational::new(a.checked_add(b)?, l)
     }
 
     /// Product, `None` on overflow.
     pub fn checked_mul(self, o: Rational) -> Option<Rational> {
-        if self.den == 1 && o.den == 1 {
-            return Some(Rational::int(self.num.checked_mul(o.num)?));
+        if self.is_one() {
+            return Some(o);
         }
-        let g1 = gcd_i(self.num, o.den)?.max(1);
-        let g2 = gcd_i(o.num, self.den)?.max(1);
-        let n = div(self.num, g1).checked_mul(div(o.num, g2))?;
-        let d = div(self.den, g2).checked_mul(div(o.den, g1))?;
-        Rational::new(n, d)
+        if o.is_one() {
+            return Some(self);
+        }
+        if self.den == 1 && o.den == 1 {
+            return Some(Rational::int(mul(self.num, o.num)?));
+        }
+        if self.num == 0 || o.num == 0 {
+            return Some(Rational::ZERO);
+        }
+        let g1 = gcd_i(self.num, o.den)?;
+        let g2 = gcd_i(o.num, self.den)?;
+        let n = mul(div(self.num, g1), div(o.num, g2))?;
+        let d = mul(div(self.den, g2), div(o.den, g1))?;
+        // Already in lowest terms, with `d > 0`: each operand was, and what the numerator shares
+        // with the other denominator was just cancelled.
+        Some(Rational { num: n, den: d })
     }
 
     /// Negation, `None` on overflow.

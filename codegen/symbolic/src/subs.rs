@@ -1,6 +1,9 @@
 //! Substitution and traversal: replacing subexpressions, rebuilding through the canonical
 //! constructors, and asking which symbols an expression depends on.
 
+use std::cell::RefCell;
+use std::rc::Rc;
+
 use rustc_hash::{FxHashMap, FxHashSet};
 
 use crate::graph::{Expr, Node, Symbol};
@@ -112,24 +115,75 @@ pub fn children(e: Expr) -> Vec<Expr> {
 
 /// The symbols `e` depends on, in canonical symbol order.
 pub fn free_symbols(e: Expr) -> Vec<Symbol> {
-    let mut v: Vec<Symbol> = crate::graph::with_view(|view| {
-        post_order_in(view, &[e])
-            .into_iter()
-            .filter_map(|x| match view.node(x) {
-                Node::Sym(s) => Some(*s),
-                _ => None,
-            })
-            .collect()
-    });
-    v.sort_by(|a, b| crate::order::cmp_symbols(*a, *b));
+    let mut v = symbol_set(e).to_vec();
+    crate::order::sort_symbols(&mut v);
     v
 }
 
 /// Whether `e` depends on `s`.
 pub fn depends_on(e: Expr, s: Symbol) -> bool {
-    post_order(&[e])
-        .into_iter()
-        .any(|x| x.as_symbol() == Some(s))
+    symbol_set(e).binary_search(&s).is_ok()
+}
+
+/// The symbols under `e`, ordered by handle (a set, not an output order). Remembered per node for
+/// the thread, children first, so that the many questions code generation asks about expressions
+/// that share most of their nodes visit each node once.
+fn symbol_set(e: Expr) -> Rc<[Symbol]> {
+    thread_local! {
+        static MEMO: RefCell<FxHashMap<Expr, Rc<[Symbol]>>> = RefCell::new(FxHashMap::default());
+    }
+    if let Some(r) = MEMO.with(|m| m.borrow().get(&e).cloned()) {
+        return r;
+    }
+    let mut memo = MEMO.with(|m| std::mem::take(&mut *m.borrow_mut()));
+    crate::graph::with_view(|view| fill_symbol_sets(view, e, &mut memo));
+    let r = Rc::clone(&memo[&e]);
+    MEMO.with(|m| *m.borrow_mut() = memo);
+    r
+}
+
+/// Computes the symbol set of `root` and of every node below it not yet in `memo`.
+fn fill_symbol_sets(
+    view: &crate::graph::View<'_>,
+    root: Expr,
+    memo: &mut FxHashMap<Expr, Rc<[Symbol]>>,
+) {
+    let mut stack = vec![(root, false)];
+    while let Some((e, expanded)) = stack.pop() {
+        if memo.contains_key(&e) {
+            continue;
+        }
+        let node = view.node(e);
+        if !expanded {
+            stack.push((e, true));
+            for_each_child(node, |c| {
+                if !memo.contains_key(&c) {
+                    stack.push((c, false));
+                }
+            });
+            continue;
+        }
+        let mut set: Vec<Symbol> = match node {
+            Node::Sym(s) => vec![*s],
+            _ => Vec::new(),
+        };
+        for_each_child(node, |c| set.extend_from_slice(&memo[&c]));
+        set.sort_unstable();
+        set.dedup();
+        memo.insert(e, set.into());
+    }
+}
+
+fn for_each_child(n: &Node, mut f: impl FnMut(Expr)) {
+    match n {
+        Node::Num(_) | Node::Sym(_) => {}
+        Node::Add(xs) | Node::Mul(xs) => xs.iter().for_each(|&c| f(c)),
+        &Node::Pow(a, b) | &Node::Atan2(a, b) => {
+            f(a);
+            f(b);
+        }
+        &Node::Call(_, x) => f(x),
+    }
 }
 
 /// The number of distinct nodes reachable from `roots` (the size of the shared DAG).

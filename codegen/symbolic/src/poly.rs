@@ -1,0 +1,341 @@
+//! Multiplying out products of expanded sums on lists of terms instead of through the canonical
+//! constructors: the fast path of [`crate::expand`].
+//!
+//! Expanding `(a + b + ..)(c + d + ..)` through [`product`](crate::product) and
+//! [`sum`](crate::sum) interns every partial product, collects and sorts every partial sum, and
+//! splits each term into its coefficient and the rest again at every step. Here a sum is held as
+//! the canonical sum collects it, each distinct *rest* (a term without its numeric coefficient, `1`
+//! for the constant) with its coefficient; two rests multiply by merging their exponent lists,
+//! remembered per pair for the thread, and only the final sum is built.
+//!
+//! The result is the same handle the constructors give, because this path only takes the cases
+//! where the rules of [`crate::ops`] reduce to adding exponents of bases that no power changes (a
+//! symbol, a function call, a sum) and adding coefficients. Anything else (a numeric radical, a
+//! symbolic exponent, a coefficient that overflows, a power that becomes a sum to multiply out) is
+//! handed back: a pair of terms to the caller's full product, a whole expansion to the caller's
+//! constructors.
+
+use std::cell::RefCell;
+use std::rc::Rc;
+
+use rustc_hash::FxHashMap;
+
+use crate::graph::{Expr, Node, View, with_view};
+use crate::ops::{num, one, scaled, split_coefficient, zero};
+use crate::order::sort_canonical_by_key;
+use crate::rational::{Headroom, Rational};
+
+/// The highest integer power of a sum that [`crate::expand`] multiplies out.
+pub(crate) const MAX_EXPANDED_POWER: i128 = 16;
+
+/// The product of the already expanded `factors`, multiplied out, or `None` where the canonical
+/// constructors must do it (the caller then repeats the whole expansion their way).
+/// `multiply(a, t)` is the caller's expanded product of two terms, for the pairs this path does not
+/// take.
+pub(crate) fn distribute(
+    factors: &[Expr],
+    mut multiply: impl FnMut(Expr, Expr) -> Expr,
+) -> Option<Expr> {
+    let mut acc = Collected::default();
+    acc.add(one(), Rational::ONE)?;
+    for &f in factors {
+        let terms = split_terms(f)?;
+        if let [(_, rt, ct)] = *terms {
+            // One term: every product is distinct, since multiplying by a monomial whose
+            // exponents only add is one-to-one, so the terms are scaled where they stand.
+            acc.scale(rt, ct)?;
+            continue;
+        }
+        let mut next = Collected::with_capacity(acc.terms.len() * terms.len());
+        for &(ra, ca) in acc.nonzero() {
+            for &(t, rt, ct) in terms.iter() {
+                match multiply_rests(ra, rt)? {
+                    Some(r) => next.add(r, ca.checked_mul(ct)?)?,
+                    None => next.add_all(multiply(scaled(ca, ra), t))?,
+                }
+            }
+        }
+        acc = next;
+    }
+    Some(acc.into_sum())
+}
+
+/// The canonical sum of expressions that are each expanded: the same as [`crate::sum`], with the
+/// terms collected on a list, since a sum of many expanded sums spends most of its time splitting
+/// and sorting terms.
+pub fn sum_expanded(parts: &[Expr]) -> Expr {
+    let mut acc = Collected::default();
+    let collected = parts.iter().try_for_each(|&p| acc.add_all(p));
+    match collected {
+        Some(()) => acc.into_sum(),
+        None => crate::sum(parts.iter().copied()),
+    }
+}
+
+/// A term of an expanded sum: the term, its rest and its coefficient.
+type Split = (Expr, Expr, Rational);
+
+/// Each term of an expanded expression with its rest and coefficient; `None` for a term the
+/// canonical sum would not split that way (an unfolded constant, a sum left as a factor).
+/// Remembered for the thread: the same sums are factors of many products.
+fn split_terms(e: Expr) -> Option<Rc<[Split]>> {
+    thread_local! {
+        static MEMO: RefCell<FxHashMap<Expr, Option<Rc<[Split]>>>> =
+            RefCell::new(FxHashMap::default());
+    }
+    if let Some(r) = MEMO.with(|m| m.borrow().get(&e).cloned()) {
+        return r;
+    }
+    let terms = e.peek(|n| match n {
+        Node::Add(ts) => ts.to_vec(),
+        _ => vec![e],
+    });
+    let r: Option<Rc<[Split]>> = terms
+        .into_iter()
+        .map(|t| split(t).map(|(r, c)| (t, r, c)))
+        .collect();
+    MEMO.with(|m| m.borrow_mut().insert(e, r.clone()));
+    r
+}
+
+/// A term as `(rest, coefficient)`, as [`crate::sum`] collects it.
+fn split(t: Expr) -> Option<(Expr, Rational)> {
+    if let Some(r) = t.as_num() {
+        return Some((one(), r));
+    }
+    let (c, rest) = split_coefficient(t);
+    // A number left in the rest is a constant the rules could not fold (they would again not).
+    let plain = rest.peek(|n| match n {
+        Node::Add(_) | Node::Num(_) => false,
+        Node::Mul(fs) => fs[0].as_num().is_none(),
+        _ => true,
+    });
+    plain.then_some((rest, c))
+}
+
+/// Distinct rests with their coefficients, as the canonical sum collects them; searched linearly
+/// while small, where hashing costs more than the scan.
+///
+/// The rules add like terms in an order of their own; the [`Headroom`] of every coefficient added
+/// shows that no order overflows, so that they fold exactly what this folds.
+#[derive(Default)]
+struct Collected {
+    terms: Vec<(Expr, Rational)>,
+    index: Option<FxHashMap<Expr, usize>>,
+    headroom: Headroom,
+}
+
+impl Collected {
+    const LINEAR: usize = 16;
+
+    fn with_capacity(n: usize) -> Collected {
+        Collected {
+            terms: Vec::with_capacity(n),
+            index: None,
+            headroom: Headroom::default(),
+        }
+    }
+
+    /// Adds `c * rest`; `None` if the coefficients could overflow.
+    fn add(&mut self, rest: Expr, c: Rational) -> Option<()> {
+        self.headroom.add(c)?;
+        let found = match &self.index {
+            Some(m) => m.get(&rest).copied(),
+            None => self.terms.iter().position(|t| t.0 == rest),
+        };
+        if let Some(i) = found {
+            let acc = &mut self.terms[i].1;
+            *acc = acc.checked_add(c)?;
+            return Some(());
+        }
+        self.terms.push((rest, c));
+        match &mut self.index {
+            Some(m) => {
+                m.insert(rest, self.terms.len() - 1);
+            }
+            None if self.terms.len() > Self::LINEAR => {
+                self.index = Some(
+                    self.terms
+                        .iter()
+                        .enumerate()
+                        .map(|(i, t)| (t.0, i))
+                        .collect(),
+                );
+            }
+            None => {}
+        }
+        Some(())
+    }
+
+    /// Multiplies every term by `c * rest`; `None` where that is not a plain product of rests.
+    fn scale(&mut self, rest: Expr, c: Rational) -> Option<()> {
+        for t in &mut self.terms {
+            t.0 = multiply_rests(t.0, rest)??;
+            t.1 = t.1.checked_mul(c)?;
+        }
+        if let Some(m) = &mut self.index {
+            m.clear();
+            m.extend(self.terms.iter().enumerate().map(|(i, t)| (t.0, i)));
+        }
+        Some(())
+    }
+
+    /// Adds every term of the expanded `e`.
+    fn add_all(&mut self, e: Expr) -> Option<()> {
+        for &(_, rest, c) in split_terms(e)?.iter() {
+            self.add(rest, c)?;
+        }
+        Some(())
+    }
+
+    /// The terms that did not cancel.
+    fn nonzero(&self) -> impl Iterator<Item = &(Expr, Rational)> {
+        self.terms.iter().filter(|t| !t.1.is_zero())
+    }
+
+    /// The canonical sum: the constant first, then the terms by their rests in canonical order.
+    fn into_sum(self) -> Expr {
+        let one = one();
+        let mut constant = None;
+        let mut rests: Vec<(Expr, Rational)> = Vec::with_capacity(self.terms.len());
+        for &(rest, c) in self.nonzero() {
+            if rest == one {
+                constant = Some(num(c));
+            } else {
+                rests.push((rest, c));
+            }
+        }
+        sort_canonical_by_key(&mut rests, |t| t.0);
+        let mut list: Vec<Expr> = constant.into_iter().collect();
+        list.extend(rests.into_iter().map(|(rest, c)| scaled(c, rest)));
+        match list.len() {
+            0 => zero(),
+            1 => list[0],
+            _ => Expr::intern(Node::Add(list.into())),
+        }
+    }
+}
+
+/// A factor of a rest as `base ^ exponent`, with the factor itself.
+#[derive(Clone, Copy)]
+struct Power {
+    base: Expr,
+    exponent: Rational,
+    /// The factor as it stands, while its exponent is unchanged.
+    original: Option<Expr>,
+}
+
+/// The factors of a rest; `None` when one is not a power of a base that this path handles: a
+/// symbol, a function call or a sum (which no power rewrites, so that `product` just adds their
+/// exponents), to a numeric exponent. A sum to the first power would be multiplied out.
+fn powers(rest: Expr) -> Option<Vec<Power>> {
+    fn power(v: &View<'_>, f: Expr) -> Option<Power> {
+        let (base, exponent) = match v.node(f) {
+            Node::Sym(_) | Node::Call(..) | Node::Atan2(..) => (f, Rational::ONE),
+            &Node::Pow(b, x) => match v.node(x) {
+                Node::Num(r) => (b, *r),
+                _ => return None,
+            },
+            Node::Num(_) | Node::Add(_) | Node::Mul(_) => return None,
+        };
+        let plain_base = match v.node(base) {
+            Node::Sym(_) | Node::Call(..) | Node::Atan2(..) => true,
+            // A power of a sum that `expand` multiplies out makes the caller's product expand
+            // again.
+            Node::Add(_) => !expandable(exponent),
+            _ => false,
+        };
+        plain_base.then_some(Power {
+            base,
+            exponent,
+            original: Some(f),
+        })
+    }
+    if rest.is_one() {
+        return Some(Vec::new());
+    }
+    with_view(|v| match v.node(rest) {
+        Node::Mul(fs) => fs.iter().map(|&f| power(v, f)).collect(),
+        _ => power(v, rest).map(|p| vec![p]),
+    })
+}
+
+/// The product of two rests: `Some(Some(rest))`, `Some(None)` where the caller's product must
+/// decide, `None` on overflow.
+type RestProduct = Option<Option<Expr>>;
+
+/// Whether a sum to the power `e` is multiplied out by [`crate::expand`] (the sum itself is, as
+/// a factor).
+fn expandable(e: Rational) -> bool {
+    e.as_integer()
+        .is_some_and(|k| (1..=MAX_EXPANDED_POWER).contains(&k))
+}
+
+/// The canonical product of two rests: `Some(Some(rest))`, or `Some(None)` when a power of a sum
+/// came out that [`crate::expand`] multiplies out (`sqrt(s) sqrt(s)`), or a factor this path does
+/// not handle is present; `None` if an exponent overflows. Remembered for the thread, in either
+/// order, since the same pairs of terms meet in every product of the sums they belong to.
+fn multiply_rests(a: Expr, b: Expr) -> RestProduct {
+    thread_local! {
+        static MEMO: RefCell<FxHashMap<(Expr, Expr), RestProduct>> =
+            RefCell::new(FxHashMap::default());
+    }
+    if a.is_one() {
+        return Some(Some(b));
+    }
+    if b.is_one() {
+        return Some(Some(a));
+    }
+    // Arena positions only key the memo; they decide nothing in the result.
+    let key = if a.index() <= b.index() {
+        (a, b)
+    } else {
+        (b, a)
+    };
+    if let Some(r) = MEMO.with(|m| m.borrow().get(&key).copied()) {
+        return r;
+    }
+    let r = multiply_rests_new(a, b);
+    MEMO.with(|m| m.borrow_mut().insert(key, r));
+    r
+}
+
+fn multiply_rests_new(a: Expr, b: Expr) -> RestProduct {
+    let (Some(mut merged), Some(other)) = (powers(a), powers(b)) else {
+        return Some(None);
+    };
+    merged.reserve(other.len());
+    for p in other {
+        match merged.iter_mut().find(|q| q.base == p.base) {
+            Some(q) => {
+                q.exponent = q.exponent.checked_add(p.exponent)?;
+                q.original = None;
+            }
+            None => merged.push(p),
+        }
+    }
+    let mut factors = Vec::with_capacity(merged.len());
+    for p in merged {
+        if p.exponent.is_zero() {
+            continue;
+        }
+        if let Some(f) = p.original {
+            factors.push(f);
+            continue;
+        }
+        if expandable(p.exponent) && p.base.peek(|n| matches!(n, Node::Add(_))) {
+            return Some(None);
+        }
+        factors.push(if p.exponent.is_one() {
+            p.base
+        } else {
+            Expr::intern(Node::Pow(p.base, num(p.exponent)))
+        });
+    }
+    sort_canonical_by_key(&mut factors, |&f| f);
+    Some(Some(match factors.len() {
+        0 => one(),
+        1 => factors[0],
+        _ => Expr::intern(Node::Mul(factors.into())),
+    }))
+}
