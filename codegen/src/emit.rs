@@ -939,15 +939,7 @@ fn for_each_emit_child(e: Expr, present: &FxHashSet<Expr>, mut f: impl FnMut(Exp
                 f(rec);
             }
         }
-        None => e.with_node(|n| match n {
-            Node::Num(_) | Node::Sym(_) => {}
-            Node::Add(xs) | Node::Mul(xs) => xs.iter().for_each(|&c| f(c)),
-            &Node::Pow(a, b) | &Node::Atan2(a, b) => {
-                f(a);
-                f(b);
-            }
-            &Node::Call(_, x) => f(x),
-        }),
+        None => e.with_node(|n| symbolic::for_each_child(n, f)),
     }
 }
 

@@ -174,7 +174,9 @@ fn fill_symbol_sets(
     }
 }
 
-fn for_each_child(n: &Node, mut f: impl FnMut(Expr)) {
+/// Calls `f` on each operand of the node `n`, in order, without collecting them ([`children`]
+/// does): for passes over large graphs.
+pub fn for_each_child(n: &Node, mut f: impl FnMut(Expr)) {
     match n {
         Node::Num(_) | Node::Sym(_) => {}
         Node::Add(xs) | Node::Mul(xs) => xs.iter().for_each(|&c| f(c)),
