@@ -97,6 +97,51 @@ fn internal_jacobians_match_central_differences() {
     }
 }
 
+/// The contract stable inversion relies on instead of calling `in_domain` itself: the internal
+/// dynamics check every domain constraint on the `q` that `xi` and `zeta` make, and fail with
+/// `OutOfDomain` exactly where `in_domain` is false.
+#[test]
+fn internal_dynamics_fail_out_of_the_domain_exactly_where_in_domain_does() {
+    for (model, scale) in models() {
+        let info = model.info();
+        let mut rng = Rng::new(5);
+        let (mut inside, mut outside) = (0, 0);
+        for _ in 0..400 {
+            // Up to three times the scale that keeps points inside: about half of the
+            // pendulum's points leave its disc.
+            let q: Vec<f64> = (0..info.n())
+                .map(|_| rng.uniform(-3.0 * scale, 3.0 * scale))
+                .collect();
+            let qd: Vec<f64> = (0..info.n()).map(|_| rng.uniform(-1.0, 1.0)).collect();
+            let (zeta, xi) = split(model.as_ref(), &q, &qd);
+            let v: Vec<f64> = (0..info.k()).map(|_| rng.uniform(-2.0, 2.0)).collect();
+            let mut out = vec![0.0; zeta.len()];
+            let r = model.internal_dynamics(&zeta, &xi, &v, &vec![0.0; info.n()], &mut out);
+            if model.in_domain(&q) {
+                inside += 1;
+                assert!(
+                    !matches!(r, Err(runtime::EvalError::OutOfDomain { .. })),
+                    "{}: q = {q:?} is in the domain: {r:?}",
+                    info.name
+                );
+            } else {
+                outside += 1;
+                match r {
+                    Err(runtime::EvalError::OutOfDomain { constraint }) => assert!(
+                        info.domain.contains(&constraint),
+                        "{}: `{constraint}` is not one of {:?}",
+                        info.name,
+                        info.domain
+                    ),
+                    other => panic!("{}: q = {q:?} is outside: {other:?}", info.name),
+                }
+            }
+        }
+        assert!(inside > 0, "{}", info.name);
+        assert!(info.domain.is_empty() || outside > 0, "{}", info.name);
+    }
+}
+
 /// One classical Runge-Kutta step of the free (unforced, frictionless) motion.
 fn rk4_step(model: &dyn MechanicalModel, q: &mut [f64], qd: &mut [f64], dt: f64) {
     let n = q.len();

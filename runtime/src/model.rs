@@ -159,6 +159,11 @@ pub trait MechanicalModel: Send + Sync {
         out: &mut [f64],
     ) -> Result<(), EvalError>;
     /// The internal dynamics `zeta' = s(zeta, xi, v)` of (7), (24)-(26) (2(n-k) entries).
+    ///
+    /// Contract: every domain constraint is checked on the `q` that `xi` and `zeta` make (the
+    /// positions among them), and a violated one is [`EvalError::OutOfDomain`] naming it, exactly
+    /// where [`in_domain`](Self::in_domain) is false (the generator emits every constraint in
+    /// every function). Stable inversion relies on it: it does not call `in_domain` besides.
     fn internal_dynamics(
         &self,
         zeta: &[f64],
@@ -294,6 +299,9 @@ macro_rules! mechanical_model {
                 write_vector(&u, out, "out")
             }
 
+            // Inlinable into the inversion's loops, where the slices' lengths are constants and
+            // their checks fold away.
+            #[inline]
             fn internal_dynamics(
                 &self,
                 zeta: &[f64],

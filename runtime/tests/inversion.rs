@@ -217,6 +217,40 @@ fn a_too_aggressive_trajectory_is_a_typed_error() {
 }
 
 #[test]
+fn leaving_the_domain_is_a_typed_error_naming_t_and_the_constraint() {
+    // Stable inversion checks the domain only through the model's own evaluations (the contract
+    // of `MechanicalModel::internal_dynamics`): a run that leaves U must still say where, in
+    // which iteration and which constraint, the same with any thread count and with or without
+    // the residual check.
+    let model = pendulum();
+    let fast = Trajectory::ellipse(2.0, 4.0, 10.0, 0.0, 16.0 * PI / 20.0, Ease::Abrupt).unwrap();
+    let run = |threads, check_residual| {
+        let settings = InversionSettings {
+            threads,
+            check_residual,
+            ..InversionSettings::default()
+        };
+        invert(&model, &fast, &settings).unwrap_err()
+    };
+    let err = run(1, true);
+    println!("{err}");
+    match &err {
+        InversionError::OutOfDomain {
+            t,
+            iteration,
+            constraint,
+        } => {
+            assert!(*t > -10.0 && *t < fast.end() + 10.0, "t = {t}");
+            assert!(*iteration >= 1);
+            assert_eq!(*constraint, "sqrt(L^2 - X^2 - Y^2) > 0");
+        }
+        other => panic!("expected OutOfDomain, got {other:?}"),
+    }
+    assert_eq!(run(2, true), err);
+    assert_eq!(run(1, false), err);
+}
+
+#[test]
 fn the_same_code_inverts_the_cart_pole_on_a_line() {
     let mut model = generated::cart_pole::Model::default();
     for p in ["bx", "btheta"] {

@@ -15,8 +15,10 @@
 use nalgebra::DMatrix;
 
 use super::par::for_chunks;
+use super::picard::model_error;
 use super::split::{HyperbolicSplit, exp_phi};
 use super::{InversionError, Layout, MAX_NODES};
+use crate::model::MechanicalModel;
 use crate::trajectory::{Side, Trajectory};
 
 /// One stretch of the grid between consecutive breakpoints (or window ends), evenly divided.
@@ -601,26 +603,101 @@ fn resample_node<const NZ: usize>(
     }
 }
 
+/// Nodes whose `[zeta, s]` records [`Grid::push_evaluated`] stages at a time: a few kilobytes,
+/// which stay in the first-level cache.
+const STAGE: usize = 64;
+
 impl Grid {
-    /// Pushes the `[zeta, s]` records (after [`Records::begin_zs`]): `zeta` from the Hermite
-    /// interpolant of `coarse`'s solution, `s = 0` (evaluated later). Written once, rather than
-    /// zeroed first and overwritten. `W = 2 NZ` when `NZ > 0`.
-    pub fn push_resampled<const NZ: usize, const W: usize>(&mut self, coarse: &Grid) {
+    /// Pushes the `[zeta, s]` records (after [`Records::begin_zs`]), node by node: `zeta` from
+    /// the Hermite interpolant of `coarse`'s solution (a grid with the same segment marks), or 0
+    /// without one, and `s` evaluated there by [`eval_record`] with `eval = (model, vf,
+    /// iteration)`, stopping at the first failure. Written once, rather than zeroed first and
+    /// overwritten, and in one pass over the records, rather than a resampling pass and an
+    /// evaluation pass (each a pass over megabytes). The records are staged [`STAGE`] at a time,
+    /// as the `[t, xi, v]` records they are evaluated from live in the buffer pushed to.
+    /// `W = 2 NZ` when `NZ > 0`.
+    pub fn push_evaluated<const NZ: usize, const W: usize, M: MechanicalModel + ?Sized>(
+        &mut self,
+        coarse: Option<&Grid>,
+        eval: (&M, &[f64], usize),
+    ) -> Result<(), InversionError> {
         let nz = if NZ > 0 { NZ } else { self.f.nz };
+        let len = self.f.len;
         let total = self.len() - 1;
-        let buf = self.nodes.buf();
+        let mut stage = [[0.0f64; W]; STAGE];
         for (si, seg) in self.segments.iter().enumerate() {
-            let mut at = Resampler::<NZ>::new(coarse, seg, si);
-            for _ in 0..seg.n {
-                let mut r = [0.0f64; W];
-                at.next(&mut r[..nz]);
-                buf.extend_from_slice(&r[..2 * nz]);
+            let mut at = coarse.map(|c| Resampler::<NZ>::new(c, seg, si));
+            let end = seg.first + seg.n;
+            let mut first = seg.first;
+            while first < end {
+                let count = (end - first).min(STAGE);
+                let zeta = |z: &mut [f64]| match &mut at {
+                    Some(at) => at.next(z),
+                    None => z.fill(0.0),
+                };
+                let recs = &self.nodes.rec()[len * first..len * (first + count)];
+                stage_records(&mut stage, recs, self.f, zeta, eval)?;
+                push_staged(self.nodes.buf(), &stage[..count], nz);
+                first += count;
             }
         }
-        debug_assert_eq!(buf.len(), self.nodes.zs_base + total * 2 * nz);
-        let buf = self.nodes.buf();
-        buf.extend_from_slice(coarse.zeta(coarse.len() - 1));
-        buf.resize(buf.len() + nz, 0.0);
+        let last = |z: &mut [f64]| match coarse {
+            Some(c) => z.copy_from_slice(c.zeta(c.len() - 1)),
+            None => z.fill(0.0),
+        };
+        let recs = &self.nodes.rec()[len * total..];
+        stage_records(&mut stage, recs, self.f, last, eval)?;
+        push_staged(self.nodes.buf(), &stage[..1], nz);
+        debug_assert!(self.nodes.complete());
+        Ok(())
+    }
+}
+
+/// The `[zeta, s]` records of the nodes whose `[t, xi, v]` records are `recs` into `stage`:
+/// `zeta` from `zeta`, then `s` by [`eval_record`] (`eval = (model, vf, iteration)`).
+#[inline(always)]
+fn stage_records<const W: usize, M: MechanicalModel + ?Sized>(
+    stage: &mut [[f64; W]; STAGE],
+    recs: &[f64],
+    f: Fields,
+    mut zeta: impl FnMut(&mut [f64]),
+    (model, vf, iteration): (&M, &[f64], usize),
+) -> Result<(), InversionError> {
+    let count = recs.len() / f.len;
+    // Two loops, not one: the model's evaluation is a long chain of dependent operations, and
+    // the processor overlaps consecutive ones only when little else sits between them.
+    for r in &mut stage[..count] {
+        zeta(&mut r[..f.nz]);
+    }
+    for (r, y) in stage.iter_mut().zip(recs.chunks_exact(f.len)) {
+        eval_record(model, f, vf, y, &mut r[..2 * f.nz], iteration)?;
+    }
+    Ok(())
+}
+
+/// `s` at the `zeta` of the `[zeta, s]` record `zs`, for the `(xi, v)` of the node record `y`,
+/// into `zs`'s `s`.
+#[inline(always)]
+pub(crate) fn eval_record<M: MechanicalModel + ?Sized>(
+    model: &M,
+    f: Fields,
+    vf: &[f64],
+    y: &[f64],
+    zs: &mut [f64],
+    iteration: usize,
+) -> Result<(), InversionError> {
+    let (z, s) = zs[..2 * f.nz].split_at_mut(f.nz);
+    let (x, v) = y[f.yd..f.len].split_at(f.nx);
+    model
+        .internal_dynamics(z, x, v, vf, s)
+        .map_err(|e| model_error(e, y[0], iteration))
+}
+
+/// Appends the staged records to `buf` (constant lengths when `W = 2 nz`: plain moves).
+#[inline(always)]
+fn push_staged<const W: usize>(buf: &mut Vec<f64>, staged: &[[f64; W]], nz: usize) {
+    for r in staged {
+        buf.extend_from_slice(&r[..2 * nz]);
     }
 }
 

@@ -34,7 +34,8 @@
 //!    iteration from its Hermite interpolant: one fine iteration then usually suffices where five
 //!    would from zero.
 //! 6. Failures are typed and carry the iteration count: leaving the model's domain (from the
-//!    model, or `in_domain` on `q` built from `xi_d` and `zeta_d`), growth beyond
+//!    model's own evaluations, which check every constraint on `q` built from `xi_d` and
+//!    `zeta_d`: the contract of [`MechanicalModel::internal_dynamics`]), growth beyond
 //!    [`InversionSettings::max_state`] or non-finite values, a change that stops decreasing
 //!    (stalls or cycles), or running out of iterations. Nothing returns NaN.
 //!
@@ -45,6 +46,7 @@
 mod grid;
 mod par;
 mod picard;
+mod residual;
 mod split;
 
 use nalgebra::DMatrix;
@@ -52,7 +54,7 @@ use nalgebra::DMatrix;
 use crate::model::{EvalError, MechanicalModel};
 use crate::trajectory::{Side, Trajectory, TrajectoryError};
 
-use grid::{Grid, fill, fill_record, sample_segment};
+use grid::{Grid, fill};
 use picard::{Matrices, Start, Work, model_error};
 pub use split::HyperbolicSplit;
 
@@ -317,12 +319,10 @@ pub(crate) struct Layout {
     /// `out_of[a]`: the trajectory output that is actuated coordinate `a` (input order).
     pub out_of: Vec<usize>,
     /// Where each entry of `(xi, v)` (`3k`, as a node record holds them) is in a trajectory
-    /// sample `(y, y', y'')`: [`fill_record`] gathers with it.
+    /// sample `(y, y', y'')`: [`fill_record`](grid::fill_record) gathers with it.
     pub gather: Vec<usize>,
     /// Whether actuated coordinate `a` is output `a` for every `a` (then `gather` is known).
     pub in_order: bool,
-    /// Whether the actuated coordinates are `0..k` in order and the unactuated ones `k..n`.
-    pub actuated_first: bool,
     pub actuated: Vec<usize>,
     pub unactuated: Vec<usize>,
     pub n: usize,
@@ -382,12 +382,6 @@ fn layout_of<M: MechanicalModel + ?Sized>(
         k: info.k(),
         nz: 2 * info.u(),
         in_order: out_of.iter().enumerate().all(|(a, &o)| a == o),
-        actuated_first: info
-            .actuated
-            .iter()
-            .chain(info.unactuated)
-            .enumerate()
-            .all(|(i, &c)| i == c),
         out_of,
         gather,
         actuated: info.actuated.to_vec(),
@@ -468,7 +462,8 @@ pub fn invert<M: MechanicalModel + ?Sized>(
     let mut work = Work::new(model, &mut grid, &mats, &layout, threads, start, first)?;
     let level = work.converge(settings, settings.tolerance, first, prior)?;
     let iteration = first + level.iterations - 1;
-    work.finish(iteration + 1, Some(&layout))?;
+    let check = settings.check_residual.then_some((trajectory, &layout));
+    let residual = work.finish(iteration + 1, check)?;
 
     let last = grid.len() - 1;
     let sup = |z: &[f64]| z.iter().fold(0.0f64, |m, x| m.max(x.abs()));
@@ -476,7 +471,7 @@ pub fn invert<M: MechanicalModel + ?Sized>(
     let (coarse_iterations, coarse_history) = coarse_level
         .map(|l| (l.0.iterations, l.0.history))
         .unwrap_or_default();
-    let mut inv = Inversion {
+    Ok(Inversion {
         trajectory: trajectory.clone(),
         layout,
         split,
@@ -489,32 +484,12 @@ pub fn invert<M: MechanicalModel + ?Sized>(
             error_estimate: level.error_estimate,
             history: level.history,
             coarse_history,
-            residual: f64::NAN,
-            residual_t: f64::NAN,
+            residual: residual.map_or(f64::NAN, |r| r.0),
+            residual_t: residual.map_or(f64::NAN, |r| r.1),
             nodes: last + 1,
             boundary,
         },
-    };
-    if settings.check_residual {
-        let (r, t) = inv.midpoint_residual(model, iteration + 1, threads)?;
-        inv.report.residual = r;
-        inv.report.residual_t = t;
-    }
-    Ok(inv)
-}
-
-/// The Hermite interpolant through `(y0, d0)` and `(y1, d1)` (`[y0, y1, d0, d1]`) at the middle
-/// of an interval of length `h`: value into `z`, derivative into `zd`. Every slice is cut to
-/// `z.len()` first, so that once inlined with a constant length the loop has no bounds checks
-/// and keeps `h` in a register.
-#[inline(always)]
-fn hermite_midpoint([y0, y1, d0, d1]: [&[f64]; 4], h: f64, z: &mut [f64], zd: &mut [f64]) {
-    let n = z.len();
-    let (y0, y1, d0, d1, zd) = (&y0[..n], &y1[..n], &d0[..n], &d1[..n], &mut zd[..n]);
-    for l in 0..n {
-        z[l] = 0.5 * (y0[l] + y1[l]) + 0.125 * h * (d0[l] - d1[l]);
-        zd[l] = 1.5 * (y1[l] - y0[l]) / h - 0.25 * (d0[l] + d1[l]);
-    }
+    })
 }
 
 /// The result of stable inversion: `z_d(t) = (xi_d, zeta_d)` and `v_ff(t)` at any time.
@@ -684,118 +659,5 @@ impl Inversion {
         model
             .input_for(&q, &qd, &v, &vec![0.0; n], u)
             .map_err(|e| model_error(e, t, self.report.iterations))
-    }
-
-    /// `max |zeta_d' - s(zeta_d, xi_d, v_ff)|_inf` over all interval midpoints, and where.
-    fn midpoint_residual<M: MechanicalModel + ?Sized>(
-        &self,
-        model: &M,
-        iteration: usize,
-        threads: usize,
-    ) -> Result<(f64, f64), InversionError> {
-        let intervals = self.grid.len() - 1;
-        let parts = par::for_ranges(threads, intervals, |range| match self.layout.nz {
-            2 => self.residual_range::<2, 2, M>(model, iteration, &range),
-            4 => self.residual_range::<4, 4, M>(model, iteration, &range),
-            6 => self.residual_range::<6, 6, M>(model, iteration, &range),
-            _ => self.residual_range::<0, MAX_STATE, M>(model, iteration, &range),
-        });
-        let mut worst = (-1.0f64, f64::NAN);
-        for part in parts {
-            let (r, t) = part?;
-            if !(r <= worst.0) {
-                worst = (r, t);
-            }
-        }
-        Ok(worst)
-    }
-
-    /// [`midpoint_residual`](Self::midpoint_residual) over the intervals in `range` (interval
-    /// `i` starts at node `i`); `NZ` is `nz` when nonzero, so that the loops unroll, and `CAP`
-    /// sizes the local arrays. The interpolant and the model's output live in those arrays rather
-    /// than in heap buffers: the compiler cannot tell heap buffers from the grid's records, and
-    /// checking for overlap at every midpoint cost more than the interpolation.
-    fn residual_range<const NZ: usize, const CAP: usize, M: MechanicalModel + ?Sized>(
-        &self,
-        model: &M,
-        iteration: usize,
-        range: &std::ops::Range<usize>,
-    ) -> Result<(f64, f64), InversionError> {
-        let (k, n) = (self.layout.k, self.layout.n);
-        let nz = if NZ > 0 { NZ } else { self.layout.nz };
-        let nx = 2 * k;
-        let m = self.trajectory.dim();
-        let g = &self.grid;
-        let mut buf = Vec::new();
-        let vf = vec![0.0; n];
-        // `(xi, v)` of the midpoint, as a node record holds them (k <= 32).
-        let mut xv = [0.0; 96];
-        let xv = &mut xv[..nx + k];
-        let stride = 3 * m;
-        let mut worst = (-1.0f64, f64::NAN);
-        let mut failure = None;
-        for (si, seg) in g.segments.iter().enumerate() {
-            if seg.first + seg.n <= range.start || seg.first >= range.end {
-                continue;
-            }
-            let h = seg.h;
-            let zs = g.nodes.zs();
-            let w = 2 * nz;
-            sample_segment(&self.trajectory, seg, 0.5, range, &mut buf, |first, ys| {
-                // The `[zeta, s]` records of both ends of every interval of the batch, pair by
-                // pair (one slice each, so that the loop indexes without bounds checks).
-                let count = ys.len() / stride;
-                let recs = &zs[w * first..w * (first + count + 1)];
-                let pairs = recs.windows(2 * w).step_by(w);
-                for (c, (y, pair)) in ys.chunks_exact(stride).zip(pairs).enumerate() {
-                    if failure.is_some() {
-                        return;
-                    }
-                    let j = first + c - seg.first;
-                    fill_record(&self.layout, y, xv);
-                    let (xi, v) = xv.split_at(nx);
-                    // The Hermite interpolant at the midpoint, u = 1/2; the right end's
-                    // derivative is a left limit, which at the segment's end is kept apart.
-                    let d1 = if j + 1 == seg.n {
-                        &g.s_end[si * nz..(si + 1) * nz]
-                    } else {
-                        &pair[w + nz..]
-                    };
-                    let (mut z, mut zd, mut s) = ([0.0; CAP], [0.0; CAP], [0.0; CAP]);
-                    hermite_midpoint(
-                        [&pair[..nz], &pair[w..w + nz], &pair[nz..w], d1],
-                        h,
-                        &mut z[..nz],
-                        &mut zd[..nz],
-                    );
-                    if let Err(e) = model.internal_dynamics(&z[..nz], xi, v, &vf, &mut s[..nz]) {
-                        failure = Some(model_error(e, seg.t0 + (j as f64 + 0.5) * h, iteration));
-                        return;
-                    }
-                    let mut r = 0.0f64;
-                    let mut nan = false;
-                    for (a, b) in zd[..nz].iter().zip(&s[..nz]) {
-                        let d = (a - b).abs();
-                        // Plain comparisons (not `f64::max`, whose NaN handling is slow); a NaN
-                        // is recorded as the worst residual.
-                        nan |= d.is_nan();
-                        if d > r {
-                            r = d;
-                        }
-                    }
-                    if nan {
-                        r = f64::NAN;
-                    }
-                    // `!(r <= worst)` also catches NaN.
-                    if !(r <= worst.0) {
-                        worst = (r, seg.t0 + (j as f64 + 0.5) * h);
-                    }
-                }
-            })?;
-            if let Some(e) = failure.take() {
-                return Err(e);
-            }
-        }
-        Ok(worst)
     }
 }

@@ -1,11 +1,13 @@
 //! The Picard-like iteration (33)-(34) on one grid: model evaluations, the two exact convolution
 //! sweeps, and the convergence control.
 
-use super::grid::{Grid, col_major};
+use super::grid::{Grid, col_major, eval_record};
 use super::par::for_chunks;
+use super::residual;
 use super::split::HyperbolicSplit;
 use super::{InversionError, InversionSettings, Layout, MAX_STATE};
 use crate::model::{EvalError, MechanicalModel};
+use crate::trajectory::Trajectory;
 
 /// The constant matrices of the iteration, column-major.
 pub(crate) struct Matrices {
@@ -294,18 +296,27 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
     ) -> Result<Self, InversionError> {
         let nz = mats.nz;
         let nseg = grid.segments.len();
+        let vf = vec![0.0; layout.n];
         grid.nodes.begin_zs();
-        match start {
-            Start::Resample(coarse) if threads <= 1 => match nz {
-                2 => grid.push_resampled::<2, 4>(coarse),
-                4 => grid.push_resampled::<4, 8>(coarse),
-                6 => grid.push_resampled::<6, 12>(coarse),
-                _ => grid.push_resampled::<0, { 2 * MAX_STATE }>(coarse),
-            },
+        if threads <= 1 {
+            let coarse = match start {
+                Start::Resample(coarse) => Some(coarse),
+                Start::Zero => None,
+            };
+            let eval = (model, &vf[..], iteration);
+            match nz {
+                2 => grid.push_evaluated::<2, 4, M>(coarse, eval),
+                4 => grid.push_evaluated::<4, 8, M>(coarse, eval),
+                6 => grid.push_evaluated::<6, 12, M>(coarse, eval),
+                _ => grid.push_evaluated::<0, { 2 * MAX_STATE }, M>(coarse, eval),
+            }?;
+            evaluate_ends(model, grid, &vf, iteration)?;
+        } else {
             // Zeros: `zeta = 0`, or for the threads' resampling pass to write in place.
-            _ => {
-                let full = grid.nodes.buf().len() + grid.len() * 2 * nz;
-                grid.nodes.buf().resize(full, 0.0);
+            let full = grid.nodes.buf().len() + grid.len() * 2 * nz;
+            grid.nodes.buf().resize(full, 0.0);
+            if let Start::Resample(coarse) = start {
+                grid.resample_from(coarse, threads);
             }
         }
         debug_assert!(grid.nodes.complete());
@@ -315,42 +326,19 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
                     .iter()
                     .all(|a| diagonal(a, mats.ns))
             });
-        let mut work = Work {
+        Ok(Work {
             model,
             grid,
             mats,
             nz,
             ns: mats.ns,
             threads,
-            evaluated: false,
+            // On one thread, the first iteration's evaluation is done.
+            evaluated: threads <= 1,
             decoupled,
-            vf: vec![0.0; layout.n],
+            vf,
             psi_u_end: vec![0.0; nseg * (nz - mats.ns)],
-        };
-        if threads <= 1 {
-            specialized!(work, evaluate_here(iteration))?;
-            work.evaluated = true;
-        } else if let Start::Resample(coarse) = start {
-            work.grid.resample_from(coarse, threads);
-        }
-        Ok(work)
-    }
-
-    /// [`evaluate`](Self::evaluate) on one thread, with the dimensions constants (`NZ` is `nz`
-    /// when nonzero): the first iteration's evaluation, done by [`new`](Self::new).
-    fn evaluate_here<const NZ: usize, const NS: usize, const CAP: usize>(
-        &mut self,
-        iteration: usize,
-    ) -> Result<(), InversionError> {
-        let nz = dim::<NZ>(self.nz);
-        let g = &mut *self.grid;
-        let f = g.f;
-        let (model, vf) = (self.model, &self.vf[..]);
-        let (rec, zs) = g.nodes.split_mut();
-        for (r, y) in zs.chunks_exact_mut(2 * nz).zip(rec.chunks_exact(f.len)) {
-            eval_record(model, f, vf, y, r, iteration)?;
-        }
-        self.evaluate_ends(iteration)
+        })
     }
 
     /// Iterates until the estimated distance from the fixed point is below `tolerance` (or a
@@ -432,14 +420,29 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
         }
     }
 
-    /// `s` at the final iterate (the node derivatives of the Hermite interpolant); with
-    /// `layout`, also checks `in_domain` on `q` built from `xi_d` and `zeta_d` at every node.
+    /// `s` at the final iterate (the node derivatives of the Hermite interpolant); with `check`,
+    /// also the largest midpoint residual and where ([`residual`]). Leaving the model's domain
+    /// is caught by the model's evaluations themselves (the contract of
+    /// [`MechanicalModel::internal_dynamics`]): no pass of its own checks it.
     pub fn finish(
         mut self,
         iteration: usize,
-        domain: Option<&Layout>,
-    ) -> Result<(), InversionError> {
-        self.evaluate(iteration, domain)
+        check: Option<(&Trajectory, &Layout)>,
+    ) -> Result<Option<(f64, f64)>, InversionError> {
+        let Some((trajectory, layout)) = check else {
+            self.evaluate(iteration)?;
+            return Ok(None);
+        };
+        let (model, threads) = (self.model, self.threads);
+        if threads <= 1 {
+            residual::evaluate_and_check(model, self.grid, trajectory, layout, &self.vf, iteration)
+        } else {
+            self.evaluate(iteration)?;
+            residual::check(
+                model, self.grid, trajectory, layout, &self.vf, iteration, threads,
+            )
+        }
+        .map(Some)
     }
 
     /// One Picard iteration (34): `s` at the current iterate, then the two sweeps, which form
@@ -447,7 +450,7 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
     /// where, and whether everything stayed finite.
     fn iterate(&mut self, iteration: usize) -> Result<(f64, (f64, f64), bool), InversionError> {
         if !std::mem::take(&mut self.evaluated) {
-            self.evaluate(iteration, None)?;
+            self.evaluate(iteration)?;
         }
         Ok(match (self.decoupled, self.nz) {
             (true, 2) => self.sweep_decoupled::<1>(),
@@ -460,11 +463,7 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
     /// `s(zeta, xi_d, v_ff)` on every node (right limits) and every segment end (left limits):
     /// one model evaluation per node, in a pass of its own so that reading `s` back never waits
     /// on the model's stores.
-    fn evaluate(
-        &mut self,
-        iteration: usize,
-        domain: Option<&Layout>,
-    ) -> Result<(), InversionError> {
+    fn evaluate(&mut self, iteration: usize) -> Result<(), InversionError> {
         let g = &mut *self.grid;
         let f = g.f;
         let nz = f.nz;
@@ -472,25 +471,9 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
         let (model, vf) = (self.model, &self.vf[..]);
         let (rec, zs) = g.nodes.split_mut();
         let results = for_chunks(self.threads, nn, zs, 2 * nz, |range, zs| {
-            let mut q = vec![0.0; domain.map_or(0, |l| l.n)];
             let recs = &rec[range.start * f.len..range.end * f.len];
             for (r, zs) in recs.chunks_exact(f.len).zip(zs.chunks_exact_mut(2 * nz)) {
-                let (z, s) = zs.split_at_mut(nz);
-                let t = r[0];
-                let (x, v) = r[f.yd..].split_at(f.nx);
-                model
-                    .internal_dynamics(z, x, v, vf, s)
-                    .map_err(|e| model_error(e, t, iteration))?;
-                if let Some(layout) = domain {
-                    fill_q(layout, x, z, &mut q);
-                    if !model.in_domain(&q) {
-                        return Err(InversionError::OutOfDomain {
-                            t,
-                            iteration,
-                            constraint: model.info().domain.first().copied().unwrap_or("in_domain"),
-                        });
-                    }
-                }
+                eval_record(model, f, vf, r, zs, iteration)?;
             }
             Ok(())
         });
@@ -502,29 +485,7 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
 
     /// `s` at every segment end (left limits), after every node's `zeta` is set.
     fn evaluate_ends(&mut self, iteration: usize) -> Result<(), InversionError> {
-        let g = &mut *self.grid;
-        let f = g.f;
-        let nz = f.nz;
-        let st = f.nx + f.k;
-        for (si, (seg, s)) in g
-            .segments
-            .iter()
-            .zip(g.s_end.chunks_exact_mut(nz))
-            .enumerate()
-        {
-            let node = seg.first + seg.n;
-            let (x, v) = g.yd_end[si * st..(si + 1) * st].split_at(f.nx);
-            self.model
-                .internal_dynamics(
-                    &g.nodes.zs()[2 * nz * node..2 * nz * node + nz],
-                    x,
-                    v,
-                    &self.vf,
-                    s,
-                )
-                .map_err(|e| model_error(e, seg.t1, iteration))?;
-        }
-        Ok(())
+        evaluate_ends(self.model, self.grid, &self.vf, iteration)
     }
 
     /// The exact convolutions of (34) for piecewise-linear `psi`: `eta_s` forward from
@@ -749,52 +710,30 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
     }
 }
 
-/// `s` at the `zeta` of the `[zeta, s]` record `zs`, for the `(xi, v)` of the node record `y`,
-/// into `zs`'s `s`.
-#[inline(always)]
-fn eval_record<M: MechanicalModel + ?Sized>(
+/// `s` at every segment end of `grid` (left limits, into `s_end`), at the nodes' `zeta`.
+pub(crate) fn evaluate_ends<M: MechanicalModel + ?Sized>(
     model: &M,
-    f: super::grid::Fields,
+    grid: &mut Grid,
     vf: &[f64],
-    y: &[f64],
-    zs: &mut [f64],
     iteration: usize,
 ) -> Result<(), InversionError> {
-    let (z, s) = zs[..2 * f.nz].split_at_mut(f.nz);
-    let (x, v) = y[f.yd..f.len].split_at(f.nx);
-    model
-        .internal_dynamics(z, x, v, vf, s)
-        .map_err(|e| model_error(e, y[0], iteration))
-}
-
-/// `q` from the positions in `xi` and `zeta`. It runs at every node of the final iterate: when
-/// the actuated coordinates come first (every model so far) and are few, with constant indices.
-#[inline(always)]
-fn fill_q(layout: &Layout, x: &[f64], z: &[f64], q: &mut [f64]) {
-    match (layout.actuated_first, layout.k, layout.nz / 2) {
-        (true, 1, 1) => fill_q_in_order::<1, 1>(x, z, q),
-        (true, 2, 2) => fill_q_in_order::<2, 2>(x, z, q),
-        _ => {
-            for (a, &c) in layout.actuated.iter().enumerate() {
-                q[c] = x[2 * a];
-            }
-            for (b, &c) in layout.unactuated.iter().enumerate() {
-                q[c] = z[2 * b];
-            }
-        }
+    let f = grid.f;
+    let nz = f.nz;
+    let st = f.nx + f.k;
+    let zs = grid.nodes.zs();
+    for (si, (seg, s)) in grid
+        .segments
+        .iter()
+        .zip(grid.s_end.chunks_exact_mut(nz))
+        .enumerate()
+    {
+        let node = seg.first + seg.n;
+        let (x, v) = grid.yd_end[si * st..(si + 1) * st].split_at(f.nx);
+        model
+            .internal_dynamics(&zs[2 * nz * node..2 * nz * node + nz], x, v, vf, s)
+            .map_err(|e| model_error(e, seg.t1, iteration))?;
     }
-}
-
-/// [`fill_q`] for `K` actuated coordinates `0..K` and `U` unactuated ones after them.
-#[inline(always)]
-fn fill_q_in_order<const K: usize, const U: usize>(x: &[f64], z: &[f64], q: &mut [f64]) {
-    let (x, z, q) = (&x[..2 * K], &z[..2 * U], &mut q[..K + U]);
-    for a in 0..K {
-        q[a] = x[2 * a];
-    }
-    for b in 0..U {
-        q[K + b] = z[2 * b];
-    }
+    Ok(())
 }
 
 /// A model failure as an inversion error: leaving the domain is its own variant.

@@ -1,0 +1,269 @@
+//! The last pass of an inversion: `s = zeta_d'` at every node of the final iterate (the node
+//! derivatives of the Hermite interpolant) and the residual of the internal dynamics at every
+//! interval midpoint, `max |zeta_d' - s(zeta_d, xi_d, v_ff)|_inf`, where nothing forces it to
+//! vanish.
+//!
+//! On one thread both are one pass over the records: interval `i` is checked while node `i + 2`
+//! is evaluated, with its ends' records in cache; the two model evaluations are independent, so
+//! that the processor overlaps them. With more threads, the nodes are evaluated first and the
+//! midpoints checked in a second pass (a thread's last interval needs the next thread's first
+//! node). The results are the same bit for bit, and so is which failure is reported: a node's
+//! first, then a segment end's, then the check's.
+
+use super::grid::{Grid, eval_record, fill_record, sample_segment};
+use super::par;
+use super::picard::{evaluate_ends, model_error};
+use super::{InversionError, Layout, MAX_STATE};
+use crate::model::{EvalError, MechanicalModel};
+use crate::trajectory::Trajectory;
+
+/// `s` at every node and segment end of `grid`, and the largest midpoint residual and where it
+/// occurs, on one thread (one pass).
+pub(crate) fn evaluate_and_check<M: MechanicalModel + ?Sized>(
+    model: &M,
+    grid: &mut Grid,
+    trajectory: &Trajectory,
+    layout: &Layout,
+    vf: &[f64],
+    iteration: usize,
+) -> Result<(f64, f64), InversionError> {
+    // The segment ends' left limits first: the last interval of each segment needs them. Their
+    // failure is reported after the nodes', as the two-pass order has it.
+    let ends = evaluate_ends(model, grid, vf, iteration);
+    let (done, check) = match grid.f.nz {
+        2 => fused::<2, 2, M>(model, grid, trajectory, layout, vf, iteration),
+        4 => fused::<4, 4, M>(model, grid, trajectory, layout, vf, iteration),
+        6 => fused::<6, 6, M>(model, grid, trajectory, layout, vf, iteration),
+        _ => fused::<0, MAX_STATE, M>(model, grid, trajectory, layout, vf, iteration),
+    }?;
+    // If the check failed, the nodes after it still come first.
+    let f = grid.f;
+    let (rec, zs) = grid.nodes.split_mut();
+    let nodes = rec.chunks_exact(f.len).zip(zs.chunks_exact_mut(2 * f.nz));
+    for (y, zs) in nodes.skip(done) {
+        eval_record(model, f, vf, y, zs, iteration)?;
+    }
+    ends?;
+    check
+}
+
+/// The fused pass of [`evaluate_and_check`] (`NZ` is `nz` when nonzero, `CAP` sizes the local
+/// arrays), with the segment ends evaluated: a node's failure, or the number of nodes evaluated
+/// (from the first, all unless the check failed) and the check's outcome.
+#[allow(clippy::type_complexity)]
+fn fused<const NZ: usize, const CAP: usize, M: MechanicalModel + ?Sized>(
+    model: &M,
+    grid: &mut Grid,
+    trajectory: &Trajectory,
+    layout: &Layout,
+    vf: &[f64],
+    iteration: usize,
+) -> Result<(usize, Result<(f64, f64), InversionError>), InversionError> {
+    let nz = if NZ > 0 { NZ } else { grid.f.nz };
+    let w = 2 * nz;
+    let f = grid.f;
+    let total = grid.len() - 1;
+    let stride = 3 * trajectory.dim();
+    let (segments, s_end) = (&grid.segments, &grid.s_end);
+    let (rec, zs) = grid.nodes.split_mut();
+    let node = |j: usize| &rec[f.len * j..f.len * (j + 1)];
+    // The nodes run one interval ahead: node `i + 2` is evaluated with interval `i`'s midpoint,
+    // which needs node `i + 1`'s `s`, evaluated the interval before. Evaluating node `i + 1`
+    // with it instead would chain the two model evaluations (the midpoint's interpolant needs
+    // the node's result), and that chain cost more than two passes.
+    let ahead = total.min(1);
+    for j in 0..=ahead {
+        eval_record(
+            model,
+            f,
+            vf,
+            node(j),
+            &mut zs[w * j..w * (j + 1)],
+            iteration,
+        )?;
+    }
+    let mut done = ahead + 1;
+    let mut worst = (-1.0f64, f64::NAN);
+    let (mut node_failure, mut check_failure) = (None, None);
+    let mut buf = Vec::new();
+    // `(xi, v)` of the midpoint, as a node record holds them (k <= 32).
+    let mut xv = [0.0; 96];
+    let xv = &mut xv[..3 * layout.k];
+    for (si, seg) in segments.iter().enumerate() {
+        let h = seg.h;
+        let sampled = sample_segment(trajectory, seg, 0.5, &(0..total), &mut buf, |first, ys| {
+            if node_failure.is_some() || check_failure.is_some() {
+                return;
+            }
+            for (c, y) in ys.chunks_exact(stride).enumerate() {
+                let i = first + c;
+                if i + 2 <= total {
+                    let r = &mut zs[w * (i + 2)..w * (i + 3)];
+                    if let Err(e) = eval_record(model, f, vf, node(i + 2), r, iteration) {
+                        node_failure = Some(e);
+                        return;
+                    }
+                    done += 1;
+                }
+                // The `[zeta, s]` records of both ends of the interval.
+                let (left, right) = zs[w * i..w * (i + 2)].split_at(w);
+                let j = i - seg.first;
+                // The right end's derivative is a left limit, which at the segment's end is
+                // kept apart.
+                let d1 = if j + 1 == seg.n {
+                    &s_end[si * nz..(si + 1) * nz]
+                } else {
+                    &right[nz..w]
+                };
+                let ends = [&left[..nz], &right[..nz], &left[nz..w], d1];
+                let t = || seg.t0 + (j as f64 + 0.5) * h;
+                match midpoint::<NZ, CAP, M>(model, layout, y, xv, ends, h, vf) {
+                    // `!(r <= worst)` also catches NaN.
+                    Ok(r) if !(r <= worst.0) => worst = (r, t()),
+                    Ok(_) => {}
+                    Err(e) => {
+                        check_failure = Some(model_error(e, t(), iteration));
+                        return;
+                    }
+                }
+            }
+        });
+        if let Some(e) = node_failure.take() {
+            return Err(e);
+        }
+        if let Some(e) = check_failure.take().or(sampled.err()) {
+            return Ok((done, Err(e)));
+        }
+    }
+    Ok((done, Ok(worst)))
+}
+
+/// The midpoint residual after every node and segment end is evaluated, on `threads` threads.
+pub(crate) fn check<M: MechanicalModel + ?Sized>(
+    model: &M,
+    grid: &Grid,
+    trajectory: &Trajectory,
+    layout: &Layout,
+    vf: &[f64],
+    iteration: usize,
+    threads: usize,
+) -> Result<(f64, f64), InversionError> {
+    let intervals = grid.len() - 1;
+    let args = (model, grid, trajectory, layout, vf, iteration);
+    let parts = par::for_ranges(threads, intervals, |range| match layout.nz {
+        2 => check_range::<2, 2, M>(args, &range),
+        4 => check_range::<4, 4, M>(args, &range),
+        6 => check_range::<6, 6, M>(args, &range),
+        _ => check_range::<0, MAX_STATE, M>(args, &range),
+    });
+    let mut worst = (-1.0f64, f64::NAN);
+    for part in parts {
+        let (r, t) = part?;
+        if !(r <= worst.0) {
+            worst = (r, t);
+        }
+    }
+    Ok(worst)
+}
+
+/// [`check`] over the intervals in `range` (interval `i` starts at node `i`); `NZ` is `nz` when
+/// nonzero, so that the loops unroll, and `CAP` sizes the local arrays.
+fn check_range<const NZ: usize, const CAP: usize, M: MechanicalModel + ?Sized>(
+    (model, g, trajectory, layout, vf, iteration): (&M, &Grid, &Trajectory, &Layout, &[f64], usize),
+    range: &std::ops::Range<usize>,
+) -> Result<(f64, f64), InversionError> {
+    let nz = if NZ > 0 { NZ } else { layout.nz };
+    let w = 2 * nz;
+    let stride = 3 * trajectory.dim();
+    let zs = g.nodes.zs();
+    let mut buf = Vec::new();
+    let mut xv = [0.0; 96];
+    let xv = &mut xv[..3 * layout.k];
+    let mut worst = (-1.0f64, f64::NAN);
+    let mut failure = None;
+    for (si, seg) in g.segments.iter().enumerate() {
+        if seg.first + seg.n <= range.start || seg.first >= range.end {
+            continue;
+        }
+        let h = seg.h;
+        sample_segment(trajectory, seg, 0.5, range, &mut buf, |first, ys| {
+            // The `[zeta, s]` records of both ends of every interval of the batch, pair by
+            // pair (one slice each, so that the loop indexes without bounds checks).
+            let count = ys.len() / stride;
+            let recs = &zs[w * first..w * (first + count + 1)];
+            let pairs = recs.windows(2 * w).step_by(w);
+            for (c, (y, pair)) in ys.chunks_exact(stride).zip(pairs).enumerate() {
+                let j = first + c - seg.first;
+                let d1 = if j + 1 == seg.n {
+                    &g.s_end[si * nz..(si + 1) * nz]
+                } else {
+                    &pair[w + nz..]
+                };
+                let ends = [&pair[..nz], &pair[w..w + nz], &pair[nz..w], d1];
+                let t = || seg.t0 + (j as f64 + 0.5) * h;
+                match midpoint::<NZ, CAP, M>(model, layout, y, xv, ends, h, vf) {
+                    Ok(r) if !(r <= worst.0) => worst = (r, t()),
+                    Ok(_) => {}
+                    Err(e) => {
+                        failure = Some(model_error(e, t(), iteration));
+                        return;
+                    }
+                }
+            }
+        })?;
+        if let Some(e) = failure.take() {
+            return Err(e);
+        }
+    }
+    Ok(worst)
+}
+
+/// `|zeta_d' - s(zeta_d, xi_d, v_ff)|_inf` at the middle of an interval of length `h` whose ends
+/// are `[zeta_0, zeta_1, s_0, s_1]` (`s_1` the left limit), with `y` the trajectory's sample
+/// `(y, y', y'')` there (gathered into the scratch `xv`); NaN if any entry is. The interpolant
+/// and the model's output live in local arrays rather than in heap buffers: the compiler cannot
+/// tell heap buffers from the grid's records, and checking for overlap at every midpoint cost
+/// more than the interpolation.
+#[inline(always)]
+fn midpoint<const NZ: usize, const CAP: usize, M: MechanicalModel + ?Sized>(
+    model: &M,
+    layout: &Layout,
+    y: &[f64],
+    xv: &mut [f64],
+    ends: [&[f64]; 4],
+    h: f64,
+    vf: &[f64],
+) -> Result<f64, EvalError> {
+    let nz = if NZ > 0 { NZ } else { layout.nz };
+    fill_record(layout, y, xv);
+    let (xi, v) = xv.split_at(2 * layout.k);
+    let (mut z, mut zd, mut s) = ([0.0; CAP], [0.0; CAP], [0.0; CAP]);
+    hermite_midpoint(ends, h, &mut z[..nz], &mut zd[..nz]);
+    model.internal_dynamics(&z[..nz], xi, v, vf, &mut s[..nz])?;
+    let mut r = 0.0f64;
+    let mut nan = false;
+    for (a, b) in zd[..nz].iter().zip(&s[..nz]) {
+        let d = (a - b).abs();
+        // Plain comparisons (not `f64::max`, whose NaN handling is slow); a NaN is recorded as
+        // the worst residual.
+        nan |= d.is_nan();
+        if d > r {
+            r = d;
+        }
+    }
+    Ok(if nan { f64::NAN } else { r })
+}
+
+/// The Hermite interpolant through `(y0, d0)` and `(y1, d1)` (`[y0, y1, d0, d1]`) at the middle
+/// of an interval of length `h`: value into `z`, derivative into `zd`. Every slice is cut to
+/// `z.len()` first, so that once inlined with a constant length the loop has no bounds checks
+/// and keeps `h` in a register.
+#[inline(always)]
+fn hermite_midpoint([y0, y1, d0, d1]: [&[f64]; 4], h: f64, z: &mut [f64], zd: &mut [f64]) {
+    let n = z.len();
+    let (y0, y1, d0, d1, zd) = (&y0[..n], &y1[..n], &d0[..n], &d1[..n], &mut zd[..n]);
+    for l in 0..n {
+        z[l] = 0.5 * (y0[l] + y1[l]) + 0.125 * h * (d0[l] - d1[l]);
+        zd[l] = 1.5 * (y1[l] - y0[l]) / h - 0.25 * (d0[l] + d1[l]);
+    }
+}
