@@ -106,11 +106,13 @@ fn internal_dynamics_fail_out_of_the_domain_exactly_where_in_domain_does() {
         let info = model.info();
         let mut rng = Rng::new(5);
         let (mut inside, mut outside) = (0, 0);
-        for _ in 0..400 {
-            // Up to three times the scale that keeps points inside: about half of the
-            // pendulum's points leave its disc.
+        for i in 0..400 {
+            // Up to three times the scale that keeps points inside (about half of the
+            // pendulum's points leave its disc), and every other point thirty times (the PVTOL's
+            // roll beyond a right angle).
+            let spread = if i % 2 == 0 { 3.0 } else { 30.0 } * scale;
             let q: Vec<f64> = (0..info.n())
-                .map(|_| rng.uniform(-3.0 * scale, 3.0 * scale))
+                .map(|_| rng.uniform(-spread, spread))
                 .collect();
             let qd: Vec<f64> = (0..info.n()).map(|_| rng.uniform(-1.0, 1.0)).collect();
             let (zeta, xi) = split(model.as_ref(), &q, &qd);
