@@ -19,10 +19,8 @@ mod common;
 use common::Rng;
 use generated::double_cart as dc;
 use nalgebra::{Matrix3, Vector3};
-use runtime::control::{Controller, Law, linearize};
-use runtime::inversion::{InversionSettings, invert};
-use runtime::simulate::{SimSettings, Termination, simulate};
-use runtime::trajectory::{Side, Trajectory};
+use runtime::inversion::InversionSettings;
+use runtime::trajectory::Trajectory;
 
 fn by_hand(p: &dc::Params, q: [f64; 3], qd: [f64; 3], f: f64, vf: [f64; 3]) -> [f64; 3] {
     let [_, a, b] = q;
@@ -107,14 +105,6 @@ fn accelerations_match_the_equations_of_motion() {
 
 #[test]
 fn four_coupled_internal_states_are_inverted_and_tracked_exactly() {
-    let frictionless = || {
-        let mut m = generated::by_name("double_cart").unwrap();
-        for p in ["bx", "ba", "bb"] {
-            m.set_parameter(p, 0.0).unwrap();
-        }
-        m
-    };
-    let design = frictionless();
     let trajectory =
         Trajectory::minimum_snap(&[0.0, 3.0], &[vec![0.0], vec![1.0]], &Default::default())
             .unwrap();
@@ -125,54 +115,16 @@ fn four_coupled_internal_states_are_inverted_and_tracked_exactly() {
         post_window: 5.0,
         ..InversionSettings::default()
     };
-    let inversion = invert(design.as_ref(), &trajectory, &settings).unwrap();
-    let report = inversion.report();
-    assert!(report.residual < 1e-6, "{report:?}");
-    let (t0, t1) = inversion.window();
-    let (a, b) = linearize(design.as_ref()).unwrap();
-    let q = nalgebra::DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&[
-        100.0, 20.0, 100.0, 20.0, 100.0, 20.0,
-    ]));
-    let k = runtime::lqr::lqr(&a, &b, &q, &nalgebra::DMatrix::identity(1, 1))
-        .unwrap()
-        .k;
-    let plant = frictionless();
-    let mut controller = Controller::new(design, k, Law::Tracking).unwrap();
-    let sim = SimSettings {
-        t0,
-        t_end: t1,
-        sample_dt: 0.01,
-        integrator: runtime::integrate::Settings::with_tolerances(1e-11, 1e-13),
-    };
-    let no_disturbance = |_: f64, _: &[f64], _: &[f64], out: &mut [f64]| out.fill(0.0);
-    let margin = |q: &[f64]| 1.0 - q[1].abs().max(q[2].abs());
-    let run = simulate(
-        plant.as_ref(),
-        &mut controller,
-        &inversion,
-        &no_disturbance,
-        &margin,
-        &[0.0; 3],
-        &[0.0; 3],
-        &sim,
-    )
-    .unwrap();
-    assert_eq!(run.termination, Termination::Completed);
-    let (mut z, mut v) = (vec![0.0; 6], vec![0.0; 1]);
-    let (mut worst, mut early_lean) = (0.0_f64, 0.0_f64);
-    for (i, &t) in run.t.iter().enumerate() {
-        inversion
-            .desired_into(t, Side::After, &mut z, &mut v)
-            .unwrap();
-        let q = &run.q[3 * i..3 * i + 3];
-        worst = worst.max((q[0] - z[0]).abs());
-        if t < -0.05 {
-            early_lean = early_lean.max(q[1].abs()).max(q[2].abs());
-        }
-    }
-    assert!(worst < 1e-6, "double cart max output error {worst:e} m");
+    let fall = |q: &[f64]| 1.0 - q[1].abs().max(q[2].abs());
+    let run = common::track_exactly("double_cart", &trajectory, &settings, &fall);
     assert!(
-        early_lean > 1e-4,
-        "the rods lean by only {early_lean:e} rad before t = 0"
+        run.worst_output < 1e-6,
+        "max output error {:e} m",
+        run.worst_output
+    );
+    assert!(
+        run.early_unactuated > 1e-4,
+        "the rods lean by only {:e} rad before t = 0",
+        run.early_unactuated
     );
 }

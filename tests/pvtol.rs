@@ -22,10 +22,10 @@ mod common;
 
 use common::Rng;
 use generated::pvtol as pv;
-use runtime::control::{Controller, Law, linearize};
-use runtime::inversion::{InversionSettings, invert};
-use runtime::simulate::{SimSettings, Termination, simulate};
-use runtime::trajectory::{Side, Trajectory};
+use runtime::control::Law;
+use runtime::inversion::InversionSettings;
+use runtime::simulate::Termination;
+use runtime::trajectory::Trajectory;
 
 /// The accelerations of the three equations above.
 fn by_hand(p: &pv::Params, q: [f64; 3], qd: [f64; 3], u: [f64; 2], vf: [f64; 3]) -> [f64; 3] {
@@ -162,10 +162,6 @@ fn the_roll_is_a_saddle_of_rate_sqrt_g_over_eps_at_hover() {
 fn the_same_runtime_tracks_a_smooth_move_exactly() {
     // No drag, no disturbance: (42) on the inversion of a C^4 move tracks it to integration
     // accuracy, and the aircraft rolls before the move starts (the inversion is non-causal).
-    let mut design = generated::by_name("pvtol").unwrap();
-    for p in ["cx", "cy", "ctheta"] {
-        design.set_parameter(p, 0.0).unwrap();
-    }
     let trajectory = Trajectory::minimum_snap(
         &[0.0, 3.0],
         &[vec![0.0, 0.0], vec![2.0, 1.0]],
@@ -180,64 +176,16 @@ fn the_same_runtime_tracks_a_smooth_move_exactly() {
         post_window: 5.0,
         ..InversionSettings::default()
     };
-    let inversion = invert(design.as_ref(), &trajectory, &settings).unwrap();
+    let run = common::track_exactly("pvtol", &trajectory, &settings, &|q| 1.2 - q[2].abs());
     assert!(
-        inversion.report().residual < 1e-6,
-        "{:?}",
-        inversion.report()
+        run.worst_output < 1e-6,
+        "PVTOL max output error {:e} m",
+        run.worst_output
     );
-    let (t0, t1) = inversion.window();
-    let (a, b) = linearize(design.as_ref()).unwrap();
-    let q = nalgebra::DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&[
-        100.0, 20.0, 100.0, 20.0, 100.0, 20.0,
-    ]));
-    let k = runtime::lqr::lqr(&a, &b, &q, &nalgebra::DMatrix::identity(2, 2))
-        .unwrap()
-        .k;
-    let plant = {
-        let mut m = generated::by_name("pvtol").unwrap();
-        for p in ["cx", "cy", "ctheta"] {
-            m.set_parameter(p, 0.0).unwrap();
-        }
-        m
-    };
-    let mut controller = Controller::new(design, k, Law::Tracking).unwrap();
-    let sim = SimSettings {
-        t0,
-        t_end: t1,
-        sample_dt: 0.01,
-        integrator: runtime::integrate::Settings::with_tolerances(1e-11, 1e-13),
-    };
-    let no_disturbance = |_: f64, _: &[f64], _: &[f64], out: &mut [f64]| out.fill(0.0);
-    let margin = |q: &[f64]| 1.2 - q[2].abs();
-    let run = simulate(
-        plant.as_ref(),
-        &mut controller,
-        &inversion,
-        &no_disturbance,
-        &margin,
-        &[0.0; 3],
-        &[0.0; 3],
-        &sim,
-    )
-    .unwrap();
-    assert_eq!(run.termination, Termination::Completed);
-    let (mut z, mut v) = (vec![0.0; 6], vec![0.0; 2]);
-    let (mut worst, mut early_roll) = (0.0_f64, 0.0_f64);
-    for (i, &t) in run.t.iter().enumerate() {
-        inversion
-            .desired_into(t, Side::After, &mut z, &mut v)
-            .unwrap();
-        let q = &run.q[3 * i..3 * i + 3];
-        worst = worst.max((q[0] - z[0]).abs()).max((q[1] - z[2]).abs());
-        if t < -0.05 {
-            early_roll = early_roll.max(q[2].abs());
-        }
-    }
-    assert!(worst < 1e-6, "PVTOL max output error {worst:e} m");
     assert!(
-        early_roll > 1e-4,
-        "the roll before t = 0 is only {early_roll:e} rad"
+        run.early_unactuated > 1e-4,
+        "the roll before t = 0 is only {:e} rad",
+        run.early_unactuated
     );
 }
 

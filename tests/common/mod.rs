@@ -149,3 +149,95 @@ impl Pendulum {
         ]
     }
 }
+
+/// How closely a plant without friction or disturbances follows the stable inversion of a
+/// trajectory under the tracking law (42), from rest at the start of the pre-actuation window.
+pub struct ExactRun {
+    /// The largest `|q_a - y_d|` over the run, over every actuated coordinate.
+    pub worst_output: f64,
+    /// The largest `|q_u|` before `t = -0.05`: how far the internal states move before the
+    /// outputs do.
+    pub early_unactuated: f64,
+}
+
+/// Inverts `trajectory` on the model `name` with its dissipation parameters zeroed, designs the
+/// LQR gain of (40)-(41) with `Q = diag(100, 20, ...)` and `R = I`, and runs the same model as the
+/// plant under (42) at tight tolerances over the whole window; `fall` is the margin that ends the
+/// run (positive while upright).
+pub fn track_exactly(
+    name: &str,
+    trajectory: &runtime::trajectory::Trajectory,
+    settings: &runtime::inversion::InversionSettings,
+    fall: &dyn Fn(&[f64]) -> f64,
+) -> ExactRun {
+    use runtime::control::{Controller, Law, linearize};
+    use runtime::simulate::{SimSettings, Termination, simulate};
+    let frictionless = || {
+        let mut m = generated::by_name(name).expect("a generated model");
+        for p in m.info().dissipation {
+            m.set_parameter(p, 0.0).expect("a parameter");
+        }
+        m
+    };
+    let design = frictionless();
+    let info = design.info();
+    let inversion = runtime::inversion::invert(design.as_ref(), trajectory, settings)
+        .unwrap_or_else(|e| panic!("{name}: {e}"));
+    let report = inversion.report();
+    assert!(report.residual < 1e-6, "{name}: {report:?}");
+    let (t0, t1) = inversion.window();
+    let (a, b) = linearize(design.as_ref()).unwrap_or_else(|e| panic!("{name}: {e}"));
+    let weights: Vec<f64> = (0..a.nrows())
+        .map(|i| if i % 2 == 0 { 100.0 } else { 20.0 })
+        .collect();
+    let q = nalgebra::DMatrix::from_diagonal(&nalgebra::DVector::from_vec(weights));
+    let r = nalgebra::DMatrix::identity(b.ncols(), b.ncols());
+    let k = runtime::lqr::lqr(&a, &b, &q, &r)
+        .unwrap_or_else(|e| panic!("{name}: {e}"))
+        .k;
+    let plant = frictionless();
+    let mut controller =
+        Controller::new(design, k, Law::Tracking).unwrap_or_else(|e| panic!("{name}: {e}"));
+    let sim = SimSettings {
+        t0,
+        t_end: t1,
+        sample_dt: 0.01,
+        integrator: runtime::integrate::Settings::with_tolerances(1e-11, 1e-13),
+    };
+    let no_disturbance = |_: f64, _: &[f64], _: &[f64], out: &mut [f64]| out.fill(0.0);
+    let n = info.n();
+    let run = simulate(
+        plant.as_ref(),
+        &mut controller,
+        &inversion,
+        &no_disturbance,
+        fall,
+        &vec![0.0; n],
+        &vec![0.0; n],
+        &sim,
+    )
+    .unwrap_or_else(|e| panic!("{name}: {e}"));
+    assert_eq!(run.termination, Termination::Completed, "{name}");
+    let mut z = vec![0.0; 2 * n];
+    let mut v = vec![0.0; info.k()];
+    let (mut worst_output, mut early_unactuated) = (0.0_f64, 0.0_f64);
+    for (i, &t) in run.t.iter().enumerate() {
+        inversion
+            .desired_into(t, runtime::trajectory::Side::After, &mut z, &mut v)
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let q = &run.q[n * i..n * (i + 1)];
+        // `z` starts with `xi`: each actuated coordinate followed by its velocity.
+        for (j, &c) in info.actuated.iter().enumerate() {
+            worst_output = worst_output.max((q[c] - z[2 * j]).abs());
+        }
+        if t < -0.05 {
+            for &c in info.unactuated {
+                early_unactuated = early_unactuated.max(q[c].abs());
+            }
+        }
+    }
+    ExactRun {
+        worst_output,
+        early_unactuated,
+    }
+}
