@@ -14,7 +14,7 @@
 
 use nalgebra::DMatrix;
 
-use super::par::for_chunks;
+use super::par::{self, for_chunks};
 use super::picard::model_error;
 use super::split::{HyperbolicSplit, exp_phi};
 use super::{InversionError, Layout, MAX_NODES};
@@ -360,7 +360,8 @@ impl Grid {
             fill(layout, m, &e, xi, v);
         }
         let mut nodes = Records::with_capacity((total + 1) * f.len, (total + 1) * 2 * nz);
-        if threads <= 1 {
+        // A grid too small to split is sampled on this thread, whatever `threads` says.
+        if par::threads_for(threads, total + 1) <= 1 {
             let buf = nodes.buf();
             let mut samples = Vec::new();
             for s in &segments {
@@ -525,31 +526,44 @@ impl Grid {
         }
     }
 
-    /// Sets `zeta` on the nodes of `self` from the Hermite interpolant of `coarse`'s solution,
-    /// a grid with the same segment marks.
-    pub fn resample_from(&mut self, coarse: &Grid, threads: usize) {
-        let total = self.len() - 1;
+    /// [`push_evaluated`](Self::push_evaluated) on `threads` threads, into `[zeta, s]` records
+    /// already there (zeros): block by block ([`for_chunks`]), each node's `zeta` from the
+    /// Hermite interpolant of `coarse`'s solution (or left at 0 without one), then `s` evaluated
+    /// there. One pass over the records, as on one thread, rather than a resampling pass and an
+    /// evaluation pass; the same values bit for bit, and the same failure: the first node's.
+    pub fn resample_and_evaluate<M: MechanicalModel + ?Sized>(
+        &mut self,
+        coarse: Option<&Grid>,
+        eval: (&M, &[f64], usize),
+        threads: usize,
+    ) -> Result<(), InversionError> {
+        let nodes = self.len();
         let (f, segments) = (self.f, &self.segments);
-        for_chunks(
-            threads,
-            total,
-            self.nodes.zs_mut(),
-            2 * f.nz,
-            |range, chunk| match f.nz {
-                2 => resample_range::<2>(coarse, segments, f, &range, chunk),
-                4 => resample_range::<4>(coarse, segments, f, &range, chunk),
-                6 => resample_range::<6>(coarse, segments, f, &range, chunk),
-                _ => resample_range::<0>(coarse, segments, f, &range, chunk),
-            },
-        );
-        let nz = f.nz;
-        let b = total * 2 * nz;
-        self.nodes.zs_mut()[b..b + nz].copy_from_slice(coarse.zeta(coarse.len() - 1));
+        let (rec, zs) = self.nodes.split_mut();
+        let results = for_chunks(threads, nodes, zs, 2 * f.nz, |range, chunk| {
+            if let Some(coarse) = coarse {
+                match f.nz {
+                    2 => resample_range::<2>(coarse, segments, f, &range, chunk),
+                    4 => resample_range::<4>(coarse, segments, f, &range, chunk),
+                    6 => resample_range::<6>(coarse, segments, f, &range, chunk),
+                    _ => resample_range::<0>(coarse, segments, f, &range, chunk),
+                }
+            }
+            // A second loop, as in `stage_records`: the model's evaluations overlap best when
+            // little else sits between them. The block's records are still in cache.
+            let recs = rec[range.start * f.len..range.end * f.len].chunks_exact(f.len);
+            for (y, r) in recs.zip(chunk.chunks_exact_mut(2 * f.nz)) {
+                eval_record(eval.0, f, eval.1, y, r, eval.2)?;
+            }
+            Ok(())
+        });
+        results.into_iter().collect()
     }
 }
 
-/// [`Grid::resample_from`] for the fine nodes in `range`, into their records `chunk`; `NZ` is
-/// `nz` when nonzero (so that the loops unroll).
+/// [`Grid::resample_and_evaluate`]'s `zeta` for the fine nodes in `range`, into their records
+/// `chunk`; the last node (which no segment's `first ..first + n` holds) takes `coarse`'s last
+/// `zeta`. `NZ` is `nz` when nonzero (so that the loops unroll).
 fn resample_range<const NZ: usize>(
     coarse: &Grid,
     segments: &[Segment],
@@ -557,20 +571,27 @@ fn resample_range<const NZ: usize>(
     range: &std::ops::Range<usize>,
     chunk: &mut [f64],
 ) {
+    let w = 2 * f.nz;
     for (si, fs) in segments.iter().enumerate() {
         let (lo, hi) = (range.start.max(fs.first), range.end.min(fs.first + fs.n));
         let inv_h = 1.0 / coarse.segments[si].h;
         for i in lo..hi {
-            let b = (i - range.start) * 2 * f.nz;
+            let b = (i - range.start) * w;
             resample_node::<NZ>(coarse, fs, si, inv_h, i, &mut chunk[b..b + f.nz]);
         }
+    }
+    let last = coarse.len() - 1;
+    let total = segments.last().map_or(0, |s| s.first + s.n);
+    if range.contains(&total) {
+        let b = (total - range.start) * w;
+        chunk[b..b + f.nz].copy_from_slice(coarse.zeta(last));
     }
 }
 
 /// `zeta` at fine node `i` of segment `si` (`fs`, with `i` in `fs.first .. fs.first + fs.n`)
 /// from the Hermite interpolant of `coarse`'s solution, a grid with the same segment marks, into
 /// `out` (`nz` long); `inv_h` is `1 / h` of the coarse segment, `NZ` is `nz` when nonzero. The
-/// one formula of both the resampling pass (threads) and the first pass on one thread, so that
+/// one formula of both the threads' pass and the first pass on one thread, so that
 /// they agree bit for bit.
 #[inline(always)]
 fn resample_node<const NZ: usize>(

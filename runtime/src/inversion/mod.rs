@@ -197,9 +197,15 @@ pub struct InversionSettings {
     /// two iterations instead of four or five). 1 iterates on the fine grid only.
     pub coarsening: usize,
     /// Threads for the per-node passes (model evaluations, sampling, checks); the two sweeps
-    /// are sequential by nature. 0: as many as the machine offers (at most 8). The default is 1:
-    /// on the two shared cores this was tuned on, a second thread did not pay for itself. The
-    /// result does not depend on it, bit for bit.
+    /// are sequential by nature. 0: as many as the machine offers (at most 8). The calling
+    /// thread works in every pass, helped by up to `threads - 1` threads of rayon's global pool
+    /// (so at most as many as that pool has), blocks of 4,096 nodes at a time; grids of fewer
+    /// than 16,384 nodes (such as the coarse grid of a 1 ms inversion of the paper's ellipse)
+    /// run on the calling thread only, where waking a helper would cost as much as the pass.
+    /// The default is 1: on the two shared vCPUs this was tuned on, a second thread gains
+    /// little (the passes run about 1.5 times faster, but a third of the time is sweeps, and
+    /// the fused single-thread passes do less work). The result does not depend on it, bit for
+    /// bit.
     pub threads: usize,
 }
 

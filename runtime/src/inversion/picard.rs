@@ -2,7 +2,7 @@
 //! sweeps, and the convergence control.
 
 use super::grid::{Grid, col_major, eval_record};
-use super::par::for_chunks;
+use super::par::{self, for_chunks};
 use super::residual;
 use super::split::HyperbolicSplit;
 use super::{InversionError, InversionSettings, Layout, MAX_STATE};
@@ -283,8 +283,8 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
     /// The iteration on `grid` (whose `[zeta, s]` records are not there yet), from `start`;
     /// `iteration` numbers the first iteration, whose model evaluations (and so failures) on one
     /// thread happen here: each node's `zeta` is set and `s` evaluated at it in one pass, rather
-    /// than in a resampling pass and an evaluation pass. With more threads both are passes of
-    /// their own, split between the threads, in the first iteration. The results are the same.
+    /// than in a resampling pass and an evaluation pass; with more threads, the same in blocks
+    /// split between the threads ([`Grid::resample_and_evaluate`]). The results are the same.
     pub fn new(
         model: &'a M,
         grid: &'a mut Grid,
@@ -298,27 +298,27 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
         let nseg = grid.segments.len();
         let vf = vec![0.0; layout.n];
         grid.nodes.begin_zs();
+        let coarse = match start {
+            Start::Resample(coarse) => Some(coarse),
+            Start::Zero => None,
+        };
+        let eval = (model, &vf[..], iteration);
+        // A grid too small to split runs the single-thread passes, whatever `threads` says.
+        let threads = par::threads_for(threads, grid.len());
         if threads <= 1 {
-            let coarse = match start {
-                Start::Resample(coarse) => Some(coarse),
-                Start::Zero => None,
-            };
-            let eval = (model, &vf[..], iteration);
             match nz {
                 2 => grid.push_evaluated::<2, 4, M>(coarse, eval),
                 4 => grid.push_evaluated::<4, 8, M>(coarse, eval),
                 6 => grid.push_evaluated::<6, 12, M>(coarse, eval),
                 _ => grid.push_evaluated::<0, { 2 * MAX_STATE }, M>(coarse, eval),
             }?;
-            evaluate_ends(model, grid, &vf, iteration)?;
         } else {
-            // Zeros: `zeta = 0`, or for the threads' resampling pass to write in place.
+            // Zeros, for the threads to write in place (`zeta = 0` without a coarse grid).
             let full = grid.nodes.buf().len() + grid.len() * 2 * nz;
             grid.nodes.buf().resize(full, 0.0);
-            if let Start::Resample(coarse) = start {
-                grid.resample_from(coarse, threads);
-            }
+            grid.resample_and_evaluate(coarse, eval, threads)?;
         }
+        evaluate_ends(model, grid, &vf, iteration)?;
         debug_assert!(grid.nodes.complete());
         let decoupled = mats.decoupled.is_some()
             && grid.coefs.iter().all(|c| {
@@ -333,8 +333,8 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
             nz,
             ns: mats.ns,
             threads,
-            // On one thread, the first iteration's evaluation is done.
-            evaluated: threads <= 1,
+            // The first iteration's evaluation is done.
+            evaluated: true,
             decoupled,
             vf,
             psi_u_end: vec![0.0; nseg * (nz - mats.ns)],
@@ -437,8 +437,7 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
         if threads <= 1 {
             residual::evaluate_and_check(model, self.grid, trajectory, layout, &self.vf, iteration)
         } else {
-            self.evaluate(iteration)?;
-            residual::check(
+            residual::evaluate_and_check_par(
                 model, self.grid, trajectory, layout, &self.vf, iteration, threads,
             )
         }

@@ -5,13 +5,14 @@
 //!
 //! On one thread both are one pass over the records: interval `i` is checked while node `i + 2`
 //! is evaluated, with its ends' records in cache; the two model evaluations are independent, so
-//! that the processor overlaps them. With more threads, the nodes are evaluated first and the
-//! midpoints checked in a second pass (a thread's last interval needs the next thread's first
-//! node). The results are the same bit for bit, and so is which failure is reported: a node's
-//! first, then a segment end's, then the check's.
+//! that the processor overlaps them. With more threads it is one pass too, block by block: a
+//! block's nodes are evaluated, then the intervals between them checked; the interval from a
+//! block's last node to the next block's first is checked after the pass. The results are the
+//! same bit for bit, and so is which failure is reported: a node's first, then a segment end's,
+//! then the check's.
 
-use super::grid::{Grid, eval_record, fill_record, sample_segment};
-use super::par;
+use super::grid::{Grid, Segment, eval_record, fill_record, sample_segment};
+use super::par::for_chunks;
 use super::picard::{evaluate_ends, model_error};
 use super::{InversionError, Layout, MAX_STATE};
 use crate::model::{EvalError, MechanicalModel};
@@ -138,27 +139,53 @@ fn fused<const NZ: usize, const CAP: usize, M: MechanicalModel + ?Sized>(
     Ok((done, Ok(worst)))
 }
 
-/// The midpoint residual after every node and segment end is evaluated, on `threads` threads.
-pub(crate) fn check<M: MechanicalModel + ?Sized>(
+/// [`evaluate_and_check`] on `threads` threads, also in one pass: block by block
+/// ([`for_chunks`]), the block's nodes are evaluated, then the intervals between them checked.
+/// The last interval of a block ends at the next block's first node, whose `s` another thread
+/// writes: the block keeps that interval's trajectory sample, and it is checked once every
+/// node is evaluated. Same values and same failure as on one thread.
+pub(crate) fn evaluate_and_check_par<M: MechanicalModel + ?Sized>(
     model: &M,
-    grid: &Grid,
+    grid: &mut Grid,
     trajectory: &Trajectory,
     layout: &Layout,
     vf: &[f64],
     iteration: usize,
     threads: usize,
 ) -> Result<(f64, f64), InversionError> {
-    let intervals = grid.len() - 1;
-    let args = (model, grid, trajectory, layout, vf, iteration);
-    let parts = par::for_ranges(threads, intervals, |range| match layout.nz {
-        2 => check_range::<2, 2, M>(args, &range),
-        4 => check_range::<4, 4, M>(args, &range),
-        6 => check_range::<6, 6, M>(args, &range),
-        _ => check_range::<0, MAX_STATE, M>(args, &range),
-    });
+    // The segment ends' left limits first (the last interval of each segment needs them);
+    // their failure is reported after the nodes'.
+    let ends = evaluate_ends(model, grid, vf, iteration);
+    let args = (model, trajectory, layout, vf, iteration);
+    let blocks = match grid.f.nz {
+        2 => evaluate_blocks::<2, 2, M>(args, grid, threads),
+        4 => evaluate_blocks::<4, 4, M>(args, grid, threads),
+        6 => evaluate_blocks::<6, 6, M>(args, grid, threads),
+        _ => evaluate_blocks::<0, MAX_STATE, M>(args, grid, threads),
+    };
+    let mut checks = Vec::with_capacity(blocks.len());
+    for block in blocks {
+        checks.push(block?);
+    }
+    ends?;
+    // In interval order: each block's own intervals, then the one it left.
     let mut worst = (-1.0f64, f64::NAN);
-    for part in parts {
-        let (r, t) = part?;
+    let mut xv = [0.0; 96];
+    let g = &*grid;
+    for (own, left) in checks {
+        let (r, t) = own?;
+        if !(r <= worst.0) {
+            worst = (r, t);
+        }
+        let Some((si, i, y)) = left else { continue };
+        let (seg, w) = (&g.segments[si], 2 * g.f.nz);
+        let (left, right) = g.nodes.zs()[w * i..w * (i + 2)].split_at(w);
+        let (r, t) = match g.f.nz {
+            2 => interval::<2, 2, M>(args, seg, si, &g.s_end, i, &y, left, right, &mut xv),
+            4 => interval::<4, 4, M>(args, seg, si, &g.s_end, i, &y, left, right, &mut xv),
+            6 => interval::<6, 6, M>(args, seg, si, &g.s_end, i, &y, left, right, &mut xv),
+            _ => interval::<0, MAX_STATE, M>(args, seg, si, &g.s_end, i, &y, left, right, &mut xv),
+        }?;
         if !(r <= worst.0) {
             worst = (r, t);
         }
@@ -166,56 +193,106 @@ pub(crate) fn check<M: MechanicalModel + ?Sized>(
     Ok(worst)
 }
 
-/// [`check`] over the intervals in `range` (interval `i` starts at node `i`); `NZ` is `nz` when
-/// nonzero, so that the loops unroll, and `CAP` sizes the local arrays.
-fn check_range<const NZ: usize, const CAP: usize, M: MechanicalModel + ?Sized>(
-    (model, g, trajectory, layout, vf, iteration): (&M, &Grid, &Trajectory, &Layout, &[f64], usize),
-    range: &std::ops::Range<usize>,
+/// The model, the trajectory, the layout, `vf` and the iteration number, for the blocks.
+type Args<'a, M> = (&'a M, &'a Trajectory, &'a Layout, &'a [f64], usize);
+
+/// A block's outcome: its first node's failure, or the largest residual over its own intervals
+/// and where (or the first interval's failure) and the interval it leaves to check afterwards
+/// (segment, interval, trajectory sample).
+type Block = Result<
+    (
+        Result<(f64, f64), InversionError>,
+        Option<(usize, usize, Vec<f64>)>,
+    ),
+    InversionError,
+>;
+
+/// The pass of [`evaluate_and_check_par`] (`NZ` is `nz` when nonzero, `CAP` sizes the local
+/// arrays): the blocks' outcomes in order.
+fn evaluate_blocks<const NZ: usize, const CAP: usize, M: MechanicalModel + ?Sized>(
+    args: Args<'_, M>,
+    grid: &mut Grid,
+    threads: usize,
+) -> Vec<Block> {
+    let (model, trajectory, _, vf, iteration) = args;
+    let f = grid.f;
+    let nz = if NZ > 0 { NZ } else { f.nz };
+    let w = 2 * nz;
+    let total = grid.len() - 1;
+    let (segments, s_end) = (&grid.segments, &grid.s_end[..]);
+    let (rec, zs) = grid.nodes.split_mut();
+    for_chunks(threads, total + 1, zs, w, |range, chunk| {
+        let recs = rec[range.start * f.len..range.end * f.len].chunks_exact(f.len);
+        for (y, r) in recs.zip(chunk.chunks_exact_mut(w)) {
+            eval_record(model, f, vf, y, r, iteration)?;
+        }
+        // The intervals starting at the block's nodes (the last node starts none).
+        let intervals = range.start..range.end.min(total);
+        let stride = 3 * trajectory.dim();
+        let mut worst = (-1.0f64, f64::NAN);
+        let (mut failure, mut left) = (None, None);
+        let mut buf = Vec::new();
+        // `(xi, v)` of a midpoint, as a node record holds them (k <= 32).
+        let mut xv = [0.0; 96];
+        for (si, seg) in segments.iter().enumerate() {
+            let sampled =
+                sample_segment(trajectory, seg, 0.5, &intervals, &mut buf, |first, ys| {
+                    for (c, y) in ys.chunks_exact(stride).enumerate() {
+                        let i = first + c;
+                        if failure.is_some() {
+                            return;
+                        }
+                        if i + 1 == range.end {
+                            left = Some((si, i, y.to_vec()));
+                            continue;
+                        }
+                        let b = w * (i - range.start);
+                        let (l, r) = chunk[b..b + 2 * w].split_at(w);
+                        match interval::<NZ, CAP, M>(args, seg, si, s_end, i, y, l, r, &mut xv) {
+                            Ok((r, t)) if !(r <= worst.0) => worst = (r, t),
+                            Ok(_) => {}
+                            Err(e) => failure = Some(e),
+                        }
+                    }
+                });
+            if let Some(e) = failure.take().or(sampled.err()) {
+                return Ok((Err(e), None));
+            }
+        }
+        Ok((Ok(worst), left))
+    })
+}
+
+/// The midpoint residual of interval `i` (of segment `si`, `seg`) and its time, whose ends'
+/// `[zeta, s]` records are `left` and `right` and whose trajectory sample is `y` (`xv`:
+/// scratch of 96 entries, zeroed once by the caller rather than at every midpoint).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn interval<const NZ: usize, const CAP: usize, M: MechanicalModel + ?Sized>(
+    (model, _, layout, vf, iteration): Args<'_, M>,
+    seg: &Segment,
+    si: usize,
+    s_end: &[f64],
+    i: usize,
+    y: &[f64],
+    left: &[f64],
+    right: &[f64],
+    xv: &mut [f64; 96],
 ) -> Result<(f64, f64), InversionError> {
     let nz = if NZ > 0 { NZ } else { layout.nz };
     let w = 2 * nz;
-    let stride = 3 * trajectory.dim();
-    let zs = g.nodes.zs();
-    let mut buf = Vec::new();
-    let mut xv = [0.0; 96];
-    let xv = &mut xv[..3 * layout.k];
-    let mut worst = (-1.0f64, f64::NAN);
-    let mut failure = None;
-    for (si, seg) in g.segments.iter().enumerate() {
-        if seg.first + seg.n <= range.start || seg.first >= range.end {
-            continue;
-        }
-        let h = seg.h;
-        sample_segment(trajectory, seg, 0.5, range, &mut buf, |first, ys| {
-            // The `[zeta, s]` records of both ends of every interval of the batch, pair by
-            // pair (one slice each, so that the loop indexes without bounds checks).
-            let count = ys.len() / stride;
-            let recs = &zs[w * first..w * (first + count + 1)];
-            let pairs = recs.windows(2 * w).step_by(w);
-            for (c, (y, pair)) in ys.chunks_exact(stride).zip(pairs).enumerate() {
-                let j = first + c - seg.first;
-                let d1 = if j + 1 == seg.n {
-                    &g.s_end[si * nz..(si + 1) * nz]
-                } else {
-                    &pair[w + nz..]
-                };
-                let ends = [&pair[..nz], &pair[w..w + nz], &pair[nz..w], d1];
-                let t = || seg.t0 + (j as f64 + 0.5) * h;
-                match midpoint::<NZ, CAP, M>(model, layout, y, xv, ends, h, vf) {
-                    Ok(r) if !(r <= worst.0) => worst = (r, t()),
-                    Ok(_) => {}
-                    Err(e) => {
-                        failure = Some(model_error(e, t(), iteration));
-                        return;
-                    }
-                }
-            }
-        })?;
-        if let Some(e) = failure.take() {
-            return Err(e);
-        }
-    }
-    Ok(worst)
+    let j = i - seg.first;
+    // The right end's derivative is a left limit, which at the segment's end is kept apart.
+    let d1 = if j + 1 == seg.n {
+        &s_end[si * nz..(si + 1) * nz]
+    } else {
+        &right[nz..w]
+    };
+    let ends = [&left[..nz], &right[..nz], &left[nz..w], d1];
+    let t = seg.t0 + (j as f64 + 0.5) * seg.h;
+    midpoint::<NZ, CAP, M>(model, layout, y, &mut xv[..3 * layout.k], ends, seg.h, vf)
+        .map(|r| (r, t))
+        .map_err(|e| model_error(e, t, iteration))
 }
 
 /// `|zeta_d' - s(zeta_d, xi_d, v_ff)|_inf` at the middle of an interval of length `h` whose ends
