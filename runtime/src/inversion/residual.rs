@@ -119,8 +119,7 @@ fn fused<const NZ: usize, const CAP: usize, M: MechanicalModel + ?Sized>(
                 let ends = [&left[..nz], &right[..nz], &left[nz..w], d1];
                 let t = || seg.t0 + (j as f64 + 0.5) * h;
                 match midpoint::<NZ, CAP, M>(model, layout, y, xv, ends, h, vf) {
-                    // `!(r <= worst)` also catches NaN.
-                    Ok(r) if !(r <= worst.0) => worst = (r, t()),
+                    Ok(r) if is_worse(r, worst.0) => worst = (r, t()),
                     Ok(_) => {}
                     Err(e) => {
                         check_failure = Some(model_error(e, t(), iteration));
@@ -174,7 +173,7 @@ pub(crate) fn evaluate_and_check_par<M: MechanicalModel + ?Sized>(
     let g = &*grid;
     for (own, left) in checks {
         let (r, t) = own?;
-        if !(r <= worst.0) {
+        if is_worse(r, worst.0) {
             worst = (r, t);
         }
         let Some((si, i, y)) = left else { continue };
@@ -186,7 +185,7 @@ pub(crate) fn evaluate_and_check_par<M: MechanicalModel + ?Sized>(
             6 => interval::<6, 6, M>(args, seg, si, &g.s_end, i, &y, left, right, &mut xv),
             _ => interval::<0, MAX_STATE, M>(args, seg, si, &g.s_end, i, &y, left, right, &mut xv),
         }?;
-        if !(r <= worst.0) {
+        if is_worse(r, worst.0) {
             worst = (r, t);
         }
     }
@@ -249,7 +248,7 @@ fn evaluate_blocks<const NZ: usize, const CAP: usize, M: MechanicalModel + ?Size
                         let b = w * (i - range.start);
                         let (l, r) = chunk[b..b + 2 * w].split_at(w);
                         match interval::<NZ, CAP, M>(args, seg, si, s_end, i, y, l, r, &mut xv) {
-                            Ok((r, t)) if !(r <= worst.0) => worst = (r, t),
+                            Ok((r, t)) if is_worse(r, worst.0) => worst = (r, t),
                             Ok(_) => {}
                             Err(e) => failure = Some(e),
                         }
@@ -342,5 +341,23 @@ fn hermite_midpoint([y0, y1, d0, d1]: [&[f64]; 4], h: f64, z: &mut [f64], zd: &m
     for l in 0..n {
         z[l] = 0.5 * (y0[l] + y1[l]) + 0.125 * h * (d0[l] - d1[l]);
         zd[l] = 1.5 * (y1[l] - y0[l]) / h - 0.25 * (d0[l] + d1[l]);
+    }
+}
+
+/// Whether the residual `r` replaces `worst` as the worst so far: a NaN is the worst of all and,
+/// once recorded, stays (a plain `!(r <= worst)` would let the next interval replace it).
+fn is_worse(r: f64, worst: f64) -> bool {
+    !worst.is_nan() && !(r <= worst)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::is_worse;
+
+    #[test]
+    fn a_nan_residual_is_the_worst_and_stays() {
+        assert!(is_worse(2.0, 1.0) && !is_worse(0.5, 1.0));
+        assert!(is_worse(f64::NAN, 1.0));
+        assert!(!is_worse(5.0, f64::NAN) && !is_worse(f64::NAN, f64::NAN));
     }
 }
