@@ -89,9 +89,7 @@ fn fused<const NZ: usize, const CAP: usize, M: MechanicalModel + ?Sized>(
     let mut buf = Vec::new();
     // `(xi, v)` of the midpoint, as a node record holds them (k <= 32).
     let mut xv = [0.0; 96];
-    let xv = &mut xv[..3 * layout.k];
     for (si, seg) in segments.iter().enumerate() {
-        let h = seg.h;
         let sampled = sample_segment(trajectory, seg, 0.5, &(0..total), &mut buf, |first, ys| {
             if node_failure.is_some() || check_failure.is_some() {
                 return;
@@ -108,21 +106,12 @@ fn fused<const NZ: usize, const CAP: usize, M: MechanicalModel + ?Sized>(
                 }
                 // The `[zeta, s]` records of both ends of the interval.
                 let (left, right) = zs[w * i..w * (i + 2)].split_at(w);
-                let j = i - seg.first;
-                // The right end's derivative is a left limit, which at the segment's end is
-                // kept apart.
-                let d1 = if j + 1 == seg.n {
-                    &s_end[si * nz..(si + 1) * nz]
-                } else {
-                    &right[nz..w]
-                };
-                let ends = [&left[..nz], &right[..nz], &left[nz..w], d1];
-                let t = || seg.t0 + (j as f64 + 0.5) * h;
-                match midpoint::<NZ, CAP, M>(model, layout, y, xv, ends, h, vf) {
-                    Ok(r) if is_worse(r, worst.0) => worst = (r, t()),
+                let args = (model, trajectory, layout, vf, iteration);
+                match interval::<NZ, CAP, M>(args, seg, si, s_end, i, y, left, right, &mut xv) {
+                    Ok((r, t)) if is_worse(r, worst.0) => worst = (r, t),
                     Ok(_) => {}
                     Err(e) => {
-                        check_failure = Some(model_error(e, t(), iteration));
+                        check_failure = Some(e);
                         return;
                     }
                 }
