@@ -1112,22 +1112,15 @@ pub fn function(spec: &FunctionSpec, error_type: &str) -> (syn::ItemFn, OpStats)
         if worth_binding(t.value) {
             em.names.entry(t.value).or_insert_with(|| name.clone());
         }
-        if t.must_be_positive && !redundant.contains(&t.symbol) {
-            stats.checks += 1;
-            let text = name.to_string();
-            body.push(ast::check(
-                ast::var(name.clone()),
-                "Singular",
-                "pivot",
-                &text,
-            ));
-        }
-        if t.must_be_nonzero {
+        let checked = if t.must_be_nonzero {
             // `abs() > 0` fails for zero and for NaN alike.
+            Some(ast::method(ast::var(name.clone()), "abs", Vec::new()))
+        } else {
+            (t.must_be_positive && !redundant.contains(&t.symbol)).then(|| ast::var(name.clone()))
+        };
+        if let Some(value) = checked {
             stats.checks += 1;
-            let text = name.to_string();
-            let magnitude = ast::method(ast::var(name.clone()), "abs", Vec::new());
-            body.push(ast::check(magnitude, "Singular", "pivot", &text));
+            body.push(ast::check(value, "Singular", "pivot", &name.to_string()));
         }
     }
     for &o in &outputs {

@@ -309,16 +309,16 @@ fn piece_specs(eq: &Equations, piece: Piece) -> Vec<FunctionSpec> {
             let (program, u_for) = eq.input_for(&v_exprs);
             Vec::from([FunctionSpec {
                 name: "input_for",
-                doc: if eq.collocated {
+                doc: format!(
                     " The inputs that make the actuated coordinates accelerate as `v`: the \
-                      partial feedback\n linearization (23), `u = H11^-1 (v - H12)`, computed \
-                      from the actuated rows of (18) as\n `u = D_aa v + D_au q''_u + b_a - Q0_a`."
-                } else {
-                    " The inputs that make the actuated coordinates accelerate as `v`: the \
-                      partial feedback\n linearization (23), `u = H11^-1 (v - H12)`, with H11 \
-                      inverted by its adjugate."
-                }
-                .into(),
+                      partial feedback\n linearization (23), `u = H11^-1 (v - H12)`, {}",
+                    if eq.collocated {
+                        "computed from the actuated rows of (18) as\n \
+                         `u = D_aa v + D_au q''_u + b_a - Q0_a`."
+                    } else {
+                        "with H11 inverted by its adjugate."
+                    }
+                ),
                 args: vec![arg("q", &q), arg("qd", &qd), arg("v", &v), arg("vf", &vf)],
                 program,
                 output: Output::Vector(u_for),
@@ -338,16 +338,15 @@ fn piece_specs(eq: &Equations, piece: Piece) -> Vec<FunctionSpec> {
             Vec::from([
                 FunctionSpec {
                     name: "internal_dynamics",
-                    doc: if eq.collocated {
+                    doc: format!(
                         " The internal dynamics `zeta' = s(zeta, xi, v)` of (7) and (24)-(26): \
-                          the unactuated\n coordinates with `q''_a = v` imposed, \
-                          `q''_u = -D_uu^-1 (D_ua v + b_u - Q_u)`."
-                    } else {
-                        " The internal dynamics `zeta' = s(zeta, xi, v)` of (7) and (24)-(26): \
-                          the unactuated\n coordinates with `q''_a = v` imposed, \
-                          `q''_u = H21 u + H22` with `u = H11^-1 (v - H12)`."
-                    }
-                    .into(),
+                          the unactuated\n coordinates with `q''_a = v` imposed, {}",
+                        if eq.collocated {
+                            "`q''_u = -D_uu^-1 (D_ua v + b_u - Q_u)`."
+                        } else {
+                            "`q''_u = H21 u + H22` with `u = H11^-1 (v - H12)`."
+                        }
+                    ),
                     args: args.clone(),
                     program: program.clone(),
                     output: Output::Vector(s),

@@ -91,26 +91,22 @@ impl Program {
             }
             return value;
         }
-        let symbol = Symbol::free(&format!("{}{}", self.prefix, name));
-        self.index.insert(symbol, self.temps.len());
-        self.temps.push(Temp {
-            symbol,
-            value,
-            must_be_positive,
-            must_be_nonzero: false,
-        });
-        symbol.expr()
+        self.push(name, value, must_be_positive, false)
     }
 
     /// Binds `value` to a temporary named `{prefix}{name}` that the emitted code checks nonzero.
     pub fn bind_nonzero(&mut self, name: &str, value: Expr) -> Expr {
+        self.push(name, value, false, true)
+    }
+
+    fn push(&mut self, name: &str, value: Expr, positive: bool, nonzero: bool) -> Expr {
         let symbol = Symbol::free(&format!("{}{}", self.prefix, name));
         self.index.insert(symbol, self.temps.len());
         self.temps.push(Temp {
             symbol,
             value,
-            must_be_positive: false,
-            must_be_nonzero: true,
+            must_be_positive: positive,
+            must_be_nonzero: nonzero,
         });
         symbol.expr()
     }

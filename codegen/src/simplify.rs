@@ -45,37 +45,35 @@ pub(crate) fn together(e: Expr, whole: bool) -> Option<Expr> {
         Node::Add(ts) => Some(ts.to_vec()),
         _ => None,
     })?;
-    // Per sum-valued base: the smallest and largest negative power among the terms.
-    let mut denominators: FxHashMap<Expr, (i128, i128)> = FxHashMap::default();
+    // Per sum-valued base: the smallest and largest negative power among the terms, and how
+    // many terms carry it.
+    let mut denominators: FxHashMap<Expr, (i128, i128, usize)> = FxHashMap::default();
     for &t in &terms {
         for (b, x) in monomial(t).1 {
             if let (true, Some(k)) = (b.is_sum(), x.as_integer())
                 && k < 0
             {
-                let entry = denominators.entry(b).or_insert((-k, -k));
-                *entry = (entry.0.min(-k), entry.1.max(-k));
+                let entry = denominators.entry(b).or_insert((-k, -k, 0));
+                *entry = (entry.0.min(-k), entry.1.max(-k), entry.2 + 1);
             }
         }
     }
     if whole {
         // A term without the base has it to the power zero (`1 + X^2 / h2` is `(h2 + X^2) / h2`).
-        for (&b, entry) in denominators.iter_mut() {
-            if terms
-                .iter()
-                .any(|&t| !monomial(t).1.iter().any(|&(f, _)| f == b))
-            {
+        for entry in denominators.values_mut() {
+            if entry.2 < terms.len() {
                 entry.0 = 0;
             }
         }
     }
     // Only where a base appears to different powers can numerators cancel; elsewhere multiplying
     // out would only cost time.
-    if !denominators.values().any(|&(lo, hi)| lo != hi) {
+    if !denominators.values().any(|&(lo, hi, _)| lo != hi) {
         return None;
     }
     let mut bases: Vec<(Expr, i128)> = denominators
         .into_iter()
-        .map(|(b, (_, hi))| (b, hi))
+        .map(|(b, (_, hi, _))| (b, hi))
         .collect();
     bases.sort_by(|a, b| symbolic::order::cmp_exprs(a.0, b.0));
     let numerators: Vec<Expr> = terms
