@@ -112,9 +112,10 @@ pub struct OpStats {
     pub function: String,
     /// Arithmetic operations if every expression were written out as a tree.
     pub ops_tree: u64,
-    /// Arithmetic operations in the emitted code (each shared node once), comparisons included.
+    /// Arithmetic operations in the emitted code, each shared node once (the comparisons of the
+    /// checks are not among them).
     pub ops_emitted: u64,
-    /// The comparisons among them: one per domain constraint and checked pivot.
+    /// The comparisons the emitted code makes besides: one per domain constraint and checked pivot.
     pub checks: u64,
     /// Distinct nodes in the function's DAG.
     pub nodes: usize,
@@ -1257,9 +1258,11 @@ fn live_temps<'a>(program: &'a Program, outputs: &[Expr]) -> Vec<&'a crate::prog
         .collect()
 }
 
-/// The floating-point operations in emitted code: binary and unary arithmetic, comparisons, and
-/// method calls (`powi(n)` as its multiplications); a division of two literals is folded by the
-/// compiler and not counted, nor is `!` (a branch on a comparison already counted).
+/// The floating-point arithmetic in emitted code: binary and unary operations and method calls
+/// (`powi(n)` as its multiplications). A division of two literals is folded by the compiler and
+/// not counted; nor are the comparisons of checks (counted in [`OpStats::checks`]), so that the
+/// count is that of the equations, comparable with `ops_tree` and with generators that check
+/// nothing.
 fn stmt_ops(s: &syn::Stmt) -> u64 {
     match s {
         syn::Stmt::Local(l) => l.init.as_ref().map_or(0, |i| expr_ops(&i.expr)),
@@ -1275,7 +1278,8 @@ fn expr_ops(e: &syn::Expr) -> u64 {
         E::Binary(b) => {
             let literals = matches!(&*b.left, E::Lit(_)) && matches!(&*b.right, E::Lit(_));
             let folded = literals && matches!(b.op, syn::BinOp::Div(_));
-            u64::from(!folded) + expr_ops(&b.left) + expr_ops(&b.right)
+            let comparison = matches!(b.op, syn::BinOp::Gt(_));
+            u64::from(!folded && !comparison) + expr_ops(&b.left) + expr_ops(&b.right)
         }
         E::Unary(u) => u64::from(matches!(u.op, syn::UnOp::Neg(_))) + expr_ops(&u.expr),
         E::MethodCall(m) => {

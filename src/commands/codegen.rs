@@ -34,8 +34,9 @@ pub fn run(args: &Args) -> Result<(), CliError> {
         ));
     }
     lines.push(
-        "\nops(CSE): arithmetic operations and comparisons in the emitted code; checks: how many of\n\
-         them are the comparisons of domain and pivot checks."
+        "\nops(tree): arithmetic operations with every expression written out; ops(CSE): in the\n\
+         emitted code, each shared value once; checks: the comparisons of domain and pivot checks,\n\
+         made besides."
             .to_string(),
     );
     print_lines(&lines)
