@@ -1,15 +1,12 @@
-//! Rust emission: expressions and straight-line programs to tokens with `quote`, every
+//! Rust emission: expressions and straight-line programs to `syn` trees, every
 //! subexpression used more than once bound once with `let` (the hash-consed graph makes common
 //! subexpressions plain to see: a node with two parents is one).
 
 use std::cell::{Cell, RefCell};
 
-use proc_macro2::{Ident, Literal, Span, TokenStream};
-use quote::quote;
+use proc_macro2::{Ident, Literal, Span};
 use rustc_hash::{FxHashMap, FxHashSet};
-use symbolic::{
-    Expr, Func, Node, Rational, Symbol, SymbolKind, children, free_symbols, num, post_order,
-};
+use symbolic::{Expr, Func, Node, Rational, Symbol, SymbolKind, num, post_order};
 
 use crate::names::rust_name;
 use crate::program::Program;
@@ -143,6 +140,42 @@ fn node_ops(e: Expr) -> u64 {
     })
 }
 
+/// A value per node, in a vector indexed by arena position (`T::default()` for a node never set):
+/// the arena is dense and small next to the walks emission makes over a function's nodes, several
+/// per node, so each question costs an index where a hash map would hash and probe. Positions
+/// only identify nodes here; nothing is ordered by them.
+struct NodeMap<T> {
+    values: Vec<T>,
+}
+
+impl<T: Copy + Default> NodeMap<T> {
+    fn new() -> NodeMap<T> {
+        NodeMap { values: Vec::new() }
+    }
+
+    fn get(&self, e: Expr) -> T {
+        self.values.get(e.index()).copied().unwrap_or_default()
+    }
+
+    fn get_mut(&mut self, e: Expr) -> &mut T {
+        let i = e.index();
+        if i >= self.values.len() {
+            self.values.resize(i + 1, T::default());
+        }
+        &mut self.values[i]
+    }
+}
+
+/// A set of nodes.
+type NodeSet = NodeMap<bool>;
+
+impl NodeSet {
+    /// Adds `e`; whether it was new.
+    fn insert(&mut self, e: Expr) -> bool {
+        !std::mem::replace(self.get_mut(e), true)
+    }
+}
+
 struct Emitter {
     /// Names of the shared subexpressions bound so far.
     names: FxHashMap<Expr, Ident>,
@@ -151,7 +184,7 @@ struct Emitter {
     /// Every identifier in use, so that generated names never shadow the model's.
     taken: RefCell<FxHashSet<String>>,
     /// Every node of the function, to know which powers are computed anyway.
-    present: FxHashSet<Expr>,
+    present: NodeSet,
     /// Products of two factors that several products share, in the order they were chosen:
     /// `(key, a, b)`, `key` standing for `a * b` in later pairs.
     pairs: Vec<(Expr, Expr, Expr)>,
@@ -164,9 +197,10 @@ struct Emitter {
 }
 
 impl Emitter {
-    /// Names the symbols: the model's own (parameters, coordinates, inputs, disturbances) keep
-    /// their names; generated ones (temporaries, commanded accelerations) give way with a `_`.
-    fn new(symbols: &[Symbol], present: FxHashSet<Expr>) -> Emitter {
+    /// Names the symbols (repeats allowed): the model's own (parameters, coordinates, inputs,
+    /// disturbances) keep their names; generated ones (temporaries, commanded accelerations) give
+    /// way with a `_`, in canonical order, the only order a name depends on.
+    fn new(symbols: &[Symbol], present: NodeSet) -> Emitter {
         let mut em = Emitter {
             names: FxHashMap::default(),
             symbols: FxHashMap::default(),
@@ -177,13 +211,17 @@ impl Emitter {
             pending: RefCell::default(),
             next: Cell::new(1),
         };
-        let (generated, model): (Vec<Symbol>, Vec<Symbol>) =
+        let (mut generated, model): (Vec<Symbol>, Vec<Symbol>) =
             symbols.iter().partition(|s| s.kind() == SymbolKind::Free);
         for s in model {
-            let name = rust_name(s);
-            em.taken.borrow_mut().insert(name.clone());
-            em.symbols.insert(s, ident(&name));
+            if let std::collections::hash_map::Entry::Vacant(slot) = em.symbols.entry(s) {
+                let name = rust_name(s);
+                slot.insert(ident(&name));
+                em.taken.borrow_mut().insert(name);
+            }
         }
+        generated.sort_unstable_by(|a, b| symbolic::order::cmp_symbols(*a, *b));
+        generated.dedup();
         for s in generated {
             let id = em.fresh(&rust_name(s));
             em.symbols.insert(s, id);
@@ -214,6 +252,15 @@ impl Emitter {
         std::mem::take(&mut *self.pending.borrow_mut())
     }
 
+    /// The name bound to `e`, if any.
+    fn name(&self, e: Expr) -> Option<&Ident> {
+        self.names.get(&e)
+    }
+
+    fn is_named(&self, e: Expr) -> bool {
+        self.name(e).is_some()
+    }
+
     fn symbol(&self, s: Symbol) -> Ident {
         self.symbols
             .get(&s)
@@ -226,29 +273,60 @@ fn ident(s: &str) -> Ident {
     Ident::new(s, Span::call_site())
 }
 
-/// One `#[doc]` attribute per line, so that the formatter prints `///` comments.
-pub fn doc_attrs(text: &str) -> TokenStream {
-    let lines = text.lines().map(|l| {
-        if l.starts_with(' ') || l.is_empty() {
-            l.to_string()
-        } else {
-            format!(" {l}")
-        }
-    });
-    quote!(#(#[doc = #lines])*)
-}
-
-/// Builders of Rust syntax trees: the emitter makes `syn` nodes directly, so that the formatter
-/// gets its tree without a round trip through tokens and a parse (most of emission's time otherwise).
-mod ast {
-    use proc_macro2::{Ident, Literal};
+/// Builders of Rust syntax trees: the emitter and the module's scaffolding make `syn` nodes
+/// directly, so that the formatter gets its tree without a round trip through tokens and a parse
+/// (most of emission's time otherwise).
+pub(crate) mod ast {
+    use proc_macro2::{Ident, Literal, TokenStream};
     use syn::{BinOp, Expr, UnOp};
 
-    pub fn lit(l: Literal) -> Expr {
+    /// The span of a pair of delimiters: a delimiter token's `Default` builds a group to take it
+    /// from (hundreds of instructions, several times per line of code), so each thread makes one
+    /// and copies it.
+    fn delimiters() -> proc_macro2::extra::DelimSpan {
+        thread_local! {
+            static SPAN: proc_macro2::extra::DelimSpan = syn::token::Paren::default().span;
+        }
+        SPAN.with(|span| *span)
+    }
+
+    fn parens() -> syn::token::Paren {
+        syn::token::Paren { span: delimiters() }
+    }
+
+    fn brackets() -> syn::token::Bracket {
+        syn::token::Bracket { span: delimiters() }
+    }
+
+    pub fn braces() -> syn::token::Brace {
+        syn::token::Brace { span: delimiters() }
+    }
+
+    fn lit(lit: syn::Lit) -> Expr {
         Expr::Lit(syn::ExprLit {
             attrs: Vec::new(),
-            lit: syn::Lit::new(l),
+            lit,
         })
+    }
+
+    /// A number as `Lit::Verbatim`, which the formatter prints exactly as it prints `Lit::Float`:
+    /// `Lit::new` would lex the text it was just given again, to classify it.
+    pub fn number(l: Literal) -> Expr {
+        lit(syn::Lit::Verbatim(l))
+    }
+
+    /// An integer as `Lit::Int`: the formatter keeps an array of them on one line, and
+    /// [`super::expr_ops`] reads `powi`'s exponent.
+    pub fn int(l: Literal) -> Expr {
+        lit(syn::Lit::new(l))
+    }
+
+    /// A string literal, made without lexing it again.
+    pub fn string(s: &str) -> Expr {
+        lit(syn::Lit::Str(syn::LitStr::new(
+            s,
+            proc_macro2::Span::call_site(),
+        )))
     }
 
     pub fn var(id: Ident) -> Expr {
@@ -294,7 +372,7 @@ mod ast {
     pub fn paren(x: Expr) -> Expr {
         Expr::Paren(syn::ExprParen {
             attrs: Vec::new(),
-            paren_token: Default::default(),
+            paren_token: parens(),
             expr: Box::new(x),
         })
     }
@@ -306,7 +384,7 @@ mod ast {
             dot_token: Default::default(),
             method: super::ident(name),
             turbofish: None,
-            paren_token: Default::default(),
+            paren_token: parens(),
             args: args.into_iter().collect(),
         })
     }
@@ -314,7 +392,7 @@ mod ast {
     pub fn array(elems: Vec<Expr>) -> Expr {
         Expr::Array(syn::ExprArray {
             attrs: Vec::new(),
-            bracket_token: Default::default(),
+            bracket_token: brackets(),
             elems: elems.into_iter().collect(),
         })
     }
@@ -326,7 +404,7 @@ mod ast {
         }
         Expr::Tuple(syn::ExprTuple {
             attrs: Vec::new(),
-            paren_token: Default::default(),
+            paren_token: parens(),
             elems: p,
         })
     }
@@ -335,12 +413,13 @@ mod ast {
         Expr::Call(syn::ExprCall {
             attrs: Vec::new(),
             func: Box::new(func),
-            paren_token: Default::default(),
+            paren_token: parens(),
             args: args.into_iter().collect(),
         })
     }
 
-    fn path(segments: &[&str]) -> syn::Path {
+    /// The path `a::b::..`.
+    pub fn path(segments: &[&str]) -> syn::Path {
         syn::Path {
             leading_colon: None,
             segments: segments
@@ -352,45 +431,23 @@ mod ast {
 
     /// `if !(value > 0.0) { return Err(EvalError::{variant} { {field}: "{text}" }); }`
     pub fn check(value: Expr, variant: &str, field: &str, text: &str) -> syn::Stmt {
-        let positive = paren(binary(
-            value,
-            '>',
-            lit(proc_macro2::Literal::f64_unsuffixed(0.0)),
-        ));
+        let positive = paren(binary(value, '>', number(Literal::f64_unsuffixed(0.0))));
         let cond = Expr::Unary(syn::ExprUnary {
             attrs: Vec::new(),
             op: UnOp::Not(Default::default()),
             expr: Box::new(positive),
         });
-        let error = Expr::Struct(syn::ExprStruct {
-            attrs: Vec::new(),
-            qself: None,
-            path: path(&["EvalError", variant]),
-            brace_token: Default::default(),
-            fields: std::iter::once(syn::FieldValue {
-                attrs: Vec::new(),
-                member: syn::Member::Named(super::ident(field)),
-                colon_token: Some(Default::default()),
-                expr: lit(proc_macro2::Literal::string(text)),
-            })
-            .collect(),
-            dot2_token: None,
-            rest: None,
-        });
-        let ret = Expr::Return(syn::ExprReturn {
-            attrs: Vec::new(),
-            return_token: Default::default(),
-            expr: Some(Box::new(call(var(super::ident("Err")), vec![error]))),
-        });
+        let error = struct_expr(
+            &["EvalError", variant],
+            vec![(super::ident(field), string(text))],
+        );
+        let ret = return_expr(call(var(super::ident("Err")), vec![error]));
         syn::Stmt::Expr(
             Expr::If(syn::ExprIf {
                 attrs: Vec::new(),
                 if_token: Default::default(),
                 cond: Box::new(cond),
-                then_branch: syn::Block {
-                    brace_token: Default::default(),
-                    stmts: vec![syn::Stmt::Expr(ret, Some(Default::default()))],
-                },
+                then_branch: block(vec![syn::Stmt::Expr(ret, Some(Default::default()))]),
                 else_branch: None,
             }),
             None,
@@ -446,7 +503,7 @@ mod ast {
             attrs: Vec::new(),
             qself: None,
             path: path(&[ty]),
-            brace_token: Default::default(),
+            brace_token: braces(),
             fields: punctuated,
             rest: Some(syn::PatRest {
                 attrs: Vec::new(),
@@ -460,7 +517,7 @@ mod ast {
     pub fn unpack_array(names: Vec<Option<Ident>>, from: Ident) -> syn::Stmt {
         let pat = syn::Pat::Slice(syn::PatSlice {
             attrs: Vec::new(),
-            bracket_token: Default::default(),
+            bracket_token: brackets(),
             elems: names
                 .into_iter()
                 .map(|n| match n {
@@ -498,10 +555,10 @@ mod ast {
     pub fn array_type(elem: syn::Type, n: usize) -> syn::Type {
         syn::Type::Array(syn::TypeArray {
             attrs: Vec::new(),
-            bracket_token: Default::default(),
+            bracket_token: brackets(),
             elem: Box::new(elem),
             semi_token: Default::default(),
-            len: lit(Literal::usize_unsuffixed(n)),
+            len: number(Literal::usize_unsuffixed(n)),
         })
     }
 
@@ -509,7 +566,7 @@ mod ast {
     pub fn tuple_type(elems: Vec<syn::Type>) -> syn::Type {
         syn::Type::Tuple(syn::TypeTuple {
             attrs: Vec::new(),
-            paren_token: Default::default(),
+            paren_token: parens(),
             elems: elems.into_iter().collect(),
         })
     }
@@ -537,11 +594,11 @@ mod ast {
                 syn::Attribute {
                     pound_token: Default::default(),
                     style: syn::AttrStyle::Outer,
-                    bracket_token: Default::default(),
+                    bracket_token: brackets(),
                     meta: syn::Meta::NameValue(syn::MetaNameValue {
                         path: Ident::new("doc", proc_macro2::Span::call_site()).into(),
                         eq_token: Default::default(),
-                        value: lit(Literal::string(&line)),
+                        value: string(&line),
                     }),
                 }
             })
@@ -556,6 +613,34 @@ mod ast {
         output: syn::Type,
         stmts: Vec<syn::Stmt>,
     ) -> syn::ItemFn {
+        syn::ItemFn {
+            attrs,
+            vis: public(),
+            modifiers: Default::default(),
+            sig: signature(name, None, inputs, Some(output)),
+            block: Box::new(block(stmts)),
+        }
+    }
+
+    /// `fn name(receiver, inputs..) -> output` (`-> ()` left out).
+    fn signature(
+        name: Ident,
+        receiver: Option<Receiver>,
+        inputs: Vec<(Ident, syn::Type)>,
+        output: Option<syn::Type>,
+    ) -> syn::Signature {
+        let receiver = receiver.map(|r| {
+            syn::FnArg::Receiver(syn::Receiver {
+                attrs: Vec::new(),
+                mutability: None,
+                self_token: Default::default(),
+                kind: syn::ReceiverKind::Reference(
+                    Default::default(),
+                    None,
+                    (r == Receiver::Mut).then(Default::default),
+                ),
+            })
+        });
         let inputs = inputs.into_iter().map(|(name, ty)| {
             syn::FnArg::Typed(syn::PatType {
                 attrs: Vec::new(),
@@ -564,28 +649,319 @@ mod ast {
                 ty: Box::new(ty),
             })
         });
-        syn::ItemFn {
-            attrs,
-            vis: syn::Visibility::Public(Default::default()),
-            modifiers: Default::default(),
-            sig: syn::Signature {
-                constness: None,
-                asyncness: None,
-                safety: syn::Safety::Default,
-                abi: None,
-                fn_token: Default::default(),
-                ident: name,
-                generics: Default::default(),
-                paren_token: Default::default(),
-                inputs: inputs.collect(),
-                variadic: None,
-                output: syn::ReturnType::Type(Default::default(), Box::new(output)),
+        syn::Signature {
+            constness: None,
+            asyncness: None,
+            safety: syn::Safety::Default,
+            abi: None,
+            fn_token: Default::default(),
+            ident: name,
+            generics: Default::default(),
+            paren_token: parens(),
+            inputs: receiver.into_iter().chain(inputs).collect(),
+            variadic: None,
+            output: match output {
+                Some(ty) => syn::ReturnType::Type(Default::default(), Box::new(ty)),
+                None => syn::ReturnType::Default,
             },
-            block: Box::new(syn::Block {
-                brace_token: Default::default(),
-                stmts,
+        }
+    }
+
+    fn block(stmts: Vec<syn::Stmt>) -> syn::Block {
+        syn::Block {
+            brace_token: braces(),
+            stmts,
+        }
+    }
+
+    /// How a method takes `self`.
+    #[derive(Clone, Copy, PartialEq, Eq)]
+    pub enum Receiver {
+        /// `&self`.
+        Ref,
+        /// `&mut self`.
+        Mut,
+    }
+
+    /// A method or associated function of an `impl` block: `fn name(&self, inputs..) -> output`,
+    /// public if `public`.
+    pub fn impl_fn(
+        attrs: Vec<syn::Attribute>,
+        public: bool,
+        name: &str,
+        receiver: Option<Receiver>,
+        inputs: Vec<(Ident, syn::Type)>,
+        output: Option<syn::Type>,
+        stmts: Vec<syn::Stmt>,
+    ) -> syn::ImplItem {
+        syn::ImplItem::Fn(syn::ImplItemFn {
+            attrs,
+            vis: if public {
+                self::public()
+            } else {
+                syn::Visibility::Inherited
+            },
+            modifiers: Default::default(),
+            sig: signature(super::ident(name), receiver, inputs, output),
+            block: block(stmts),
+        })
+    }
+
+    /// `impl {trait_} for {ty} { items }`, or `impl {ty} { items }` without a trait.
+    pub fn item_impl(trait_: Option<&str>, ty: &str, items: Vec<syn::ImplItem>) -> syn::Item {
+        syn::Item::Impl(syn::ItemImpl {
+            attrs: Vec::new(),
+            modifiers: Default::default(),
+            unsafety: None,
+            impl_token: Default::default(),
+            generics: Default::default(),
+            trait_: trait_.map(|t| (path(&[t]), Default::default())),
+            self_ty: Box::new(path_type(super::ident(ty), Vec::new())),
+            brace_token: braces(),
+            items,
+        })
+    }
+
+    /// `pub struct name { fields }`: each field `(attrs, name, type)`, public.
+    pub fn item_struct(
+        attrs: Vec<syn::Attribute>,
+        name: &str,
+        fields: Vec<(Vec<syn::Attribute>, Ident, syn::Type)>,
+    ) -> syn::Item {
+        let named = fields
+            .into_iter()
+            .map(|(attrs, name, ty)| syn::Field {
+                attrs,
+                vis: public(),
+                modifiers: Default::default(),
+                ident: Some(name),
+                colon_token: Some(Default::default()),
+                ty,
+                default: None,
+            })
+            .collect();
+        syn::Item::Struct(syn::ItemStruct {
+            attrs,
+            vis: public(),
+            struct_token: Default::default(),
+            ident: super::ident(name),
+            generics: Default::default(),
+            fields: syn::Fields::Named(syn::FieldsNamed {
+                brace_token: braces(),
+                named,
+            }),
+            semi_token: None,
+        })
+    }
+
+    /// `pub const name: ty = value;` with `attrs`.
+    pub fn item_const(attrs: Vec<syn::Attribute>, name: &str, ty: &str, value: Expr) -> syn::Item {
+        syn::Item::Const(syn::ItemConst {
+            attrs,
+            vis: public(),
+            modifiers: Default::default(),
+            const_token: Default::default(),
+            ident: super::ident(name),
+            generics: Default::default(),
+            colon_token: Default::default(),
+            ty: Box::new(path_type(super::ident(ty), Vec::new())),
+            eq_token: Default::default(),
+            expr: Box::new(value),
+            semi_token: Default::default(),
+        })
+    }
+
+    /// `pub static name: ty = value;` with `attrs`.
+    pub fn item_static(attrs: Vec<syn::Attribute>, name: &str, ty: &str, value: Expr) -> syn::Item {
+        syn::Item::Static(syn::ItemStatic {
+            attrs,
+            vis: public(),
+            static_token: Default::default(),
+            mutability: syn::StaticMutability::None,
+            ident: super::ident(name),
+            colon_token: Default::default(),
+            ty: Box::new(path_type(super::ident(ty), Vec::new())),
+            eq_token: Default::default(),
+            expr: Box::new(value),
+            semi_token: Default::default(),
+        })
+    }
+
+    /// `use {root}::{names..};`.
+    pub fn item_use(root: &str, names: &[&str]) -> syn::Item {
+        let group = syn::UseTree::Group(syn::UseGroup {
+            brace_token: braces(),
+            items: names
+                .iter()
+                .map(|n| {
+                    syn::UseTree::Name(syn::UseName {
+                        ident: super::ident(n),
+                    })
+                })
+                .collect(),
+        });
+        syn::Item::Use(syn::ItemUse {
+            attrs: Vec::new(),
+            vis: syn::Visibility::Inherited,
+            use_token: Default::default(),
+            leading_colon: None,
+            tree: syn::UseTree::Path(syn::UsePath {
+                ident: super::ident(root),
+                colon2_token: Default::default(),
+                tree: Box::new(group),
+            }),
+            semi_token: Default::default(),
+        })
+    }
+
+    /// `pub mod name { items }` with `attrs`.
+    pub fn item_mod(attrs: Vec<syn::Attribute>, name: &str, items: Vec<syn::Item>) -> syn::Item {
+        syn::Item::Mod(syn::ItemMod {
+            attrs,
+            vis: public(),
+            unsafety: None,
+            mod_token: Default::default(),
+            ident: super::ident(name),
+            content: Some((braces(), items)),
+            semi: None,
+        })
+    }
+
+    /// The macro call `{path}!(tokens);` as an item.
+    pub fn item_macro(path_segments: &[&str], tokens: TokenStream) -> syn::Item {
+        syn::Item::Macro(syn::ItemMacro {
+            attrs: Vec::new(),
+            ident: None,
+            mac: syn::Macro {
+                path: path(path_segments),
+                bang_token: Default::default(),
+                delimiter: syn::MacroDelimiter::Paren(parens()),
+                tokens,
+            },
+            semi_token: Some(Default::default()),
+        })
+    }
+
+    /// The attribute `#[name(tokens)]`.
+    pub fn attr_list(name: &str, tokens: TokenStream) -> syn::Attribute {
+        syn::Attribute {
+            pound_token: Default::default(),
+            style: syn::AttrStyle::Outer,
+            bracket_token: brackets(),
+            meta: syn::Meta::List(syn::MetaList {
+                path: path(&[name]),
+                delimiter: syn::MacroDelimiter::Paren(parens()),
+                tokens,
             }),
         }
+    }
+
+    fn public() -> syn::Visibility {
+        syn::Visibility::Public(Default::default())
+    }
+
+    /// `match value { pattern => body, .. }`, each arm `(pattern, body)`.
+    pub fn match_expr(value: Expr, arms: Vec<(syn::Pat, Expr)>) -> Expr {
+        Expr::Match(syn::ExprMatch {
+            attrs: Vec::new(),
+            match_token: Default::default(),
+            expr: Box::new(value),
+            brace_token: braces(),
+            arms: arms
+                .into_iter()
+                .map(|(pat, body)| syn::Arm {
+                    attrs: Vec::new(),
+                    pat,
+                    fat_arrow_token: Default::default(),
+                    body: Box::new(body),
+                    comma: Some(Default::default()),
+                })
+                .collect(),
+        })
+    }
+
+    /// The pattern that is the string `s`.
+    pub fn string_pat(s: &str) -> syn::Pat {
+        match string(s) {
+            Expr::Lit(l) => syn::Pat::Lit(l),
+            _ => unreachable!("a string is a literal"),
+        }
+    }
+
+    /// The pattern `_`.
+    pub fn wild() -> syn::Pat {
+        syn::Pat::Wild(syn::PatWild {
+            attrs: Vec::new(),
+            underscore_token: Default::default(),
+        })
+    }
+
+    /// `base.name`.
+    pub fn field(base: Expr, name: Ident) -> Expr {
+        Expr::Field(syn::ExprField {
+            attrs: Vec::new(),
+            base: Box::new(base),
+            dot_token: Default::default(),
+            member: syn::Member::Named(name),
+        })
+    }
+
+    /// `left = right`.
+    pub fn assign(left: Expr, right: Expr) -> Expr {
+        Expr::Assign(syn::ExprAssign {
+            attrs: Vec::new(),
+            left: Box::new(left),
+            eq_token: Default::default(),
+            right: Box::new(right),
+        })
+    }
+
+    /// `return value`.
+    pub fn return_expr(value: Expr) -> Expr {
+        Expr::Return(syn::ExprReturn {
+            attrs: Vec::new(),
+            return_token: Default::default(),
+            expr: Some(Box::new(value)),
+        })
+    }
+
+    /// `&value`.
+    pub fn borrow(value: Expr) -> Expr {
+        Expr::Reference(syn::ExprReference {
+            attrs: Vec::new(),
+            and_token: Default::default(),
+            mutability: None,
+            expr: Box::new(value),
+        })
+    }
+
+    /// `true` or `false`.
+    pub fn boolean(value: bool) -> Expr {
+        lit(syn::Lit::Bool(syn::LitBool::new(
+            value,
+            proc_macro2::Span::call_site(),
+        )))
+    }
+
+    /// The struct expression `{path} { field: value, .. }`.
+    pub fn struct_expr(segments: &[&str], fields: Vec<(Ident, Expr)>) -> Expr {
+        Expr::Struct(syn::ExprStruct {
+            attrs: Vec::new(),
+            qself: None,
+            path: path(segments),
+            brace_token: braces(),
+            fields: fields
+                .into_iter()
+                .map(|(name, expr)| syn::FieldValue {
+                    attrs: Vec::new(),
+                    member: syn::Member::Named(name),
+                    colon_token: Some(Default::default()),
+                    expr,
+                })
+                .collect(),
+            dot2_token: None,
+            rest: None,
+        })
     }
 
     pub fn let_stmt(name: Ident, value: Expr) -> syn::Stmt {
@@ -594,7 +970,7 @@ mod ast {
 }
 
 fn float(r: Rational) -> syn::Expr {
-    let lit = |n: i128| ast::lit(Literal::f64_unsuffixed(n as f64));
+    let lit = |n: i128| ast::number(Literal::f64_unsuffixed(n as f64));
     if r.is_integer() {
         lit(r.numer())
     } else {
@@ -619,7 +995,7 @@ impl Emitter {
     }
 
     fn raw(&self, e: Expr) -> (syn::Expr, u8) {
-        if let Some(name) = self.names.get(&e) {
+        if let Some(name) = self.name(e) {
             return (ast::var(name.clone()), POSTFIX);
         }
         // The node is borrowed, not cloned: a sum's or product's list would be copied.
@@ -634,8 +1010,7 @@ impl Emitter {
             &Node::Sym(s) => (ast::var(self.symbol(s)), POSTFIX),
             Node::Add(ts) => {
                 // Lead with a term that is not negated, so that `a - b` costs no negation.
-                let negated =
-                    |t: Expr| coefficient(t).is_negative() && !self.names.contains_key(&t);
+                let negated = |t: Expr| coefficient(t).is_negative() && !self.is_named(t);
                 let mut order: Vec<Expr> = ts.to_vec();
                 if let Some(i) = order.iter().position(|&t| !negated(t)) {
                     let lead = order.remove(i);
@@ -646,7 +1021,7 @@ impl Emitter {
                     let c = coefficient(t);
                     acc = Some(match acc {
                         None => self.at(t, SUM),
-                        Some(left) if c.is_negative() && !self.names.contains_key(&t) => {
+                        Some(left) if c.is_negative() && !self.is_named(t) => {
                             ast::binary(left, '-', self.at(-t, PRODUCT))
                         }
                         Some(left) => ast::binary(left, '+', self.at(t, PRODUCT)),
@@ -683,14 +1058,14 @@ impl Emitter {
     /// A method-call receiver: a bare literal needs its type (`2.0_f64.sqrt()`).
     fn receiver(&self, b: Expr) -> syn::Expr {
         match b.as_num() {
-            Some(r) if !self.names.contains_key(&b) => ast::lit(Literal::f64_suffixed(r.to_f64())),
+            Some(r) if !self.is_named(b) => ast::number(Literal::f64_suffixed(r.to_f64())),
             _ => self.at(b, POSTFIX),
         }
     }
 
     fn positive_power(&self, b: Expr, r: Rational) -> syn::Expr {
         let powi = |x: syn::Expr, n: i128| {
-            ast::method(x, "powi", vec![ast::lit(Literal::i32_unsuffixed(n as i32))])
+            ast::method(x, "powi", vec![ast::int(Literal::i32_unsuffixed(n as i32))])
         };
         if let Some(n) = r.as_integer() {
             return powi(self.receiver(b), n);
@@ -698,7 +1073,7 @@ impl Emitter {
         if r.denom() == 2 {
             // Through the square root's own node, so that `h^3` and `1 / h` share one `sqrt`.
             let root = symbolic::sqrt(b);
-            if r.numer() == 1 && !self.names.contains_key(&root) {
+            if r.numer() == 1 && !self.is_named(root) {
                 return ast::method(self.receiver(b), "sqrt", Vec::new());
             }
             let rt = self.at(root, POSTFIX);
@@ -727,7 +1102,7 @@ impl Emitter {
                 continue;
             }
             match negative_power(f) {
-                Some((b, r)) if !self.names.contains_key(&f) => {
+                Some((b, r)) if !self.is_named(f) => {
                     if let Some(rec) = reciprocal_partner(b, r, &self.present).filter(|_| alone) {
                         up.push(symbolic::sqrt(b));
                         up.push(rec);
@@ -756,7 +1131,7 @@ impl Emitter {
         }
         let up = self.with_pairs(up);
         let numerator = if up.is_empty() {
-            ast::lit(Literal::f64_unsuffixed(1.0))
+            ast::number(Literal::f64_unsuffixed(1.0))
         } else {
             join_star(up.into_iter().map(|k| self.factor(k)).collect())
         };
@@ -801,7 +1176,7 @@ impl Emitter {
             return ast::var(name);
         }
         match k.as_num() {
-            Some(r) if !self.names.contains_key(&k) => float(r),
+            Some(r) if !self.is_named(k) => float(r),
             _ => self.at(k, PRODUCT),
         }
     }
@@ -831,21 +1206,17 @@ fn negative_power(f: Expr) -> Option<(Expr, Rational)> {
 /// saves a multiplication in every product but the first. A chosen pair is a factor of its own
 /// for later pairs. The factors of a product are as [`Emitter::product`] writes them: its
 /// coefficient's magnitude, then every factor not written as a divisor.
-fn shared_pairs(
-    present: &FxHashSet<Expr>,
-    counts: &FxHashMap<Expr, usize>,
-) -> Vec<(Expr, Expr, Expr)> {
-    let named = |f: Expr| counts.get(&f).copied().unwrap_or(0) >= 2 && worth_binding(f);
-    let mut products: Vec<(Expr, Vec<Expr>)> = present
+fn shared_pairs(nodes: &[Expr], counts: &NodeMap<u32>) -> Vec<(Expr, Expr, Expr)> {
+    let named = |f: Expr| counts.get(f) >= 2 && worth_binding(f);
+    let mut products: Vec<Vec<Expr>> = nodes
         .iter()
         .filter_map(|&e| {
             e.with_node(|n| match n {
                 Node::Mul(fs) => Some(fs.to_vec()),
                 _ => None,
             })
-            .map(|fs| (e, fs))
         })
-        .map(|(e, fs)| {
+        .map(|fs| {
             let mut keys = Vec::with_capacity(fs.len());
             for f in fs {
                 match f.as_num() {
@@ -863,48 +1234,47 @@ fn shared_pairs(
                     None => keys.push(f),
                 }
             }
-            (e, keys)
+            keys
         })
-        .filter(|(_, keys)| keys.len() >= 2)
+        .filter(|keys| keys.len() >= 2)
         .collect();
-    products.sort_by(|a, b| symbolic::order::cmp_exprs(a.0, b.0));
-    let ordered = |a: Expr, b: Expr| {
-        if symbolic::order::cmp_exprs(a, b).is_le() {
-            (a, b)
-        } else {
-            (b, a)
-        }
-    };
-    // How many products hold each pair, kept up to date as pairs are replaced.
-    let mut tally: FxHashMap<(Expr, Expr), usize> = FxHashMap::default();
-    let count = |keys: &[Expr], tally: &mut FxHashMap<(Expr, Expr), usize>, add: bool| {
+    // How many products hold each pair, kept up to date as pairs are replaced. A pair is keyed by
+    // its two handles, smaller first (an identity, not an order), and carries its factors in
+    // canonical order, which breaks ties between pairs: the choice is then the same whatever order
+    // the products come in, so they need no sorting.
+    let mut tally: FxHashMap<(Expr, Expr), (usize, (Expr, Expr))> = FxHashMap::default();
+    let count = |keys: &[Expr], tally: &mut FxHashMap<_, (usize, _)>, add: bool| {
         for (i, &a) in keys.iter().enumerate() {
             for &b in &keys[i + 1..] {
-                let n = tally.entry(ordered(a, b)).or_default();
+                let key = (a.min(b), a.max(b));
+                let (n, _) = tally.entry(key).or_insert_with(|| {
+                    let canonical = symbolic::order::cmp_exprs(a, b).is_le();
+                    (0, if canonical { (a, b) } else { (b, a) })
+                });
                 *n = if add { *n + 1 } else { n.saturating_sub(1) };
             }
         }
     };
-    for (_, keys) in &products {
+    for keys in &products {
         count(keys, &mut tally, true);
     }
     let mut pairs = Vec::new();
     loop {
         let best = tally
-            .iter()
-            .filter(|&(_, &n)| n >= 2)
-            .max_by(|x, y| {
-                x.1.cmp(y.1)
-                    .then_with(|| symbolic::order::cmp_exprs(y.0.0, x.0.0))
-                    .then_with(|| symbolic::order::cmp_exprs(y.0.1, x.0.1))
+            .values()
+            .filter(|&&(n, _)| n >= 2)
+            .max_by(|(n, x), (m, y)| {
+                n.cmp(m)
+                    .then_with(|| symbolic::order::cmp_exprs(y.0, x.0))
+                    .then_with(|| symbolic::order::cmp_exprs(y.1, x.1))
             })
-            .map(|(&pair, _)| pair);
+            .map(|&(_, pair)| pair);
         let Some((a, b)) = best else {
             break;
         };
         // A key no model can name: it is never printed, only replaced by its `let`'s name.
         let key = Symbol::free(&format!("shared pair {}", pairs.len() + 1)).expr();
-        for (_, keys) in &mut products {
+        for keys in &mut products {
             if keys.contains(&a) && keys.contains(&b) {
                 count(keys, &mut tally, false);
                 replace_pair(keys, (key, a, b));
@@ -925,7 +1295,7 @@ fn join_star(xs: Vec<syn::Expr>) -> syn::Expr {
 /// Calls `f` on the operands of a node as the emitted code uses them: a half-integer power
 /// `b^(k/2)` is computed from the node `sqrt(b)`, so that all powers of one square root share it.
 /// (A callback, not a list: this runs several times per node of every function.)
-fn for_each_emit_child(e: Expr, present: &FxHashSet<Expr>, mut f: impl FnMut(Expr)) {
+fn for_each_emit_child(e: Expr, present: &NodeSet, mut f: impl FnMut(Expr)) {
     let half_power = e.with_node(|n| match n {
         Node::Pow(b, x) => x
             .as_num()
@@ -946,21 +1316,17 @@ fn for_each_emit_child(e: Expr, present: &FxHashSet<Expr>, mut f: impl FnMut(Exp
 
 /// For `b^-(2j+1)/2`, the power `b^-(j+1)` if the function computes it anyway: then
 /// `b^-(2j+1)/2 = sqrt(b) * b^-(j+1)` costs a multiplication instead of a division.
-fn reciprocal_partner(b: Expr, r: Rational, present: &FxHashSet<Expr>) -> Option<Expr> {
+fn reciprocal_partner(b: Expr, r: Rational, present: &NodeSet) -> Option<Expr> {
     if !r.is_negative() || r.denom() != 2 {
         return None;
     }
     let j1 = (-r.numer() + 1) / 2;
     let rec = symbolic::pow(b, symbolic::num(Rational::int(-j1)));
-    present.contains(&rec).then_some(rec)
+    present.get(rec).then_some(rec)
 }
 
 /// The nodes below `root` (and `root`) not yet in `visited`, children first; marks them visited.
-fn unvisited_post_order(
-    root: Expr,
-    visited: &mut FxHashSet<Expr>,
-    present: &FxHashSet<Expr>,
-) -> Vec<Expr> {
+fn unvisited_post_order(root: Expr, visited: &mut NodeSet, present: &NodeSet) -> Vec<Expr> {
     let mut out = Vec::new();
     let mut stack = vec![(root, false)];
     while let Some((e, expanded)) = stack.pop() {
@@ -971,7 +1337,7 @@ fn unvisited_post_order(
             // Pushed in reverse, so that the first operand is visited first.
             let first = stack.len();
             for_each_emit_child(e, present, |c| {
-                if !visited.contains(&c) {
+                if !visited.get(c) {
                     stack.push((c, false));
                 }
             });
@@ -981,21 +1347,66 @@ fn unvisited_post_order(
     out
 }
 
-/// Counts how often each node is referenced (by parents in the DAG, and by roots).
-fn use_counts(roots: &[Expr], present: &FxHashSet<Expr>) -> FxHashMap<Expr, usize> {
-    let mut counts: FxHashMap<Expr, usize> = FxHashMap::default();
-    let mut visited = FxHashSet::default();
-    let all: Vec<Expr> = roots
-        .iter()
-        .flat_map(|&r| unvisited_post_order(r, &mut visited, present))
-        .collect();
-    for e in all {
-        for_each_emit_child(e, present, |c| *counts.entry(c).or_default() += 1);
+/// Every node of a function in the order emission meets them: children first, each once, root by
+/// root; `ends[i]` is where the nodes that root `i` is the first to need end.
+struct Walk {
+    nodes: Vec<Expr>,
+    ends: Vec<usize>,
+}
+
+impl Walk {
+    fn new(roots: &[Expr], present: &NodeSet, size: usize) -> Walk {
+        let mut visited = NodeSet::new();
+        let mut nodes = Vec::with_capacity(size);
+        let ends = roots
+            .iter()
+            .map(|&r| {
+                nodes.extend(unvisited_post_order(r, &mut visited, present));
+                nodes.len()
+            })
+            .collect();
+        Walk { nodes, ends }
     }
-    for &r in roots {
-        *counts.entry(r).or_default() += 1;
+
+    /// The nodes each root is the first to need, root by root.
+    fn segments(&self) -> impl Iterator<Item = &[Expr]> {
+        let starts = std::iter::once(0).chain(self.ends.iter().copied());
+        starts.zip(&self.ends).map(|(s, &e)| &self.nodes[s..e])
     }
-    counts
+
+    /// How often each node is referenced (by parents in the DAG, and by the roots).
+    fn use_counts(&self, roots: &[Expr], present: &NodeSet) -> NodeMap<u32> {
+        let mut counts = NodeMap::new();
+        for &e in &self.nodes {
+            for_each_emit_child(e, present, |c| *counts.get_mut(c) += 1);
+        }
+        for &r in roots {
+            *counts.get_mut(r) += 1;
+        }
+        counts
+    }
+}
+
+/// Adds the symbols under `roots` to `out`, skipping the nodes in `visited` and marking those it
+/// meets: a caller whose `out` only grows can share `visited` among calls, and so meets every node
+/// once however much the expressions it asks about share.
+fn add_symbols(roots: &[Expr], visited: &mut NodeSet, out: &mut FxHashSet<Symbol>) {
+    let mut stack: Vec<Expr> = roots.to_vec();
+    while let Some(e) = stack.pop() {
+        if !visited.insert(e) {
+            continue;
+        }
+        e.with_node(|n| match n {
+            Node::Sym(s) => {
+                out.insert(*s);
+            }
+            n => symbolic::for_each_child(n, |c| {
+                if !visited.get(c) {
+                    stack.push(c);
+                }
+            }),
+        });
+    }
 }
 
 /// Whether a node is worth a `let` when shared: anything but a leaf or a negated leaf.
@@ -1028,38 +1439,80 @@ pub fn function(spec: &FunctionSpec, error_type: &str) -> (syn::ItemFn, OpStats)
     roots.extend(&outputs);
 
     let order = post_order(&roots);
-    let present: FxHashSet<Expr> = order.iter().copied().collect();
-    let counts = use_counts(&roots, &present);
+    let mut present = NodeSet::new();
+    order.iter().for_each(|&e| *present.get_mut(e) = true);
+    let walk = Walk::new(&roots, &present, order.len());
+    let counts = walk.use_counts(&roots, &present);
     let used: FxHashSet<Symbol> = order.iter().filter_map(|e| e.as_symbol()).collect();
     let mut mentioned: Vec<Symbol> = used.iter().copied().collect();
     mentioned.extend(spec.args.iter().flat_map(|a| a.symbols.iter().copied()));
     mentioned.extend(temps.iter().map(|t| t.symbol));
-    mentioned.sort_by(|a, b| symbolic::order::cmp_symbols(*a, *b));
-    mentioned.dedup();
     let mut em = Emitter::new(&mentioned, present);
-    em.pairs = shared_pairs(&em.present, &counts);
-    let mut body: Vec<syn::Stmt> = Vec::new();
-    let mut emitted: FxHashSet<Expr> = FxHashSet::default();
+    em.pairs = shared_pairs(&order, &counts);
+    // At most: the unpacking, a `let` per shared node and pair, a `let` and a check per
+    // temporary, the other checks, and the result.
+    let shared = walk.nodes.iter().filter(|&&e| counts.get(e) >= 2).count();
+    let checks = spec.domain.len() + spec.program.checks.len();
+    let mut body: Vec<syn::Stmt> = Vec::with_capacity(
+        spec.args.len() + 2 + shared + em.pairs.len() + 2 * temps.len() + checks,
+    );
+    // Unpack exactly the arguments and parameters the body uses.
+    let mut params: Vec<Symbol> = used
+        .iter()
+        .copied()
+        .filter(|s| s.kind() == SymbolKind::Parameter)
+        .collect();
+    params.sort_by_key(|s| s.name());
+    let p_ident = ident(if params.is_empty() { "_p" } else { "p" });
+    if !params.is_empty() {
+        let names = params.iter().map(|s| ident(&s.name())).collect();
+        body.push(ast::unpack_struct("Params", names, "p"));
+    }
+    let mut inputs = vec![(
+        p_ident,
+        ast::reference(ast::path_type(ident("Params"), Vec::new())),
+    )];
+    for a in &spec.args {
+        let used_any = a.symbols.iter().any(|s| used.contains(s));
+        let an = ident(&if used_any {
+            a.name.to_string()
+        } else {
+            format!("_{}", a.name)
+        });
+        let f64_ty = ast::path_type(ident("f64"), Vec::new());
+        inputs.push((
+            an.clone(),
+            ast::reference(ast::array_type(f64_ty, a.symbols.len())),
+        ));
+        if used_any {
+            let names = a
+                .symbols
+                .iter()
+                .map(|s| used.contains(s).then(|| em.symbol(*s)))
+                .collect();
+            body.push(ast::unpack_array(names, an.clone()));
+        }
+    }
+    let unpacked = body.len();
     let mut stats = OpStats {
         function: spec.name.to_string(),
         ..OpStats::default()
     };
-    stats.nodes = em.present.len();
+    stats.nodes = order.len();
     stats.ops_tree = tree_ops(&roots, &order);
 
     // Shared subexpressions of a root are bound just before the root needs them. A node is visited
     // once for the whole function: if a later root needs it, it was shared, hence already bound.
     // A check's own expression is bound too when something else needs it (the domain's `sqrt(h2)`
-    // is also the `sqrt` of every `1 / h`).
-    let mut visited: FxHashSet<Expr> = FxHashSet::default();
+    // is also the `sqrt` of every `1 / h`). The roots come in the order of `roots`, as the walk
+    // took them.
+    let mut segments = walk.segments();
     let mut bind_shared =
         |root: Expr, include_root: bool, em: &mut Emitter, body: &mut Vec<syn::Stmt>| {
-            for e in unvisited_post_order(root, &mut visited, &em.present) {
-                if (e != root || include_root)
-                    && counts.get(&e).copied().unwrap_or(0) >= 2
-                    && worth_binding(e)
-                    && emitted.insert(e)
-                {
+            let nodes = segments.next().unwrap_or_default();
+            debug_assert!(nodes.last().is_none_or(|&last| last == root));
+            for &e in nodes {
+                if (e != root || include_root) && counts.get(e) >= 2 && worth_binding(e) {
                     let value = em.expr(e);
                     body.extend(em.take_pending());
                     // A node that is exactly a shared pair already has the pair's name.
@@ -1129,64 +1582,20 @@ pub fn function(spec: &FunctionSpec, error_type: &str) -> (syn::ItemFn, OpStats)
     }
     let value = output.value(&em);
     body.extend(em.take_pending());
-    stats.lets = body
+    let computed = &body[unpacked..];
+    stats.lets = computed
         .iter()
         .filter(|s| matches!(s, syn::Stmt::Local(_)))
         .count();
-    stats.ops_emitted = body.iter().map(stmt_ops).sum::<u64>() + expr_ops(&value);
+    stats.ops_emitted = computed.iter().map(stmt_ops).sum::<u64>() + expr_ops(&value);
 
-    // Unpack exactly the arguments and parameters the body uses.
-    let mut unpack: Vec<syn::Stmt> = Vec::new();
-    let mut params: Vec<Symbol> = used
-        .iter()
-        .copied()
-        .filter(|s| s.kind() == SymbolKind::Parameter)
-        .collect();
-    params.sort_by_key(|s| s.name());
-    let p_ident = ident(if params.is_empty() { "_p" } else { "p" });
-    if !params.is_empty() {
-        let names = params.iter().map(|s| ident(&s.name())).collect();
-        unpack.push(ast::unpack_struct("Params", names, "p"));
-    }
-    let mut inputs = vec![(
-        p_ident,
-        ast::reference(ast::path_type(ident("Params"), Vec::new())),
-    )];
-    for a in &spec.args {
-        let used_any = a.symbols.iter().any(|s| used.contains(s));
-        let an = ident(&if used_any {
-            a.name.to_string()
-        } else {
-            format!("_{}", a.name)
-        });
-        let f64_ty = ast::path_type(ident("f64"), Vec::new());
-        inputs.push((
-            an.clone(),
-            ast::reference(ast::array_type(f64_ty, a.symbols.len())),
-        ));
-        if used_any {
-            let names = a
-                .symbols
-                .iter()
-                .map(|s| used.contains(s).then(|| em.symbol(*s)))
-                .collect();
-            unpack.push(ast::unpack_array(names, an.clone()));
-        }
-    }
     let error_type = ast::path_type(ident(error_type), Vec::new());
     let result = ast::path_type(ident("Result"), vec![output.ty(), error_type]);
-    unpack.extend(body);
-    unpack.push(syn::Stmt::Expr(
+    body.push(syn::Stmt::Expr(
         ast::call(ast::var(ident("Ok")), vec![value]),
         None,
     ));
-    let item = ast::function(
-        ast::doc(&spec.doc),
-        ident(spec.name),
-        inputs,
-        result,
-        unpack,
-    );
+    let item = ast::function(ast::doc(&spec.doc), ident(spec.name), inputs, result, body);
     (item, stats)
 }
 
@@ -1223,13 +1632,14 @@ fn redundant_checks(spec: &FunctionSpec, temps: &[crate::program::Temp]) -> FxHa
     }
     let mut redundant = FxHashSet::default();
     let mut guarded: FxHashSet<Symbol> = FxHashSet::default();
+    let mut visited = NodeSet::new();
     for (t, provable) in temps.iter().zip(provable).rev() {
         let checked = t.must_be_positive && !(provable && guarded.contains(&t.symbol));
         if !checked && t.must_be_positive {
             redundant.insert(t.symbol);
         }
         if checked || guarded.contains(&t.symbol) {
-            guarded.extend(free_symbols(t.value));
+            add_symbols(&[t.value], &mut visited, &mut guarded);
         }
     }
     redundant
@@ -1238,16 +1648,15 @@ fn redundant_checks(spec: &FunctionSpec, temps: &[crate::program::Temp]) -> FxHa
 /// The temporaries the outputs need, in program order: a program built for several purposes (the
 /// internal dynamics and their Jacobians) leaves some unused by any one function.
 fn live_temps<'a>(program: &'a Program, outputs: &[Expr]) -> Vec<&'a crate::program::Temp> {
-    let mut live: FxHashSet<Symbol> = post_order(outputs)
-        .into_iter()
-        .filter_map(|e| e.as_symbol())
-        .collect();
+    let mut visited = NodeSet::new();
+    let mut live = FxHashSet::default();
+    add_symbols(outputs, &mut visited, &mut live);
     let mut keep = vec![false; program.temps.len()];
     for (i, t) in program.temps.iter().enumerate().rev() {
         // Pivot checks stay even when unused: a singular matrix must be reported.
         if live.contains(&t.symbol) || t.must_be_positive || t.must_be_nonzero {
             keep[i] = true;
-            live.extend(free_symbols(t.value));
+            add_symbols(&[t.value], &mut visited, &mut live);
         }
     }
     program
@@ -1312,22 +1721,23 @@ fn expr_ops(e: &syn::Expr) -> u64 {
 /// Operation count of the roots written out as trees (no sharing), saturating; `order` is their
 /// nodes, children first.
 fn tree_ops(roots: &[Expr], order: &[Expr]) -> u64 {
-    let mut memo: FxHashMap<Expr, u64> = FxHashMap::default();
+    let mut memo: NodeMap<u64> = NodeMap::new();
     for &e in order {
-        let own = node_ops(e);
-        let total = children(e)
-            .iter()
-            .fold(own, |acc, c| acc.saturating_add(memo[c]));
-        memo.insert(e, total);
+        let mut total = node_ops(e);
+        e.with_node(|n| {
+            symbolic::for_each_child(n, |c| total = total.saturating_add(memo.get(c)));
+        });
+        *memo.get_mut(e) = total;
     }
     roots
         .iter()
-        .fold(0u64, |acc, r| acc.saturating_add(memo[r]))
+        .fold(0u64, |acc, &r| acc.saturating_add(memo.get(r)))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use quote::quote;
 
     fn emit(outputs: Vec<Expr>, args: &[Symbol]) -> (String, OpStats) {
         emit_in(outputs, args, Vec::new())
@@ -1387,5 +1797,54 @@ mod tests {
         assert!(!code[..check].contains("sqrt"), "{code}");
         assert_eq!(code.matches("powi").count(), 2, "{code}");
         assert!(code[check..].contains("sqrt"), "{code}");
+    }
+
+    #[test]
+    fn shared_pairs_do_not_depend_on_the_order_of_the_nodes() {
+        // Products of overlapping subsets of a few factors (a coefficient, symbols, a reciprocal
+        // power), so that many pairs tie on their counts and the choice rests on the tie-break.
+        let xs = ["a", "b", "c", "d", "e", "f"].map(|n| Symbol::coordinate(n).expr());
+        let half = num(Rational::new(1, 2).unwrap_or(Rational::ONE));
+        let mut state = 7u32;
+        let mut next = || {
+            state = state.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+            state >> 16
+        };
+        let roots: Vec<Expr> = (0..40)
+            .map(|_| {
+                let mut p = if next() % 3 == 0 {
+                    half
+                } else {
+                    num(Rational::ONE)
+                };
+                for &x in &xs {
+                    if next() % 2 == 0 {
+                        p = p * x;
+                    }
+                }
+                if next() % 4 == 0 {
+                    p = p * xs[0].recip();
+                }
+                p + xs[next() as usize % xs.len()]
+            })
+            .collect();
+        let order = post_order(&roots);
+        let mut present = NodeSet::new();
+        order.iter().for_each(|&e| *present.get_mut(e) = true);
+        let counts = Walk::new(&roots, &present, order.len()).use_counts(&roots, &present);
+        let pairs = |nodes: &[Expr]| -> Vec<(Expr, Expr)> {
+            shared_pairs(nodes, &counts)
+                .into_iter()
+                .map(|(_, a, b)| (a, b))
+                .collect()
+        };
+        let forward = pairs(&order);
+        assert!(forward.len() >= 3, "{forward:?}");
+        let mut reversed = order.clone();
+        reversed.reverse();
+        assert_eq!(pairs(&reversed), forward);
+        let mut rotated = order.clone();
+        rotated.rotate_left(order.len() / 3);
+        assert_eq!(pairs(&rotated), forward);
     }
 }
