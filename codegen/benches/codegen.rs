@@ -1,6 +1,7 @@
-//! Time to parse, derive and emit everything for the spherical pendulum, as the build script does
-//! it (on one thread and on two): each iteration in a fresh thread, so that the expression arena
-//! starts empty every time, and with the build script's allocator.
+//! Time to parse, derive and emit everything for the spherical pendulum, on one thread as the
+//! build script does it and on two: each iteration in a fresh thread, so that the expression arena
+//! starts empty every time, and with the build script's allocator. On two threads each iteration
+//! finds the helper its predecessor's left standing by (only the warm-up's first spawns one).
 
 use std::time::{Duration, Instant};
 

@@ -25,11 +25,14 @@ fn ident(s: &str) -> Ident {
 }
 
 /// The independent pieces of a module's emission, most expensive first, so that threads taking
-/// them in this order finish close together. A piece that shares a program emits all its users.
+/// them in this order finish close together: the Jacobian of the internal dynamics, about half of
+/// the work, is a piece of its own, so that a second thread makes everything else meanwhile.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum Piece {
-    /// `internal_dynamics` and `internal_jacobian` (one program serves both).
-    Internal,
+    /// `internal_jacobian`, in forward mode through the program of the internal dynamics.
+    InternalJacobian,
+    /// `internal_dynamics` (7)/(26).
+    InternalDynamics,
     /// The parameters, `INFO` and the trait implementation around the functions.
     Scaffold,
     /// The mechanics of (19) term by term: energies, D, G, C q', Q, and the domain check.
@@ -44,8 +47,9 @@ pub(crate) enum Piece {
 
 impl Piece {
     /// Every piece, in the order threads take them.
-    pub(crate) const ALL: [Piece; 6] = [
-        Piece::Internal,
+    pub(crate) const ALL: [Piece; 7] = [
+        Piece::InternalJacobian,
+        Piece::InternalDynamics,
         Piece::Scaffold,
         Piece::Mechanics,
         Piece::Accelerations,
@@ -63,7 +67,8 @@ impl Piece {
             Piece::Accelerations => 1,
             Piece::HBlocks => 2,
             Piece::InputFor => 3,
-            Piece::Internal => 4,
+            Piece::InternalDynamics => 4,
+            Piece::InternalJacobian => 5,
         }
     }
 }
@@ -319,48 +324,56 @@ fn piece_specs(eq: &Equations, piece: Piece) -> Vec<FunctionSpec> {
                 domain,
             }])
         }
-        Piece::Internal => {
-            // One program serves both functions: emission keeps only the temporaries each output
-            // needs.
-            let (program, s, [jz, jx, jv]) = eq.internal_jacobians(&v);
-            let args = vec![
-                arg("zeta", &zeta),
-                arg("xi", &xi),
-                arg("v", &v),
-                arg("vf", &vf),
-            ];
-            Vec::from([
-                FunctionSpec {
-                    name: "internal_dynamics",
-                    doc: format!(
-                        " The internal dynamics `zeta' = s(zeta, xi, v)` of (7) and (24)-(26): \
-                          the unactuated\n coordinates with `q''_a = v` imposed, {}",
-                        if eq.collocated {
-                            "`q''_u = -D_uu^-1 (D_ua v + b_u - Q_u)`."
-                        } else {
-                            "`q''_u = H21 u + H22` with `u = H11^-1 (v - H12)`."
-                        }
-                    ),
-                    args: args.clone(),
-                    program: program.clone(),
-                    output: Output::Vector(s),
-                    domain: domain.clone(),
-                },
-                FunctionSpec {
-                    name: "internal_jacobian",
-                    doc: " The Jacobians `(ds/dzeta, ds/dxi, ds/dv)` of the internal dynamics, \
-                          everywhere; at the\n equilibrium `ds/dzeta` is A_zeta of (27)."
-                        .into(),
-                    args,
-                    program,
-                    output: Output::Tuple(vec![
-                        Output::Matrix(jz),
-                        Output::Matrix(jx),
-                        Output::Matrix(jv),
-                    ]),
-                    domain,
-                },
-            ])
+        Piece::InternalDynamics => {
+            // Its own program, not the Jacobian's: that one only appends temporaries, which this
+            // function does not use, so the code is the same.
+            let v_exprs: Vec<Expr> = v.iter().map(|s| s.expr()).collect();
+            let (program, s) = eq.internal_dynamics(&v_exprs);
+            Vec::from([FunctionSpec {
+                name: "internal_dynamics",
+                doc: format!(
+                    " The internal dynamics `zeta' = s(zeta, xi, v)` of (7) and (24)-(26): \
+                      the unactuated\n coordinates with `q''_a = v` imposed, {}",
+                    if eq.collocated {
+                        "`q''_u = -D_uu^-1 (D_ua v + b_u - Q_u)`."
+                    } else {
+                        "`q''_u = H21 u + H22` with `u = H11^-1 (v - H12)`."
+                    }
+                ),
+                args: vec![
+                    arg("zeta", &zeta),
+                    arg("xi", &xi),
+                    arg("v", &v),
+                    arg("vf", &vf),
+                ],
+                program,
+                output: Output::Vector(s),
+                domain,
+            }])
+        }
+        Piece::InternalJacobian => {
+            // The program of the internal dynamics, extended by the derivatives' temporaries: on
+            // one thread it is built twice, 0.1 M instructions for the pendulum.
+            let (program, _, [jz, jx, jv]) = eq.internal_jacobians(&v);
+            Vec::from([FunctionSpec {
+                name: "internal_jacobian",
+                doc: " The Jacobians `(ds/dzeta, ds/dxi, ds/dv)` of the internal dynamics, \
+                      everywhere; at the\n equilibrium `ds/dzeta` is A_zeta of (27)."
+                    .into(),
+                args: vec![
+                    arg("zeta", &zeta),
+                    arg("xi", &xi),
+                    arg("v", &v),
+                    arg("vf", &vf),
+                ],
+                program,
+                output: Output::Tuple(vec![
+                    Output::Matrix(jz),
+                    Output::Matrix(jx),
+                    Output::Matrix(jv),
+                ]),
+                domain,
+            }])
         }
     }
 }

@@ -6,7 +6,7 @@
 
 use proc_macro2::{Span, TokenStream};
 use syn::parse::ParseStream;
-use syn::{Attribute, Ident, LitFloat, LitInt, LitStr, Token, braced, bracketed, parenthesized};
+use syn::{Attribute, Ident, Lit, LitStr, Token, braced, bracketed, parenthesized};
 
 /// Where a piece of syntax is: 1-based line and 0-based character column of its first and one past
 /// its last character.
@@ -446,29 +446,42 @@ fn exponent(input: ParseStream, depth: usize) -> syn::Result<Ast> {
     power(input, depth + 1)
 }
 
+/// The number at the head of `input`, if one is there; a minus sign is not part of it (`unary`
+/// and `exponent` take it as an operator). The literal is read once: syn's `peek` and `parse` of
+/// `LitInt` and `LitFloat` would each read its text again.
+fn number(input: ParseStream) -> syn::Result<Option<Ast>> {
+    let Some((token, _)) = input.cursor().literal() else {
+        return Ok(None);
+    };
+    let sp = Sp::of(token.span());
+    let (digits, integer, suffix) = match Lit::new(token) {
+        Lit::Int(lit) => (
+            lit.base10_digits().to_string(),
+            true,
+            lit.suffix().to_string(),
+        ),
+        Lit::Float(lit) => (
+            lit.base10_digits().to_string(),
+            false,
+            lit.suffix().to_string(),
+        ),
+        _ => return Ok(None),
+    };
+    input.parse::<proc_macro2::Literal>()?;
+    Ok(Some(Ast::Num {
+        digits,
+        integer,
+        suffix,
+        sp,
+    }))
+}
+
 fn atom(input: ParseStream, depth: usize) -> syn::Result<Ast> {
     if depth > MAX_DEPTH {
         return Err(input.error("the expression is nested too deeply"));
     }
-    if input.peek(LitInt) {
-        let lit: LitInt = input.parse()?;
-        let sp = Sp::of(lit.span());
-        return Ok(Ast::Num {
-            digits: lit.base10_digits().to_string(),
-            integer: true,
-            suffix: lit.suffix().to_string(),
-            sp,
-        });
-    }
-    if input.peek(LitFloat) {
-        let lit: LitFloat = input.parse()?;
-        let sp = Sp::of(lit.span());
-        return Ok(Ast::Num {
-            digits: lit.base10_digits().to_string(),
-            integer: false,
-            suffix: lit.suffix().to_string(),
-            sp,
-        });
+    if let Some(number) = number(input)? {
+        return Ok(number);
     }
     if input.peek(Ident) {
         let name = Name::of(&input.parse::<Ident>()?);
@@ -871,4 +884,100 @@ pub(crate) fn whole_expr(input: ParseStream) -> syn::Result<Ast> {
         return Err(error(input, "an operator or the end of the expression"));
     }
     Ok(e)
+}
+
+#[cfg(test)]
+mod tests {
+    use std::str::FromStr;
+
+    use syn::parse::Parser;
+    use syn::{LitFloat, LitInt};
+
+    use super::*;
+
+    /// `number` as syn's literal types would read it: peeked and parsed as an integer, then as a
+    /// float.
+    fn by_syn_types(input: ParseStream) -> syn::Result<Option<Ast>> {
+        if input.peek(LitInt) {
+            let lit: LitInt = input.parse()?;
+            return Ok(Some(Ast::Num {
+                digits: lit.base10_digits().to_string(),
+                integer: true,
+                suffix: lit.suffix().to_string(),
+                sp: Sp::of(lit.span()),
+            }));
+        }
+        if input.peek(LitFloat) {
+            let lit: LitFloat = input.parse()?;
+            return Ok(Some(Ast::Num {
+                digits: lit.base10_digits().to_string(),
+                integer: false,
+                suffix: lit.suffix().to_string(),
+                sp: Sp::of(lit.span()),
+            }));
+        }
+        Ok(None)
+    }
+
+    /// What `read` makes of the head of `text`, and the tokens it leaves.
+    fn head(
+        text: &str,
+        read: fn(ParseStream) -> syn::Result<Option<Ast>>,
+    ) -> Option<(String, String)> {
+        let tokens = TokenStream::from_str(text).ok()?;
+        let parsed = (|input: ParseStream| {
+            let number = read(input)?;
+            Ok((number, input.parse::<TokenStream>()?))
+        })
+        .parse2(tokens);
+        Some(match parsed {
+            Ok((number, rest)) => (format!("{number:?}"), rest.to_string()),
+            Err(e) => (format!("error: {e}"), String::new()),
+        })
+    }
+
+    #[test]
+    fn a_number_is_read_as_syn_reads_it() {
+        let mantissas = [
+            "0",
+            "7",
+            "12",
+            "1_000",
+            "0.5",
+            "9.81",
+            "3.",
+            "1e3",
+            "1E-3",
+            "2.5e+7",
+            "0x1F",
+            "0b101",
+            "0o17",
+            "1__0",
+            "007",
+            "1e",
+            "340282366920938463463374607431768211456",
+        ];
+        let suffixes = ["", "f64", "f32", "u8", "i32", "kg", "e", "_"];
+        let mut compared = 0;
+        for m in mantissas {
+            for s in suffixes {
+                for after in ["", " * x", " ^ 2", ", y"] {
+                    let text = format!("{m}{s}{after}");
+                    let ours = head(&text, number);
+                    if ours.is_some() {
+                        compared += 1;
+                    }
+                    assert_eq!(ours, head(&text, by_syn_types), "{text}");
+                }
+            }
+        }
+        // No minus sign: `unary` and `exponent` take it before `atom` looks (syn's literal types
+        // would read `-1` as one literal).
+        for other in [
+            "x", "'a'", "\"s\"", "b'x'", "b\"x\"", "(1)", "->", "true", "[2]",
+        ] {
+            assert_eq!(head(other, number), head(other, by_syn_types), "{other}");
+        }
+        assert!(compared > 300, "only {compared} texts lexed");
+    }
 }
