@@ -76,22 +76,16 @@ pub(crate) fn together(e: Expr, whole: bool) -> Option<Expr> {
         .map(|(b, (_, hi, _))| (b, hi))
         .collect();
     bases.sort_by(|a, b| symbolic::order::cmp_exprs(a.0, b.0));
+    let scale: Vec<Expr> = bases
+        .iter()
+        .map(|&(b, k)| pow(b, num(Rational::int(k))))
+        .collect();
     let numerators: Vec<Expr> = terms
         .iter()
-        .map(|&t| {
-            let scale = bases.iter().map(|&(b, k)| pow(b, num(Rational::int(k))));
-            expand(product(std::iter::once(t).chain(scale)))
-        })
+        .map(|&t| product(std::iter::once(t).chain(scale.iter().copied())))
         .collect();
-    let numerator = symbolic::sum_expanded(&numerators);
     // Without cancellation the combined form only costs more (and factoring it, time).
-    let numerator_terms = numerator.with_node(|n| match n {
-        Node::Add(ts) => ts.len(),
-        _ => 1,
-    });
-    if numerator_terms >= terms.len() {
-        return None;
-    }
+    let numerator = symbolic::expanded_sum_below(&numerators, terms.len())?;
     let denominator = bases.iter().map(|&(b, k)| pow(b, num(Rational::int(-k))));
     Some(product(denominator.chain([numerator])))
 }
@@ -134,8 +128,11 @@ pub(crate) fn coefficient_gcd(coefficients: impl IntoIterator<Item = Rational>) 
     let (mut num_gcd, mut den_lcm, mut all_negative) = (0i128, 1i128, true);
     for c in coefficients {
         num_gcd = gcd(num_gcd, c.numer());
-        let g = gcd(den_lcm, c.denom());
-        den_lcm = den_lcm / g * c.denom();
+        // An integer leaves the lcm as it is (and 128-bit division is a library call).
+        if !c.is_integer() {
+            let g = gcd(den_lcm, c.denom());
+            den_lcm = den_lcm / g * c.denom();
+        }
         all_negative &= c.is_negative();
     }
     let g = Rational::new(num_gcd.max(1), den_lcm.max(1)).unwrap_or(Rational::ONE);
@@ -193,38 +190,76 @@ impl Term {
     }
 }
 
+/// The first move of Horner's rule on a sum's terms.
+enum Step {
+    /// A Pythagorean pair or a binomial square collapsed: fewer terms, to factor again.
+    Fewer(Vec<Term>),
+    /// A coefficient the terms share, and the terms divided by it.
+    Scale(Rational, Vec<Term>),
+    /// The power of a base that the most terms share, to pull out of them.
+    Factor(Expr, Rational),
+    /// Nothing to pull out: the sum stays as it is.
+    Keep,
+}
+
 /// Greedy multivariate Horner form of a sum: pull out the factor shared by the most terms, recurse
 /// on the terms that had it and on the others. Only integer powers are pulled out (a fractional
 /// one would assume its base non-negative), and only powers of one sign, so that nothing is divided
 /// by what was a numerator.
-fn horner(terms: &[Expr]) -> Expr {
-    horner_terms(terms.iter().map(|&t| Term::of(t)).collect())
+fn horner_terms(terms: Vec<Term>) -> Expr {
+    let step = first_step(&terms);
+    horner_from(terms, step)
 }
 
-fn horner_terms(mut terms: Vec<Term>) -> Expr {
-    if terms.len() < 2 {
-        return sum(terms.iter().map(Term::expr));
+/// [`horner_terms`] with its first step chosen.
+fn horner_from(mut terms: Vec<Term>, step: Step) -> Expr {
+    let (base, exponent) = match step {
+        Step::Keep => return sum(terms.iter().map(Term::expr)),
+        Step::Fewer(fewer) => return horner_terms(fewer),
+        Step::Scale(g, scaled) => return product([num(g), horner_terms(scaled)]),
+        Step::Factor(base, exponent) => (base, exponent),
+    };
+    let has = |t: &Term| {
+        t.factors
+            .iter()
+            .any(|&(b, e)| b == base && e.is_integer() && e.is_negative() == exponent.is_negative())
+    };
+    let (group, rest): (Vec<Term>, Vec<Term>) = terms.drain(..).partition(has);
+    let divide = exponent.checked_neg().unwrap_or(exponent);
+    let inner: Vec<Term> = group.iter().filter_map(|t| t.times(base, divide)).collect();
+    let factored = product([pow(base, num(exponent)), horner_terms(inner)]);
+    if rest.is_empty() {
+        factored
+    } else {
+        sum([factored, horner_terms(rest)])
     }
-    if let Some(fewer) = pythagorean(&terms).or_else(|| binomial_square(&terms)) {
-        return horner_terms(fewer);
+}
+
+/// What [`horner_terms`] does first with `terms`.
+fn first_step(terms: &[Term]) -> Step {
+    if terms.len() < 2 {
+        return Step::Keep;
+    }
+    if let Some(fewer) = pythagorean(terms).or_else(|| binomial_square(terms)) {
+        return Step::Fewer(fewer);
     }
     // A coefficient the terms share comes out first when that leaves fewer multiplications by
     // numbers: `-4 a / 3 - 4 b / 3` costs one as `-4 (a + b) / 3` and one per term otherwise,
     // however the rest factors; `a + 4 b / 3` stays as it is.
     let g = coefficient_gcd(terms.iter().map(|t| t.coefficient));
+    // The coefficients that stay numbers to multiply by once `scale` is divided out: all but
+    // `scale` and `-scale` (exact rationals, so a quotient is one or minus one only for these).
     let scaled_numbers = |scale: Rational| {
-        let inverse = scale.recip();
+        let minus = scale.checked_neg();
         terms
             .iter()
-            .filter(|t| {
-                let c = inverse
-                    .and_then(|r| t.coefficient.checked_mul(r))
-                    .unwrap_or(t.coefficient);
-                !(c.is_one() || c.checked_neg().is_some_and(|n| n.is_one()))
-            })
+            .filter(|t| t.coefficient != scale && Some(t.coefficient) != minus)
             .count()
     };
-    if scaled_numbers(g) + 1 < scaled_numbers(Rational::ONE)
+    // Dividing by one or minus one leaves as many of them.
+    let unit = g.is_one() || g == Rational::MINUS_ONE;
+    if !unit
+        && scaled_numbers(g) + 1 < scaled_numbers(Rational::ONE)
         && let Some(inv) = g.recip()
     {
         let scaled: Option<Vec<Term>> = terms
@@ -237,13 +272,13 @@ fn horner_terms(mut terms: Vec<Term>) -> Expr {
             })
             .collect();
         if let Some(scaled) = scaled {
-            return product([num(g), horner_terms(scaled)]);
+            return Step::Scale(g, scaled);
         }
     }
     // For each (base, sign of exponent): how many terms have it, and the smallest |exponent|. A
     // list: a sum has few distinct bases, and the choice below does not depend on the order.
     let mut counts: Vec<((Expr, bool), (usize, Rational))> = Vec::new();
-    for t in &terms {
+    for t in terms {
         for &(b, e) in &t.factors {
             if !e.is_integer() || e.is_zero() {
                 continue;
@@ -288,22 +323,9 @@ fn horner_terms(mut terms: Vec<Term>) -> Expr {
                 },
             )
         });
-    let Some((base, exponent)) = best else {
-        return sum(terms.iter().map(Term::expr));
-    };
-    let has = |t: &Term| {
-        t.factors
-            .iter()
-            .any(|&(b, e)| b == base && e.is_integer() && e.is_negative() == exponent.is_negative())
-    };
-    let (group, rest): (Vec<Term>, Vec<Term>) = terms.drain(..).partition(has);
-    let divide = exponent.checked_neg().unwrap_or(exponent);
-    let inner: Vec<Term> = group.iter().filter_map(|t| t.times(base, divide)).collect();
-    let factored = product([pow(base, num(exponent)), horner_terms(inner)]);
-    if rest.is_empty() {
-        factored
-    } else {
-        sum([factored, horner_terms(rest)])
+    match best {
+        Some((base, exponent)) => Step::Factor(base, exponent),
+        None => Step::Keep,
     }
 }
 
@@ -315,10 +337,11 @@ fn pythagorean(terms: &[Term]) -> Option<Vec<Term>> {
         t.factors
             .iter()
             .filter_map(|&(b, e)| {
-                let arg = b.as_call().filter(|c| c.0 == func)?.1;
-                if !(e.is_integer() && e >= Rational::int(2)) {
+                // The exponent first: it is at hand, the call is looked up in the arena.
+                if e.as_integer().is_none_or(|k| k < 2) {
                     return None;
                 }
+                let arg = b.as_call().filter(|c| c.0 == func)?.1;
                 Some((arg, t.times(b, Rational::int(-2))?))
             })
             .collect()
@@ -360,6 +383,15 @@ fn pythagorean(terms: &[Term]) -> Option<Vec<Term>> {
 /// one square, which no choice of common factors finds (the Coriolis terms of Appendix A hold
 /// `(X X' + Y Y')^2 / h^4`). `None` if there is no such triple.
 fn binomial_square(terms: &[Term]) -> Option<Vec<Term>> {
+    // Counted before any root is built: most sums hold fewer than two squares.
+    let square = |t: &&Term| {
+        t.factors
+            .iter()
+            .all(|&(_, e)| e.as_integer().is_some_and(|k| k % 2 == 0))
+    };
+    if terms.iter().filter(square).count() < 2 {
+        return None;
+    }
     // The square roots of the terms that are squares: every exponent an even integer.
     let roots: Vec<(usize, Term)> = terms
         .iter()
@@ -455,8 +487,15 @@ fn binomial_square(terms: &[Term]) -> Option<Vec<Term>> {
 
 /// Pulls common factors out of one sum, if that changes anything.
 fn factor_sum(terms: &[Expr]) -> Option<Expr> {
-    let h = horner(terms);
-    h.with_node(|n| !matches!(n, Node::Add(ts) if ts.len() == terms.len()))
+    let len = terms.len();
+    let terms: Vec<Term> = terms.iter().map(|&t| Term::of(t)).collect();
+    // Nothing to pull out of the whole sum: it stays, without being rebuilt to find that out.
+    let step = match first_step(&terms) {
+        Step::Keep => return None,
+        step => step,
+    };
+    let h = horner_from(terms, step);
+    h.with_node(|n| !matches!(n, Node::Add(ts) if ts.len() == len))
         .then_some(h)
 }
 
@@ -480,7 +519,9 @@ fn factor_in(e: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
     let r = e.with_node(|n| match n {
         Node::Num(_) | Node::Sym(_) => e,
         Node::Add(ts) => {
-            let rebuilt = sum(ts.iter().map(|&t| factor_in(t, memo)).collect::<Vec<_>>());
+            let parts: Vec<Expr> = ts.iter().map(|&t| factor_in(t, memo)).collect();
+            // Canonical terms that factoring leaves as they are make the same sum again.
+            let rebuilt = if parts[..] == ts[..] { e } else { sum(parts) };
             rebuilt
                 .with_node(|n| match n {
                     Node::Add(rs) => factor_sum(rs),
@@ -488,7 +529,14 @@ fn factor_in(e: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
                 })
                 .unwrap_or(rebuilt)
         }
-        Node::Mul(fs) => product(fs.iter().map(|&f| factor_in(f, memo)).collect::<Vec<_>>()),
+        Node::Mul(fs) => {
+            let parts: Vec<Expr> = fs.iter().map(|&f| factor_in(f, memo)).collect();
+            if parts[..] == fs[..] {
+                e
+            } else {
+                product(parts)
+            }
+        }
         Node::Pow(b, x) => pow(factor_in(*b, memo), factor_in(*x, memo)),
         Node::Call(f, x) => symbolic::call(*f, factor_in(*x, memo)),
         Node::Atan2(y, x) => symbolic::atan2(factor_in(*y, memo), factor_in(*x, memo)),
@@ -577,6 +625,25 @@ mod tests {
         // Different arguments or coefficients stay.
         let kept = expand(a * s.powi(2) + 2 * a * co.powi(2));
         assert!(symbolic::post_order(&[factor(kept)]).contains(&co.powi(2)));
+    }
+
+    #[test]
+    fn sums_and_products_are_their_rebuilt_operands() {
+        // `factor_in` keeps a sum or product whose operands factoring leaves unchanged as it is:
+        // the constructors would make the same node again.
+        let (a, b, c) = vars();
+        let k = num(Rational::new(-4, 3).unwrap_or(Rational::ONE));
+        let h = (a.powi(2) - b.powi(2)).sqrt();
+        let e = expand(
+            k * a * c / h + (b + c).powi(2) * a.sin() / (a - c).powi(3) - 2 * a * b.pow(h) + c / 7,
+        );
+        for node in symbolic::post_order(&[e, factor(e)]) {
+            match node.node() {
+                Node::Add(ts) => assert_eq!(sum(ts.to_vec()), node, "{node}"),
+                Node::Mul(fs) => assert_eq!(product(fs.to_vec()), node, "{node}"),
+                _ => {}
+            }
+        }
     }
 
     #[test]

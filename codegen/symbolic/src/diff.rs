@@ -3,9 +3,10 @@
 
 use rustc_hash::FxHashMap;
 
-use crate::graph::{Expr, Func, Node, Symbol, SymbolKind};
+use crate::graph::{Expr, Func, Node, Symbol, SymbolKind, memo_map};
 use crate::ops::{int, num, one, pow, product, sum, zero};
 use crate::rational::Rational;
+use crate::subs::depends_on;
 
 /// Why a time derivative could not be taken.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -23,6 +24,9 @@ pub enum DiffError {
 /// The chain rule over the graph, with the derivative of each symbol given by `leaf`.
 struct Differentiator<F> {
     leaf: F,
+    /// For a partial derivative, the symbol: a subexpression free of it has derivative zero,
+    /// which its remembered symbol set tells without walking it.
+    wrt: Option<Symbol>,
     memo: FxHashMap<Expr, Expr>,
 }
 
@@ -31,7 +35,15 @@ impl<F: FnMut(Symbol) -> Result<Expr, DiffError>> Differentiator<F> {
         if let Some(&r) = self.memo.get(&e) {
             return Ok(r);
         }
-        let r = match &*e.shared() {
+        let node = e.shared();
+        if let Some(s) = self.wrt
+            && !matches!(*node, Node::Num(_) | Node::Sym(_))
+            && !depends_on(e, s)
+        {
+            self.memo.insert(e, zero());
+            return Ok(zero());
+        }
+        let r = match &*node {
             &Node::Num(_) => zero(),
             &Node::Sym(s) => (self.leaf)(s)?,
             Node::Add(ts) => {
@@ -114,9 +126,12 @@ pub fn partial(e: Expr, s: Symbol) -> Expr {
         static MEMO: std::cell::RefCell<FxHashMap<Symbol, FxHashMap<Expr, Expr>>> =
             std::cell::RefCell::new(FxHashMap::default());
     }
-    let memo = MEMO.with(|m| m.borrow_mut().remove(&s)).unwrap_or_default();
+    let memo = MEMO
+        .with(|m| m.borrow_mut().remove(&s))
+        .unwrap_or_else(memo_map);
     let mut d = Differentiator {
         leaf: |x: Symbol| Ok(if x == s { one() } else { zero() }),
+        wrt: Some(s),
         memo,
     };
     let r = match d.d(e) {
@@ -153,6 +168,7 @@ pub fn time_derivative(e: Expr) -> Result<Expr, DiffError> {
     };
     Differentiator {
         leaf,
+        wrt: None,
         memo: FxHashMap::default(),
     }
     .d(e)
@@ -162,4 +178,27 @@ pub fn time_derivative(e: Expr) -> Result<Expr, DiffError> {
 /// derivative is memoized on its own; the hash-consed graph shares the results).
 pub fn gradient(e: Expr, wrt: &[Symbol]) -> Vec<Expr> {
     wrt.iter().map(|&s| partial(e, s)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ops::tests::Lcg;
+
+    #[test]
+    fn partial_derivatives_skip_what_is_free_of_the_symbol_without_changing_them() {
+        let mut rng = Lcg(23);
+        let x = Symbol::coordinate("x");
+        for _ in 0..500 {
+            let terms: Vec<Expr> = (0..1 + rng.below(4)).map(|_| rng.term()).collect();
+            let e = product([sum(terms), rng.term()]);
+            let walked = Differentiator {
+                leaf: |s: Symbol| Ok(if s == x { one() } else { zero() }),
+                wrt: None,
+                memo: FxHashMap::default(),
+            }
+            .d(e);
+            assert_eq!(partial(e, x), walked.unwrap_or_else(|_| zero()), "{e}");
+        }
+    }
 }

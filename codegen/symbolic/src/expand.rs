@@ -3,9 +3,9 @@
 
 use rustc_hash::FxHashMap;
 
-use crate::graph::{Expr, Node, Symbol};
+use crate::graph::{Expr, Node, Symbol, memo_map};
 use crate::ops::{atan2, call, num, pow, product, sum, zero};
-use crate::poly::MAX_EXPANDED_POWER;
+use crate::poly::{Collected, MAX_EXPANDED_POWER};
 use crate::rational::Rational;
 use crate::subs::depends_on;
 
@@ -40,16 +40,71 @@ pub const MAX_POLYNOMIAL_DEGREE: usize = 4096;
 /// expanded (up to the 16th power, past which the expression is left as it is). Arguments of
 /// functions and bases of other powers are expanded inside.
 pub fn expand(e: Expr) -> Expr {
-    // Expansion is a pure function of the (hash-consed) expression, and code generation expands
-    // many expressions that share most of their subexpressions, so the memo lives as long as the
-    // thread's arena does.
+    with_memo(|memo| expand_in(e, memo))
+}
+
+/// Runs `f` with the thread's memo of expansions. Expansion is a pure function of the
+/// (hash-consed) expression, and code generation expands many expressions that share most of
+/// their subexpressions, so the memo lives as long as the thread's arena does.
+fn with_memo<R>(f: impl FnOnce(&mut FxHashMap<Expr, Expr>) -> R) -> R {
     thread_local! {
-        static MEMO: std::cell::RefCell<FxHashMap<Expr, Expr>> = std::cell::RefCell::new(FxHashMap::default());
+        static MEMO: std::cell::RefCell<FxHashMap<Expr, Expr>> = std::cell::RefCell::new(memo_map());
     }
     let mut memo = MEMO.with(|m| std::mem::take(&mut *m.borrow_mut()));
-    let r = expand_in(e, &mut memo);
+    let r = f(&mut memo);
     MEMO.with(|m| *m.borrow_mut() = memo);
     r
+}
+
+/// The sum of the expansions of `products`, [`crate::sum_expanded`] of their [`expand`]s, if it
+/// has fewer than `limit` terms; `None` otherwise. This is how a common denominator is tried,
+/// kept only when the numerators cancel: the products are multiplied out on term lists into one
+/// collection where [`crate::poly`] can, so that neither a product's expansion nor a sum that
+/// turns out too long is built.
+pub fn expanded_sum_below(products: &[Expr], limit: usize) -> Option<Expr> {
+    let collected = with_memo(|memo| {
+        let mut acc = Collected::default();
+        for &p in products {
+            add_expanded(&mut acc, p, memo)?;
+        }
+        Some(acc)
+    });
+    let Some(acc) = collected else {
+        // A coefficient could overflow, or a term is not plain: the sum the rules make.
+        let expanded: Vec<Expr> = products.iter().map(|&p| expand(p)).collect();
+        let s = crate::sum_expanded(&expanded);
+        let len = s.with_node(|n| match n {
+            Node::Add(ts) => ts.len(),
+            Node::Num(r) if r.is_zero() => 0,
+            _ => 1,
+        });
+        return (len < limit).then_some(s);
+    };
+    (acc.len() < limit).then(|| acc.into_sum())
+}
+
+/// Adds the terms of `expand(p)` to `acc`: for a product that [`expand_in`] multiplies out, on
+/// term lists where [`crate::poly`] can (the terms [`distribute`] would then build a sum of);
+/// from the memo or by the rules otherwise. `None` where [`crate::sum_expanded`] would not
+/// collect them either.
+fn add_expanded(acc: &mut Collected, p: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Option<()> {
+    if !memo.contains_key(&p) {
+        let factors = p.peek(|n| match n {
+            Node::Mul(fs) => Some(fs.to_vec()),
+            _ => None,
+        });
+        if let Some(fs) = factors {
+            let parts: Vec<Expr> = fs.iter().map(|&f| expand_in(f, memo)).collect();
+            if parts == fs && !parts.iter().any(|&f| is_sum(f)) {
+                return acc.add_all(p);
+            }
+            let terms = crate::poly::distribute_collected(&parts, |a, t| multiply(a, t, memo));
+            if let Some(terms) = terms {
+                return acc.add_collected(&terms);
+            }
+        }
+    }
+    acc.add_all(expand_in(p, memo))
 }
 
 fn expand_in(e: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
@@ -58,10 +113,20 @@ fn expand_in(e: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
     }
     let r = match &*e.shared() {
         Node::Num(_) | Node::Sym(_) => e,
-        Node::Add(ts) => sum(ts.iter().map(|&t| expand_in(t, memo)).collect::<Vec<_>>()),
+        Node::Add(ts) => {
+            let parts: Vec<Expr> = ts.iter().map(|&t| expand_in(t, memo)).collect();
+            // Terms that expansion leaves as they are: the rules would make the same sum again
+            // (or, where an overflow left constants unfolded, one whose value is the same).
+            if parts[..] == ts[..] { e } else { sum(parts) }
+        }
         Node::Mul(fs) => {
             let parts: Vec<Expr> = fs.iter().map(|&f| expand_in(f, memo)).collect();
-            distribute(&parts, memo)
+            // Expanded factors and no sum among them: nothing to multiply out (as for a sum).
+            if parts[..] == fs[..] && !parts.iter().any(|&p| is_sum(p)) {
+                e
+            } else {
+                distribute(&parts, memo)
+            }
         }
         &Node::Pow(b, x) => {
             let (b, x) = (expand_in(b, memo), expand_in(x, memo));
@@ -112,7 +177,7 @@ fn multiply(a: Expr, t: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
     // Products of sums that share factors multiply the same pairs of terms again and again, and a
     // canonical product costs thousands of instructions: remembered for the thread.
     thread_local! {
-        static PAIRS: std::cell::RefCell<FxHashMap<(Expr, Expr), Expr>> = std::cell::RefCell::new(FxHashMap::default());
+        static PAIRS: std::cell::RefCell<FxHashMap<(Expr, Expr), Expr>> = std::cell::RefCell::new(memo_map());
     }
     if let Some(r) = PAIRS.with(|p| p.borrow().get(&(a, t)).copied()) {
         return r;
@@ -257,6 +322,80 @@ mod tests {
             }
         }
         assert!(plain > 200, "{plain}");
+    }
+
+    #[test]
+    fn sums_of_expansions_collected_on_term_lists_are_those_of_the_expansions() {
+        let mut rng = Lcg(29);
+        let mut memo = FxHashMap::default();
+        for _ in 0..1000 {
+            let products: Vec<Expr> = (0..1 + rng.below(4))
+                .map(|_| {
+                    let factors: Vec<Expr> = (0..1 + rng.below(3))
+                        .map(|_| match rng.below(2) {
+                            0 => expanded_sum(&mut rng, &mut memo),
+                            _ => rng.term(),
+                        })
+                        .collect();
+                    product(factors)
+                })
+                .collect();
+            // On term lists first: once a product is expanded, its expansion is remembered.
+            let collected = expanded_sum_below(&products, usize::MAX);
+            let len = collected.map_or(0, |c| {
+                c.peek(|n| match n {
+                    Node::Add(ts) => ts.len(),
+                    Node::Num(r) if r.is_zero() => 0,
+                    _ => 1,
+                })
+            });
+            assert_eq!(expanded_sum_below(&products, len), None, "{products:?}");
+            let expanded: Vec<Expr> = products.iter().map(|&p| expand(p)).collect();
+            assert_eq!(
+                collected,
+                Some(crate::sum_expanded(&expanded)),
+                "{products:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn nodes_that_expansion_leaves_unchanged_are_what_their_rules_rebuild() {
+        // `expand_in` keeps a sum whose terms are expanded, and a product of expanded factors
+        // none of which is a sum, as they are: the rules would make the same nodes again.
+        let mut rng = Lcg(31);
+        let mut memo = FxHashMap::default();
+        let mut kept = 0;
+        for _ in 0..500 {
+            let e = product([
+                expanded_sum(&mut rng, &mut memo),
+                rng.term(),
+                sum([rng.term(), rng.term()]),
+            ]);
+            for node in crate::post_order(&[e, expand_in(e, &mut memo)]) {
+                let operands = node.peek(|n| match n {
+                    Node::Add(xs) | Node::Mul(xs) => Some(xs.to_vec()),
+                    _ => None,
+                });
+                let Some(operands) = operands else { continue };
+                if operands.iter().any(|&x| expand_in(x, &mut memo) != x) {
+                    continue;
+                }
+                // Constants left unfolded by an overflow are collected in an order of their own,
+                // and the rules do not rebuild such nodes faithfully (a product loses one): kept
+                // as they are, they keep their value.
+                if operands.iter().filter(|x| x.as_num().is_some()).count() > 1 {
+                    continue;
+                }
+                if node.is_sum() {
+                    assert_eq!(sum(operands), node, "{node}");
+                } else if !operands.iter().any(|&x| is_sum(x)) {
+                    assert_eq!(distribute(&operands, &mut memo), node, "{node}");
+                }
+                kept += 1;
+            }
+        }
+        assert!(kept > 1000, "{kept}");
     }
 
     #[test]

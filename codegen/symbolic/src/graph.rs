@@ -126,6 +126,8 @@ pub enum Node {
 struct SymbolData {
     name: String,
     kind: SymbolKind,
+    /// The start of the symbol's place in the canonical order ([`crate::order::symbol_key`]).
+    key: u64,
 }
 
 /// Nodes are reference-counted so that [`Expr::with_node`] can hand one out without holding the
@@ -144,11 +146,27 @@ impl Arena {
     /// that the index is not rehashed on the way there.
     fn with_capacity() -> Arena {
         const NODES: usize = 1 << 12;
-        Arena {
+        let mut a = Arena {
             nodes: Vec::with_capacity(NODES),
             index: FxHashMap::with_capacity_and_hasher(NODES, Default::default()),
             ..Arena::default()
+        };
+        // Zero and one first, where `Expr::ZERO` and `Expr::ONE` find them without a look-up:
+        // nearly every pass asks whether a node is one of them, and makes them.
+        a.intern(Node::Num(Rational::ZERO));
+        a.intern(Node::Num(Rational::ONE));
+        a
+    }
+
+    fn intern(&mut self, node: Node) -> u32 {
+        if let Some(&id) = self.index.get(&node) {
+            return id;
         }
+        let id = u32::try_from(self.nodes.len()).expect("expression arena exceeds 2^32 nodes");
+        let node = Rc::new(node);
+        self.nodes.push(Rc::clone(&node));
+        self.index.insert(node, id);
+        id
     }
 
     fn symbol(&mut self, name: &str, kind: SymbolKind) -> u32 {
@@ -159,6 +177,7 @@ impl Arena {
         self.symbols.push(SymbolData {
             name: name.to_string(),
             kind,
+            key: crate::order::symbol_key(name, kind),
         });
         self.symbol_index
             .entry(kind)
@@ -166,6 +185,13 @@ impl Arena {
             .insert(name.to_string(), id);
         id
     }
+}
+
+/// Room for the entries of a thread-local memo over one model's derivation (at most one per node
+/// of the arena, whose size [`Arena::with_capacity`] anticipates), so that it is not rehashed over
+/// and over on the way there; a memo that grows past it rehashes as any map does.
+pub(crate) fn memo_map<K, V>() -> FxHashMap<K, V> {
+    FxHashMap::with_capacity_and_hasher(1 << 10, Default::default())
 }
 
 thread_local! {
@@ -182,10 +208,20 @@ impl View<'_> {
         &self.0.nodes[e.id as usize]
     }
 
+    /// How many nodes the arena holds: every handle's [`Expr::index`] is below it.
+    pub(crate) fn len(&self) -> usize {
+        self.0.nodes.len()
+    }
+
     /// The name and kind of `s`.
     pub(crate) fn symbol(&self, s: Symbol) -> (&str, SymbolKind) {
         let d = &self.0.symbols[s.id as usize];
         (&d.name, d.kind)
+    }
+
+    /// The order key of `s` ([`crate::order::symbol_key`]).
+    pub(crate) fn symbol_key(&self, s: Symbol) -> u64 {
+        self.0.symbols[s.id as usize].key
     }
 }
 
@@ -198,20 +234,16 @@ pub(crate) fn with_view<R>(f: impl FnOnce(&View<'_>) -> R) -> R {
 impl Expr {
     /// Interns a node that is already canonical. Only the constructors in [`crate::ops`] call this.
     pub(crate) fn intern(node: Node) -> Expr {
-        ARENA.with(|a| {
-            let mut a = a.borrow_mut();
-            if let Some(&id) = a.index.get(&node) {
-                return Expr::from_id(id);
-            }
-            let id = u32::try_from(a.nodes.len()).expect("expression arena exceeds 2^32 nodes");
-            let node = Rc::new(node);
-            a.nodes.push(Rc::clone(&node));
-            a.index.insert(node, id);
-            Expr::from_id(id)
-        })
+        Expr::from_id(ARENA.with(|a| a.borrow_mut().intern(node)))
     }
 
-    fn from_id(id: u32) -> Expr {
+    /// The constant zero: the first node of every arena.
+    pub(crate) const ZERO: Expr = Expr::from_id(0);
+
+    /// The constant one: the second node of every arena.
+    pub(crate) const ONE: Expr = Expr::from_id(1);
+
+    const fn from_id(id: u32) -> Expr {
         Expr {
             id,
             _not_send: PhantomData,
@@ -276,12 +308,13 @@ impl Expr {
 
     /// Whether this is the constant zero.
     pub fn is_zero(self) -> bool {
-        self.as_num().is_some_and(Rational::is_zero)
+        // Constants are normalized, so zero is one node.
+        self == Expr::ZERO
     }
 
     /// Whether this is the constant one.
     pub fn is_one(self) -> bool {
-        self.as_num().is_some_and(Rational::is_one)
+        self == Expr::ONE
     }
 }
 

@@ -30,7 +30,8 @@ mod subs;
 pub use diff::{DiffError, gradient, partial, time_derivative};
 pub use eval::{EvalError, eval, eval_many};
 pub use expand::{
-    MAX_POLYNOMIAL_DEGREE, PolyError, expand, integrate_polynomial, polynomial_coefficients,
+    MAX_POLYNOMIAL_DEGREE, PolyError, expand, expanded_sum_below, integrate_polynomial,
+    polynomial_coefficients,
 };
 pub use graph::{Expr, Func, Node, Symbol, SymbolKind};
 pub use ops::{

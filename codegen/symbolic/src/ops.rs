@@ -2,7 +2,9 @@
 //! flatten sums and products, fold constants, collect like terms (`2x + 3x = 5x`) and like powers
 //! (`x * x^2 = x^3`), and sort operands by [`crate::order`], so that equal expressions are equal handles.
 
+use std::cell::RefCell;
 use std::ops::{Add, Div, Mul, Neg, Sub};
+use std::thread::LocalKey;
 
 use rustc_hash::FxHashMap;
 
@@ -12,7 +14,13 @@ use crate::rational::{Headroom, Rational};
 
 /// The constant `r`.
 pub fn num(r: Rational) -> Expr {
-    Expr::intern(Node::Num(r))
+    if r.is_zero() {
+        Expr::ZERO
+    } else if r.is_one() {
+        Expr::ONE
+    } else {
+        Expr::intern(Node::Num(r))
+    }
 }
 
 /// The integer constant `n`.
@@ -27,12 +35,12 @@ pub fn frac(p: i64, q: i64) -> Option<Expr> {
 
 /// Zero.
 pub fn zero() -> Expr {
-    num(Rational::ZERO)
+    Expr::ZERO
 }
 
 /// One.
 pub fn one() -> Expr {
-    num(Rational::ONE)
+    Expr::ONE
 }
 
 /// Splits a term into its numeric coefficient and the rest: `3 x y -> (3, x y)`.
@@ -241,8 +249,31 @@ const PLAIN_SUM_TERMS: usize = 32;
 /// `None` on overflow, for a term with an unfolded constant, or where a sum collects into a
 /// plain term of the sum (the general rules flatten it).
 fn plain_sum(terms: &[Expr]) -> Option<Expr> {
+    thread_local! {
+        static SCRATCH: RefCell<Vec<PlainTerm>> = const { RefCell::new(Vec::new()) };
+    }
+    with_scratch(&SCRATCH, |collected| plain_sum_in(terms, collected))
+}
+
+/// Runs `f` with an empty list that keeps its room from call to call: the fast paths collect
+/// operands on a list they never return, and allocating one for each of the thousands of sums
+/// and products costs more than most of them do with it.
+pub(crate) fn with_scratch<T: 'static, R>(
+    spare: &'static LocalKey<RefCell<Vec<T>>>,
+    f: impl FnOnce(&mut Vec<T>) -> R,
+) -> R {
+    // Taken, not borrowed: a call within `f` that needs the list finds an empty one of its own.
+    let mut list = spare.with(|s| std::mem::take(&mut *s.borrow_mut()));
+    list.clear();
+    let r = f(&mut list);
+    spare.with(|s| *s.borrow_mut() = list);
+    r
+}
+
+/// [`plain_sum`], collecting on `collected` (empty).
+fn plain_sum_in(terms: &[Expr], collected: &mut Vec<PlainTerm>) -> Option<Expr> {
     let mut constant = Rational::ZERO;
-    let mut collected: Vec<PlainTerm> = Vec::with_capacity(terms.len());
+    collected.reserve(terms.len());
     with_view(|v| {
         let mut add = |t: Expr| -> Option<()> {
             let (coefficient, tail) = match v.node(t) {
@@ -294,7 +325,9 @@ fn plain_sum(terms: &[Expr]) -> Option<Expr> {
         collected.sort_by(|a, b| crate::order::cmp_factor_lists(v, a.rest(v), b.rest(v)));
         Some(())
     })?;
-    let mut list: Vec<Expr> = Vec::with_capacity(collected.len() + 1);
+    // Exactly the operands, so that the node's list is not copied to shrink it.
+    let mut list: Vec<Expr> =
+        Vec::with_capacity(collected.len() + usize::from(!constant.is_zero()));
     if !constant.is_zero() {
         list.push(num(constant));
     }
@@ -544,8 +577,16 @@ type PlainPower = (Expr, Rational, Option<Expr>, Option<Headroom>);
 /// the rules reduce to folding the coefficient and adding up each base's exponents, with no power
 /// rebuilt through [`pow`]. `None` for any other factor, or on overflow: the general rules decide.
 fn plain_product(factors: &[Expr]) -> Option<Expr> {
+    thread_local! {
+        static SCRATCH: RefCell<Vec<PlainPower>> = const { RefCell::new(Vec::new()) };
+    }
+    with_scratch(&SCRATCH, |powers| plain_product_in(factors, powers))
+}
+
+/// [`plain_product`], collecting on `powers` (empty).
+fn plain_product_in(factors: &[Expr], powers: &mut Vec<PlainPower>) -> Option<Expr> {
     let mut coeff = Rational::ONE;
-    let mut powers: Vec<PlainPower> = Vec::with_capacity(factors.len());
+    powers.reserve(factors.len());
     let mut is_zero = false;
     with_view(|v| {
         let mut add = |f: Expr| -> Option<()> {
@@ -601,12 +642,14 @@ fn plain_product(factors: &[Expr]) -> Option<Expr> {
     if is_zero {
         return Some(zero());
     }
-    let mut out: Vec<Expr> = Vec::with_capacity(powers.len() + 1);
+    // Exactly the operands, as in `plain_sum`.
+    let factors = powers.iter().filter(|p| !p.1.is_zero()).count();
+    let mut out: Vec<Expr> = Vec::with_capacity(factors + usize::from(!coeff.is_one()));
     if !coeff.is_one() {
         out.push(num(coeff));
     }
     let first = out.len();
-    for (base, exponent, original, _) in powers {
+    for &(base, exponent, original, _) in powers.iter() {
         if exponent.is_zero() {
             continue;
         }

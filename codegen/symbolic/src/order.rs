@@ -33,9 +33,27 @@ pub(crate) fn sort_symbols(symbols: &mut [Symbol]) {
     with_view(|v| symbols.sort_by(|a, b| cmp_symbols_in(v, *a, *b)));
 }
 
+/// The start of a symbol's place in the canonical order, so that most comparisons of symbols are
+/// one comparison of integers: the rank of its kind, then the first seven bytes of its name,
+/// padded with zeros. Where two keys differ they are ordered as the symbols are (a name that ends
+/// within the seven bytes is a prefix of the other, or differs from it there); equal keys decide
+/// nothing.
+pub(crate) fn symbol_key(name: &str, kind: SymbolKind) -> u64 {
+    let mut bytes = [0u8; 8];
+    bytes[0] = kind_rank(kind).0;
+    for (slot, &b) in bytes[1..].iter_mut().zip(name.as_bytes()) {
+        *slot = b;
+    }
+    u64::from_be_bytes(bytes)
+}
+
 fn cmp_symbols_in(v: &View<'_>, a: Symbol, b: Symbol) -> Ordering {
     if a == b {
         return Ordering::Equal;
+    }
+    let (ka, kb) = (v.symbol_key(a), v.symbol_key(b));
+    if ka != kb {
+        return ka.cmp(&kb);
     }
     let ((na, ka), (nb, kb)) = (v.symbol(a), v.symbol(b));
     let (ka, kb) = (kind_rank(ka), kind_rank(kb));
@@ -122,5 +140,44 @@ fn cmp_in(v: &View<'_>, a: Expr, b: Expr) -> Ordering {
             cmp_in(v, *y1, *y2).then_with(|| cmp_in(v, *x1, *x2))
         }
         _ => unreachable!("nodes of equal rank have the same variant"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn symbol_keys_order_symbols_as_their_names_do() {
+        // Prefixes of one another, names that agree in their first seven bytes, and bytes that
+        // sort below every letter.
+        let names: Vec<&str> =
+            "a ab abc abcdefg abcdefgh abcdefgi abcdefg_long b B x x_dot m_s1 m_s11"
+                .split(' ')
+                .chain(["\u{e9}t\u{e9}", "a\u{0}", "a\u{0}b"])
+                .collect();
+        let kinds = [
+            SymbolKind::Parameter,
+            SymbolKind::Coordinate { order: 0 },
+            SymbolKind::Coordinate { order: 1 },
+            SymbolKind::Free,
+        ];
+        let symbols: Vec<Symbol> = names
+            .iter()
+            .flat_map(|n| kinds.iter().map(move |&k| Symbol::new(n, k)))
+            .collect();
+        let by_fields = |s: Symbol| {
+            let rank = kind_rank(s.kind());
+            (rank.0, s.name(), rank.1)
+        };
+        for &a in &symbols {
+            for &b in &symbols {
+                assert_eq!(
+                    cmp_symbols(a, b),
+                    by_fields(a).cmp(&by_fields(b)),
+                    "{a:?} {b:?}"
+                );
+            }
+        }
     }
 }

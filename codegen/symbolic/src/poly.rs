@@ -20,8 +20,8 @@ use std::rc::Rc;
 
 use rustc_hash::FxHashMap;
 
-use crate::graph::{Expr, Node, View, with_view};
-use crate::ops::{num, one, scaled, split_coefficient, zero};
+use crate::graph::{Expr, Node, View, memo_map, with_view};
+use crate::ops::{num, one, scaled, split_coefficient, with_scratch, zero};
 use crate::order::sort_canonical_by_key;
 use crate::rational::{Headroom, Rational};
 
@@ -34,15 +34,27 @@ pub(crate) const MAX_EXPANDED_POWER: i128 = 16;
 /// take.
 pub(crate) fn distribute(
     factors: &[Expr],
-    mut multiply: impl FnMut(Expr, Expr) -> Expr,
+    multiply: impl FnMut(Expr, Expr) -> Expr,
 ) -> Option<Expr> {
+    Some(distribute_collected(factors, multiply)?.into_sum())
+}
+
+/// [`distribute`] before its sum is built: the terms, collected.
+pub(crate) fn distribute_collected(
+    factors: &[Expr],
+    mut multiply: impl FnMut(Expr, Expr) -> Expr,
+) -> Option<Collected> {
     let mut acc = Collected::default();
     acc.add(one(), Rational::ONE)?;
     for &f in factors {
+        // One term: every product is distinct, since multiplying by a monomial whose exponents
+        // only add is one-to-one, so the terms are scaled where they stand.
+        if let Some((rt, ct)) = plain_factor(f) {
+            acc.scale(rt, ct)?;
+            continue;
+        }
         let terms = split_terms(f)?;
         if let [(_, rt, ct)] = *terms {
-            // One term: every product is distinct, since multiplying by a monomial whose
-            // exponents only add is one-to-one, so the terms are scaled where they stand.
             acc.scale(rt, ct)?;
             continue;
         }
@@ -57,7 +69,7 @@ pub(crate) fn distribute(
         }
         acc = next;
     }
-    Some(acc.into_sum())
+    Some(acc)
 }
 
 /// The canonical sum of expressions that are each expanded: the same as [`crate::sum`], with the
@@ -81,7 +93,7 @@ type Split = (Expr, Expr, Rational);
 fn split_terms(e: Expr) -> Option<Rc<[Split]>> {
     thread_local! {
         static MEMO: RefCell<FxHashMap<Expr, Option<Rc<[Split]>>>> =
-            RefCell::new(FxHashMap::default());
+            RefCell::new(memo_map());
     }
     if let Some(r) = MEMO.with(|m| m.borrow().get(&e).cloned()) {
         return r;
@@ -96,6 +108,17 @@ fn split_terms(e: Expr) -> Option<Rc<[Split]>> {
         .collect();
     MEMO.with(|m| m.borrow_mut().insert(e, r.clone()));
     r
+}
+
+/// A factor that is a single term without a coefficient (a number, a symbol, a call, a power)
+/// as [`split_terms`] splits it, without a look-up in its memo: most factors of the products
+/// that are multiplied out are such.
+fn plain_factor(f: Expr) -> Option<(Expr, Rational)> {
+    f.peek(|n| match n {
+        Node::Num(r) => Some((Expr::ONE, *r)),
+        Node::Sym(_) | Node::Call(..) | Node::Atan2(..) | Node::Pow(..) => Some((f, Rational::ONE)),
+        Node::Add(_) | Node::Mul(_) => None,
+    })
 }
 
 /// A term as `(rest, coefficient)`, as [`crate::sum`] collects it.
@@ -119,7 +142,7 @@ fn split(t: Expr) -> Option<(Expr, Rational)> {
 /// The rules add like terms in an order of their own; the [`Headroom`] of every coefficient added
 /// shows that no order overflows, so that they fold exactly what this folds.
 #[derive(Default)]
-struct Collected {
+pub(crate) struct Collected {
     terms: Vec<(Expr, Rational)>,
     index: Option<FxHashMap<Expr, usize>>,
     headroom: Headroom,
@@ -180,12 +203,23 @@ impl Collected {
         Some(())
     }
 
+    /// Adds the terms `other` collected, as [`Collected::add_all`] adds those of the sum `other`
+    /// makes.
+    pub(crate) fn add_collected(&mut self, other: &Collected) -> Option<()> {
+        other.nonzero().try_for_each(|&(rest, c)| self.add(rest, c))
+    }
+
     /// Adds every term of the expanded `e`.
-    fn add_all(&mut self, e: Expr) -> Option<()> {
+    pub(crate) fn add_all(&mut self, e: Expr) -> Option<()> {
         for &(_, rest, c) in split_terms(e)?.iter() {
             self.add(rest, c)?;
         }
         Some(())
+    }
+
+    /// How many terms did not cancel: the length of the sum [`Collected::into_sum`] makes.
+    pub(crate) fn len(&self) -> usize {
+        self.nonzero().count()
     }
 
     /// The terms that did not cancel.
@@ -194,7 +228,7 @@ impl Collected {
     }
 
     /// The canonical sum: the constant first, then the terms by their rests in canonical order.
-    fn into_sum(self) -> Expr {
+    pub(crate) fn into_sum(self) -> Expr {
         let one = one();
         let mut constant = None;
         let mut rests: Vec<(Expr, Rational)> = Vec::with_capacity(self.terms.len());
@@ -206,7 +240,8 @@ impl Collected {
             }
         }
         sort_canonical_by_key(&mut rests, |t| t.0);
-        let mut list: Vec<Expr> = constant.into_iter().collect();
+        let mut list: Vec<Expr> = Vec::with_capacity(rests.len() + usize::from(constant.is_some()));
+        list.extend(constant);
         list.extend(rests.into_iter().map(|(rest, c)| scaled(c, rest)));
         match list.len() {
             0 => zero(),
@@ -227,8 +262,9 @@ struct Power {
 
 /// The factors of a rest; `None` when one is not a power of a base that this path handles: a
 /// symbol, a function call or a sum (which no power rewrites, so that `product` just adds their
-/// exponents), to a numeric exponent. A sum to the first power would be multiplied out.
-fn powers(rest: Expr) -> Option<Vec<Power>> {
+/// exponents), to a numeric exponent. A sum to the first power would be multiplied out. Added
+/// to `out`.
+fn powers(rest: Expr, out: &mut Vec<Power>) -> Option<()> {
     fn power(v: &View<'_>, f: Expr) -> Option<Power> {
         let (base, exponent) = match v.node(f) {
             Node::Sym(_) | Node::Call(..) | Node::Atan2(..) => (f, Rational::ONE),
@@ -252,11 +288,17 @@ fn powers(rest: Expr) -> Option<Vec<Power>> {
         })
     }
     if rest.is_one() {
-        return Some(Vec::new());
+        return Some(());
     }
-    with_view(|v| match v.node(rest) {
-        Node::Mul(fs) => fs.iter().map(|&f| power(v, f)).collect(),
-        _ => power(v, rest).map(|p| vec![p]),
+    with_view(|v| {
+        let fs = match v.node(rest) {
+            Node::Mul(fs) => &fs[..],
+            _ => std::slice::from_ref(&rest),
+        };
+        for &f in fs {
+            out.push(power(v, f)?);
+        }
+        Some(())
     })
 }
 
@@ -278,7 +320,7 @@ fn expandable(e: Rational) -> bool {
 fn multiply_rests(a: Expr, b: Expr) -> RestProduct {
     thread_local! {
         static MEMO: RefCell<FxHashMap<(Expr, Expr), RestProduct>> =
-            RefCell::new(FxHashMap::default());
+            RefCell::new(memo_map());
     }
     if a.is_one() {
         return Some(Some(b));
@@ -301,21 +343,32 @@ fn multiply_rests(a: Expr, b: Expr) -> RestProduct {
 }
 
 fn multiply_rests_new(a: Expr, b: Expr) -> RestProduct {
-    let (Some(mut merged), Some(other)) = (powers(a), powers(b)) else {
+    thread_local! {
+        static SCRATCH: RefCell<Vec<Power>> = const { RefCell::new(Vec::new()) };
+    }
+    with_scratch(&SCRATCH, |merged| multiply_powers(a, b, merged))
+}
+
+/// [`multiply_rests_new`] on `merged`, an empty list.
+fn multiply_powers(a: Expr, b: Expr, merged: &mut Vec<Power>) -> RestProduct {
+    if powers(a, merged).is_none() {
         return Some(None);
-    };
-    merged.reserve(other.len());
-    for p in other {
-        match merged.iter_mut().find(|q| q.base == p.base) {
-            Some(q) => {
-                q.exponent = q.exponent.checked_add(p.exponent)?;
-                q.original = None;
-            }
-            None => merged.push(p),
+    }
+    let powers_of_a = merged.len();
+    if powers(b, merged).is_none() {
+        return Some(None);
+    }
+    // The bases of `b` that `a` has join its power; the others stay where they are.
+    let (from_a, from_b) = merged.split_at_mut(powers_of_a);
+    for p in from_b.iter_mut() {
+        if let Some(q) = from_a.iter_mut().find(|q| q.base == p.base) {
+            q.exponent = q.exponent.checked_add(p.exponent)?;
+            q.original = None;
+            p.exponent = Rational::ZERO;
         }
     }
-    let mut factors = Vec::with_capacity(merged.len());
-    for p in merged {
+    let mut factors = Vec::with_capacity(merged.iter().filter(|p| !p.exponent.is_zero()).count());
+    for &p in merged.iter() {
         if p.exponent.is_zero() {
             continue;
         }

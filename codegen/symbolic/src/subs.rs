@@ -4,7 +4,7 @@
 use std::cell::RefCell;
 use std::rc::Rc;
 
-use rustc_hash::{FxHashMap, FxHashSet};
+use rustc_hash::FxHashMap;
 
 use crate::graph::{Expr, Node, Symbol};
 use crate::ops::{atan2, call, pow, product, sum};
@@ -73,7 +73,9 @@ pub fn post_order(roots: &[Expr]) -> Vec<Expr> {
 }
 
 fn post_order_in(view: &crate::graph::View<'_>, roots: &[Expr]) -> Vec<Expr> {
-    let mut seen = FxHashSet::default();
+    // Marks by arena position, which decide nothing in the order: a flag per node costs less
+    // than hashing each one into a set that grows from empty.
+    let mut seen = vec![false; view.len()];
     let mut out = Vec::new();
     let mut stack: Vec<(Expr, bool)> = roots.iter().rev().map(|&r| (r, false)).collect();
     while let Some((e, expanded)) = stack.pop() {
@@ -81,12 +83,12 @@ fn post_order_in(view: &crate::graph::View<'_>, roots: &[Expr]) -> Vec<Expr> {
             out.push(e);
             continue;
         }
-        if !seen.insert(e) {
+        if std::mem::replace(&mut seen[e.index()], true) {
             continue;
         }
         stack.push((e, true));
         let mut push = |c: Expr| {
-            if !seen.contains(&c) {
+            if !seen[c.index()] {
                 stack.push((c, false));
             }
         };
@@ -125,52 +127,73 @@ pub fn depends_on(e: Expr, s: Symbol) -> bool {
     symbol_set(e).binary_search(&s).is_ok()
 }
 
+/// Symbol sets by arena position, `None` where not computed yet: a memo of every node below the
+/// expressions asked about is dense, and indexing costs less than hashing.
+type SymbolSets = Vec<Option<Rc<[Symbol]>>>;
+
 /// The symbols under `e`, ordered by handle (a set, not an output order). Remembered per node for
 /// the thread, children first, so that the many questions code generation asks about expressions
 /// that share most of their nodes visit each node once.
 fn symbol_set(e: Expr) -> Rc<[Symbol]> {
     thread_local! {
-        static MEMO: RefCell<FxHashMap<Expr, Rc<[Symbol]>>> = RefCell::new(FxHashMap::default());
+        static MEMO: RefCell<SymbolSets> = const { RefCell::new(Vec::new()) };
     }
-    if let Some(r) = MEMO.with(|m| m.borrow().get(&e).cloned()) {
+    if let Some(r) = MEMO.with(|m| m.borrow().get(e.index()).cloned().flatten()) {
         return r;
     }
     let mut memo = MEMO.with(|m| std::mem::take(&mut *m.borrow_mut()));
-    crate::graph::with_view(|view| fill_symbol_sets(view, e, &mut memo));
-    let r = Rc::clone(&memo[&e]);
+    crate::graph::with_view(|view| {
+        memo.resize(view.len(), None);
+        fill_symbol_sets(view, e, &mut memo);
+    });
+    let r = memo[e.index()].clone().unwrap_or_default();
     MEMO.with(|m| *m.borrow_mut() = memo);
     r
 }
 
-/// Computes the symbol set of `root` and of every node below it not yet in `memo`.
-fn fill_symbol_sets(
-    view: &crate::graph::View<'_>,
-    root: Expr,
-    memo: &mut FxHashMap<Expr, Rc<[Symbol]>>,
-) {
+/// Computes the symbol set of `root` and of every node below it not yet in `memo`, which has a
+/// slot for every node.
+fn fill_symbol_sets(view: &crate::graph::View<'_>, root: Expr, memo: &mut SymbolSets) {
     let mut stack = vec![(root, false)];
+    // One list for every node's set, copied out once complete.
+    let mut set: Vec<Symbol> = Vec::new();
     while let Some((e, expanded)) = stack.pop() {
-        if memo.contains_key(&e) {
+        if memo[e.index()].is_some() {
             continue;
         }
         let node = view.node(e);
         if !expanded {
             stack.push((e, true));
             for_each_child(node, |c| {
-                if !memo.contains_key(&c) {
+                if memo[c.index()].is_none() {
                     stack.push((c, false));
                 }
             });
             continue;
         }
-        let mut set: Vec<Symbol> = match node {
-            Node::Sym(s) => vec![*s],
-            _ => Vec::new(),
-        };
-        for_each_child(node, |c| set.extend_from_slice(&memo[&c]));
+        set.clear();
+        if let Node::Sym(s) = node {
+            set.push(*s);
+        }
+        // The largest operand's set, shared when it is the whole set (`x^2` has the symbols of
+        // `x`, `3 x y` those of `x y`): most nodes add no symbol to their operands'.
+        let mut largest: Option<&Rc<[Symbol]>> = None;
+        for_each_child(node, |c| {
+            let child = memo[c.index()].as_ref();
+            if let Some(cs) = child {
+                set.extend_from_slice(cs);
+                if largest.is_none_or(|l| l.len() < cs.len()) {
+                    largest = Some(cs);
+                }
+            }
+        });
         set.sort_unstable();
         set.dedup();
-        memo.insert(e, set.into());
+        let shared = match largest {
+            Some(l) if **l == *set => Rc::clone(l),
+            _ => Rc::from(&set[..]),
+        };
+        memo[e.index()] = Some(shared);
     }
 }
 
