@@ -1,8 +1,11 @@
-//! Rust emission: expressions and straight-line programs to `syn` trees, every
+//! Rust emission: expressions and straight-line programs to Rust functions, every
 //! subexpression used more than once bound once with `let` (the hash-consed graph makes common
-//! subexpressions plain to see: a node with two parents is one).
+//! subexpressions plain to see: a node with two parents is one). The statements are printed here,
+//! as prettyplease prints them; the formatter gets the function around them (its doc comment,
+//! signature and unpacking) as a `syn` tree.
 
 use std::cell::{Cell, RefCell};
+use std::rc::Rc;
 
 use proc_macro2::{Ident, Literal, Span};
 use rustc_hash::{FxHashMap, FxHashSet};
@@ -62,16 +65,16 @@ impl Output {
         }
     }
 
-    fn value(&self, em: &Emitter) -> syn::Expr {
+    fn value(&self, em: &Emitter) -> Code {
         match self {
             Output::Scalar(e) => em.expr(*e),
-            Output::Vector(v) => ast::array(v.iter().map(|&e| em.expr(e)).collect()),
-            Output::Matrix(m) => ast::array(
+            Output::Vector(v) => Code::Array(v.iter().map(|&e| em.expr(e)).collect()),
+            Output::Matrix(m) => Code::Array(
                 m.iter()
-                    .map(|r| ast::array(r.iter().map(|&e| em.expr(e)).collect()))
+                    .map(|r| Code::Array(r.iter().map(|&e| em.expr(e)).collect()))
                     .collect(),
             ),
-            Output::Tuple(t) => ast::tuple(t.iter().map(|o| o.value(em)).collect()),
+            Output::Tuple(t) => Code::Tuple(t.iter().map(|o| o.value(em)).collect()),
         }
     }
 }
@@ -178,9 +181,9 @@ impl NodeSet {
 
 struct Emitter {
     /// Names of the shared subexpressions bound so far.
-    names: FxHashMap<Expr, Ident>,
+    names: FxHashMap<Expr, Rc<str>>,
     /// The identifier of every symbol the function mentions.
-    symbols: FxHashMap<Symbol, Ident>,
+    symbols: FxHashMap<Symbol, Rc<str>>,
     /// Every identifier in use, so that generated names never shadow the model's.
     taken: RefCell<FxHashSet<String>>,
     /// Every node of the function, to know which powers are computed anyway.
@@ -189,9 +192,9 @@ struct Emitter {
     /// `(key, a, b)`, `key` standing for `a * b` in later pairs.
     pairs: Vec<(Expr, Expr, Expr)>,
     /// The names of the pairs bound so far.
-    pair_names: RefCell<FxHashMap<Expr, Ident>>,
-    /// `let`s of pairs first needed by the statement being built, to go before it.
-    pending: RefCell<Vec<syn::Stmt>>,
+    pair_names: RefCell<FxHashMap<Expr, Rc<str>>>,
+    /// `let`s of pairs first needed by the statement being built, to go before it: `(name, value)`.
+    pending: RefCell<Vec<(Rc<str>, Code)>>,
     /// The number of the next shared subexpression, `s{next}`.
     next: Cell<usize>,
 }
@@ -216,7 +219,7 @@ impl Emitter {
         for s in model {
             if let std::collections::hash_map::Entry::Vacant(slot) = em.symbols.entry(s) {
                 let name = rust_name(s);
-                slot.insert(ident(&name));
+                slot.insert(Rc::from(name.as_str()));
                 em.taken.borrow_mut().insert(name);
             }
         }
@@ -230,30 +233,33 @@ impl Emitter {
     }
 
     /// `base`, or `base` with underscores appended until it is free; then marks it taken.
-    fn fresh(&self, base: &str) -> Ident {
+    fn fresh(&self, base: &str) -> Rc<str> {
         let mut taken = self.taken.borrow_mut();
         let mut name = base.to_string();
         while taken.contains(&name) {
             name.push('_');
         }
-        taken.insert(name.clone());
-        ident(&name)
+        let id = Rc::from(name.as_str());
+        taken.insert(name);
+        id
     }
 
     /// A fresh name for the next shared subexpression.
-    fn fresh_shared(&self) -> Ident {
+    fn fresh_shared(&self) -> Rc<str> {
         let n = self.next.get();
         self.next.set(n + 1);
         self.fresh(&format!("s{n}"))
     }
 
     /// Statements the last expressions built need before them (the `let`s of new pairs).
-    fn take_pending(&self) -> Vec<syn::Stmt> {
-        std::mem::take(&mut *self.pending.borrow_mut())
+    fn take_pending(&self, body: &mut Body) {
+        for (name, value) in self.pending.borrow_mut().drain(..) {
+            body.bind(&name, value);
+        }
     }
 
     /// The name bound to `e`, if any.
-    fn name(&self, e: Expr) -> Option<&Ident> {
+    fn name(&self, e: Expr) -> Option<&Rc<str>> {
         self.names.get(&e)
     }
 
@@ -261,11 +267,11 @@ impl Emitter {
         self.name(e).is_some()
     }
 
-    fn symbol(&self, s: Symbol) -> Ident {
+    fn symbol(&self, s: Symbol) -> Rc<str> {
         self.symbols
             .get(&s)
             .cloned()
-            .unwrap_or_else(|| ident(&rust_name(s)))
+            .unwrap_or_else(|| Rc::from(rust_name(s).as_str()))
     }
 }
 
@@ -273,9 +279,9 @@ fn ident(s: &str) -> Ident {
     Ident::new(s, Span::call_site())
 }
 
-/// Builders of Rust syntax trees: the emitter and the module's scaffolding make `syn` nodes
-/// directly, so that the formatter gets its tree without a round trip through tokens and a parse
-/// (most of emission's time otherwise).
+/// Builders of Rust syntax trees: the functions around their statements and the module's
+/// scaffolding are `syn` nodes made directly, so that the formatter gets its tree without a round
+/// trip through tokens and a parse (most of emission's time otherwise).
 pub(crate) mod ast {
     use proc_macro2::{Ident, Literal, TokenStream};
     use syn::{BinOp, Expr, UnOp};
@@ -315,8 +321,7 @@ pub(crate) mod ast {
         lit(syn::Lit::Verbatim(l))
     }
 
-    /// An integer as `Lit::Int`: the formatter keeps an array of them on one line, and
-    /// [`super::expr_ops`] reads `powi`'s exponent.
+    /// An integer as `Lit::Int`: the formatter keeps an array of them on one line.
     pub fn int(l: Literal) -> Expr {
         lit(syn::Lit::new(l))
     }
@@ -335,14 +340,6 @@ pub(crate) mod ast {
             qself: None,
             path: id.into(),
         })
-    }
-
-    /// The variable `e` is, if it is one.
-    pub fn as_var(e: &Expr) -> Option<Ident> {
-        match e {
-            Expr::Path(p) if p.qself.is_none() => p.path.get_ident().cloned(),
-            _ => None,
-        }
     }
 
     pub fn binary(left: Expr, op: char, right: Expr) -> Expr {
@@ -967,14 +964,354 @@ pub(crate) mod ast {
     pub fn let_stmt(name: Ident, value: Expr) -> syn::Stmt {
         let_pattern(ident_pat(name), value)
     }
+
+    /// The statement [`super::MARKER`].
+    pub fn marker() -> syn::Stmt {
+        syn::Stmt::Local(syn::Local {
+            attrs: Vec::new(),
+            let_token: Default::default(),
+            modifiers: Default::default(),
+            pat: ident_pat(super::ident("__printed")),
+            init: None,
+            semi_token: Default::default(),
+        })
+    }
 }
 
-fn float(r: Rational) -> syn::Expr {
-    let lit = |n: i128| ast::number(Literal::f64_unsuffixed(n as f64));
+/// An expression of the emitted code, in the few forms the emitter writes. Lighter to build than
+/// `syn`'s trees (no spans, no punctuation), it is printed by the emitter as the formatter would
+/// print it: on one line where its statement fits (almost all of them), else broken by
+/// [`layout`], the formatter's algorithm. A `syn` tree is made of it only where a statement holds
+/// something `layout` does not know.
+#[derive(Clone, Debug, PartialEq)]
+enum Code {
+    /// A variable.
+    Var(Rc<str>),
+    /// A number, printed as `Literal::f64_unsuffixed` prints it (`2.0`, `0.35`).
+    Float(f64),
+    /// A number with its type, as a method's receiver (`2f64.sqrt()`).
+    Typed(f64),
+    /// An integer (`powi`'s exponent).
+    Int(i32),
+    /// `left op right`, `op` one of `+ - * /`.
+    Binary(Box<(Code, Code)>, char),
+    /// `-x`.
+    Neg(Box<Code>),
+    /// `(x)`.
+    Paren(Box<Code>),
+    /// `receiver.name(args)`.
+    Method(Box<Code>, &'static str, Vec<Code>),
+    /// `[a, b, ..]`.
+    Array(Vec<Code>),
+    /// `(a, b, ..)`, `(a,)` for one.
+    Tuple(Vec<Code>),
+    /// `name(args)`.
+    Call(&'static str, Vec<Code>),
+}
+
+/// The precedences the formatter compares to decide where an operand needs parentheses of its
+/// own (prettyplease's `Precedence`, the levels the emitted code meets).
+#[derive(Clone, Copy, PartialEq, PartialOrd)]
+enum Binding {
+    Sum,
+    Product,
+    Prefix,
+    Unambiguous,
+}
+
+impl Code {
+    fn binary(left: Code, op: char, right: Code) -> Code {
+        Code::Binary(Box::new((left, right)), op)
+    }
+
+    fn paren(x: Code) -> Code {
+        Code::Paren(Box::new(x))
+    }
+
+    fn neg(x: Code) -> Code {
+        Code::Neg(Box::new(x))
+    }
+
+    fn method(receiver: Code, name: &'static str, args: Vec<Code>) -> Code {
+        Code::Method(Box::new(receiver), name, args)
+    }
+
+    /// The variable this is, if it is one.
+    fn as_var(&self) -> Option<&Rc<str>> {
+        match self {
+            Code::Var(name) => Some(name),
+            _ => None,
+        }
+    }
+
+    fn is_literal(&self) -> bool {
+        matches!(self, Code::Float(_) | Code::Typed(_) | Code::Int(_))
+    }
+
+    fn binding(&self) -> Binding {
+        match self {
+            Code::Binary(_, '+' | '-') => Binding::Sum,
+            Code::Binary(..) => Binding::Product,
+            Code::Neg(_) => Binding::Prefix,
+            _ => Binding::Unambiguous,
+        }
+    }
+
+    /// Appends the code on one line, exactly as prettyplease prints it when nothing breaks,
+    /// parentheses it adds included (an operand that binds as loosely as its operator on the
+    /// right, or more loosely on the left, gets them).
+    fn write_flat(&self, out: &mut String) {
+        use std::fmt::Write;
+        let grouped = |x: &Code, group: bool, out: &mut String| {
+            if group {
+                out.push('(');
+                x.write_flat(out);
+                out.push(')');
+            } else {
+                x.write_flat(out);
+            }
+        };
+        let list = |xs: &[Code], out: &mut String| {
+            for (i, x) in xs.iter().enumerate() {
+                if i > 0 {
+                    out.push_str(", ");
+                }
+                x.write_flat(out);
+            }
+        };
+        match self {
+            Code::Var(name) => out.push_str(name),
+            Code::Float(x) => {
+                let start = out.len();
+                let _ = write!(out, "{x}");
+                if !out[start..].contains('.') {
+                    out.push_str(".0");
+                }
+            }
+            Code::Typed(x) => {
+                let _ = write!(out, "{x}f64");
+            }
+            Code::Int(n) => {
+                let _ = write!(out, "{n}");
+            }
+            Code::Binary(operands, op) => {
+                let (left, right) = &**operands;
+                let own = self.binding();
+                grouped(left, left.binding() < own, out);
+                out.push(' ');
+                out.push(*op);
+                out.push(' ');
+                grouped(right, right.binding() <= own, out);
+            }
+            Code::Neg(x) => {
+                out.push('-');
+                grouped(x, x.binding() < Binding::Prefix, out);
+            }
+            Code::Paren(x) => grouped(x, true, out),
+            Code::Method(receiver, name, args) => {
+                grouped(receiver, receiver.binding() < Binding::Unambiguous, out);
+                out.push('.');
+                out.push_str(name);
+                out.push('(');
+                list(args, out);
+                out.push(')');
+            }
+            Code::Array(xs) => {
+                out.push('[');
+                list(xs, out);
+                out.push(']');
+            }
+            Code::Tuple(xs) => {
+                out.push('(');
+                list(xs, out);
+                if xs.len() == 1 {
+                    out.push(',');
+                }
+                out.push(')');
+            }
+            Code::Call(name, args) => {
+                out.push_str(name);
+                out.push('(');
+                list(args, out);
+                out.push(')');
+            }
+        }
+    }
+
+    /// The same expression as a `syn` tree, for the formatter.
+    fn to_syn(&self) -> syn::Expr {
+        let all = |xs: &[Code]| xs.iter().map(Code::to_syn).collect();
+        match self {
+            Code::Var(name) => ast::var(ident(name)),
+            Code::Float(x) => ast::number(Literal::f64_unsuffixed(*x)),
+            Code::Typed(x) => ast::number(Literal::f64_suffixed(*x)),
+            Code::Int(n) => ast::int(Literal::i32_unsuffixed(*n)),
+            Code::Binary(operands, op) => {
+                ast::binary(operands.0.to_syn(), *op, operands.1.to_syn())
+            }
+            Code::Neg(x) => ast::neg(x.to_syn()),
+            Code::Paren(x) => ast::paren(x.to_syn()),
+            Code::Method(receiver, name, args) => ast::method(receiver.to_syn(), name, all(args)),
+            Code::Array(xs) => ast::array(all(xs)),
+            Code::Tuple(xs) => ast::tuple(all(xs)),
+            Code::Call(name, args) => ast::call(ast::var(ident(name)), all(args)),
+        }
+    }
+
+    /// The floating-point arithmetic the code does: binary and unary operations and method calls
+    /// (`powi(n)` as its multiplications). A division of two literals is folded by the compiler
+    /// and not counted; nor are the comparisons of checks (counted in [`OpStats::checks`]), so
+    /// that the count is that of the equations, comparable with `ops_tree` and with generators
+    /// that check nothing.
+    fn ops(&self) -> u64 {
+        let all = |xs: &[Code]| xs.iter().map(Code::ops).sum::<u64>();
+        match self {
+            Code::Var(_) | Code::Float(_) | Code::Typed(_) | Code::Int(_) => 0,
+            Code::Binary(operands, op) => {
+                let (left, right) = &**operands;
+                let folded = *op == '/' && left.is_literal() && right.is_literal();
+                u64::from(!folded) + left.ops() + right.ops()
+            }
+            Code::Neg(x) => 1 + x.ops(),
+            Code::Paren(x) => x.ops(),
+            Code::Method(receiver, name, args) => {
+                let own = match (*name, args.first()) {
+                    ("powi", Some(&Code::Int(n))) => {
+                        let n = u32::try_from(n).unwrap_or(2);
+                        u64::from(32 - n.leading_zeros() - 1 + n.count_ones().saturating_sub(1))
+                    }
+                    _ => 1,
+                };
+                own + receiver.ops() + all(args)
+            }
+            Code::Array(xs) | Code::Tuple(xs) | Code::Call(_, xs) => all(xs),
+        }
+    }
+}
+
+/// The room a statement has on its line: prettyplease's margin (89 columns) less the indentation
+/// of a function's body in the module (8). The formatter breaks nothing in a statement that fits
+/// (no construct the emitter writes in a `let` breaks otherwise), so that one is written as it
+/// is; [`layout`] breaks a longer one.
+const STATEMENT_WIDTH: usize = 89 - 8;
+
+/// The statement that stands, in the tree given to the formatter, for one the emitter printed: a
+/// `let` without a value, which the emitter never writes otherwise.
+const MARKER: &str = "let __printed;";
+
+/// One statement of a function's body.
+enum Line {
+    /// Printed by the emitter: its lines, the first without its indentation.
+    Printed(String),
+    /// Left to the formatter.
+    Tree(Box<syn::Stmt>),
+}
+
+/// An emitted function: the tree for the formatter, with a [`MARKER`] for each statement the
+/// emitter printed, and those statements in order.
+pub(crate) struct Function {
+    item: syn::ItemFn,
+    printed: Vec<String>,
+}
+
+impl Function {
+    /// The function's text: `format` formats its item in the module, and the statements the
+    /// emitter printed take the place of their markers.
+    pub(crate) fn into_text(self, format: impl FnOnce(syn::Item) -> String) -> String {
+        let formatted = format(syn::Item::Fn(self.item));
+        let mut printed = self.printed.into_iter();
+        let mut text = String::with_capacity(formatted.len() + 48 * printed.len());
+        for line in formatted.split_inclusive('\n') {
+            let code = line.trim_start_matches(' ');
+            if code.trim_end() == MARKER {
+                let indent = &line[..line.len() - code.len()];
+                debug_assert_eq!(indent.len(), 8, "a function's body in the module");
+                text.push_str(indent);
+                text.push_str(&printed.next().unwrap_or_default());
+                text.push('\n');
+            } else {
+                text.push_str(line);
+            }
+        }
+        text
+    }
+}
+
+/// The statements of a function's body as they are made, with the counts `OpStats` reports.
+#[derive(Default)]
+struct Body {
+    lines: Vec<Line>,
+    ops: u64,
+    lets: usize,
+}
+
+impl Body {
+    fn tree(&mut self, stmt: syn::Stmt) {
+        self.lines.push(Line::Tree(Box::new(stmt)));
+    }
+
+    /// `let name = value;`, broken as the formatter breaks it where it does not fit on its line.
+    fn bind(&mut self, name: &str, value: Code) {
+        self.ops += value.ops();
+        self.lets += 1;
+        let mut line = String::with_capacity(STATEMENT_WIDTH);
+        line.push_str("let ");
+        line.push_str(name);
+        line.push_str(" = ");
+        value.write_flat(&mut line);
+        line.push(';');
+        if line.len() > STATEMENT_WIDTH {
+            line = match layout::let_statement(name, &value) {
+                Some(broken) => broken,
+                None => return self.tree(ast::let_stmt(ident(name), value.to_syn())),
+            };
+        }
+        self.lines.push(Line::Printed(line));
+    }
+
+    /// The function's value, `Ok(value)`.
+    fn tail(&mut self, value: Code) {
+        self.ops += value.ops();
+        let value = Code::Call("Ok", vec![value]);
+        match layout::tail(&value) {
+            Some(text) => self.lines.push(Line::Printed(text)),
+            None => self.tree(syn::Stmt::Expr(value.to_syn(), None)),
+        }
+    }
+
+    /// `if !(value > 0.0) { return Err(..) }`; the comparison is not counted.
+    fn check(&mut self, value: Code, variant: &str, field: &str, text: &str) {
+        self.ops += value.ops();
+        match layout::check(&value, variant, field, text) {
+            Some(text) => self.lines.push(Line::Printed(text)),
+            None => self.tree(ast::check(value.to_syn(), variant, field, text)),
+        }
+    }
+
+    /// The statements as a function's block, with markers, and the statements printed.
+    fn finish(self) -> (Vec<syn::Stmt>, Vec<String>) {
+        let mut printed = Vec::new();
+        let stmts = self
+            .lines
+            .into_iter()
+            .map(|line| match line {
+                Line::Tree(stmt) => *stmt,
+                Line::Printed(text) => {
+                    printed.push(text);
+                    ast::marker()
+                }
+            })
+            .collect();
+        (stmts, printed)
+    }
+}
+
+fn float(r: Rational) -> Code {
+    let lit = |n: i128| Code::Float(n as f64);
     if r.is_integer() {
         lit(r.numer())
     } else {
-        ast::paren(ast::binary(lit(r.numer()), '/', lit(r.denom())))
+        Code::paren(Code::binary(lit(r.numer()), '/', lit(r.denom())))
     }
 }
 
@@ -984,30 +1321,30 @@ const UNARY: u8 = 3;
 const POSTFIX: u8 = 4;
 
 impl Emitter {
-    fn expr(&self, e: Expr) -> syn::Expr {
+    fn expr(&self, e: Expr) -> Code {
         self.at(e, 0)
     }
 
-    /// The syntax of `e` in a context that needs at least precedence `min`.
-    fn at(&self, e: Expr, min: u8) -> syn::Expr {
+    /// The code of `e` in a context that needs at least precedence `min`.
+    fn at(&self, e: Expr, min: u8) -> Code {
         let (x, prec) = self.raw(e);
-        if prec < min { ast::paren(x) } else { x }
+        if prec < min { Code::paren(x) } else { x }
     }
 
-    fn raw(&self, e: Expr) -> (syn::Expr, u8) {
+    fn raw(&self, e: Expr) -> (Code, u8) {
         if let Some(name) = self.name(e) {
-            return (ast::var(name.clone()), POSTFIX);
+            return (Code::Var(name.clone()), POSTFIX);
         }
         // The node is borrowed, not cloned: a sum's or product's list would be copied.
         e.with_node(|n| match n {
             &Node::Num(r) => {
                 if r.is_negative() {
-                    (ast::neg(float(r.checked_neg().unwrap_or(r))), UNARY)
+                    (Code::neg(float(r.checked_neg().unwrap_or(r))), UNARY)
                 } else {
                     (float(r), POSTFIX)
                 }
             }
-            &Node::Sym(s) => (ast::var(self.symbol(s)), POSTFIX),
+            &Node::Sym(s) => (Code::Var(self.symbol(s)), POSTFIX),
             Node::Add(ts) => {
                 // Lead with a term that is not negated, so that `a - b` costs no negation.
                 let negated = |t: Expr| coefficient(t).is_negative() && !self.is_named(t);
@@ -1016,15 +1353,15 @@ impl Emitter {
                     let lead = order.remove(i);
                     order.insert(0, lead);
                 }
-                let mut acc: Option<syn::Expr> = None;
+                let mut acc: Option<Code> = None;
                 for &t in order.iter() {
                     let c = coefficient(t);
                     acc = Some(match acc {
                         None => self.at(t, SUM),
                         Some(left) if c.is_negative() && !self.is_named(t) => {
-                            ast::binary(left, '-', self.at(-t, PRODUCT))
+                            Code::binary(left, '-', self.at(-t, PRODUCT))
                         }
-                        Some(left) => ast::binary(left, '+', self.at(t, PRODUCT)),
+                        Some(left) => Code::binary(left, '+', self.at(t, PRODUCT)),
                     });
                 }
                 (acc.unwrap_or_else(|| float(Rational::ZERO)), SUM)
@@ -1034,7 +1371,7 @@ impl Emitter {
                 Some(r) if r.is_negative() => self.product(&[e]),
                 Some(r) => (self.positive_power(b, r), POSTFIX),
                 None => (
-                    ast::method(self.receiver(b), "powf", vec![self.expr(x)]),
+                    Code::method(self.receiver(b), "powf", vec![self.expr(x)]),
                     POSTFIX,
                 ),
             },
@@ -1046,27 +1383,25 @@ impl Emitter {
                     Func::Exp => "exp",
                     Func::Ln => "ln",
                 };
-                (ast::method(self.receiver(x), name, Vec::new()), POSTFIX)
+                (Code::method(self.receiver(x), name, Vec::new()), POSTFIX)
             }
             &Node::Atan2(y, x) => (
-                ast::method(self.receiver(y), "atan2", vec![self.expr(x)]),
+                Code::method(self.receiver(y), "atan2", vec![self.expr(x)]),
                 POSTFIX,
             ),
         })
     }
 
     /// A method-call receiver: a bare literal needs its type (`2.0_f64.sqrt()`).
-    fn receiver(&self, b: Expr) -> syn::Expr {
+    fn receiver(&self, b: Expr) -> Code {
         match b.as_num() {
-            Some(r) if !self.is_named(b) => ast::number(Literal::f64_suffixed(r.to_f64())),
+            Some(r) if !self.is_named(b) => Code::Typed(r.to_f64()),
             _ => self.at(b, POSTFIX),
         }
     }
 
-    fn positive_power(&self, b: Expr, r: Rational) -> syn::Expr {
-        let powi = |x: syn::Expr, n: i128| {
-            ast::method(x, "powi", vec![ast::int(Literal::i32_unsuffixed(n as i32))])
-        };
+    fn positive_power(&self, b: Expr, r: Rational) -> Code {
+        let powi = |x: Code, n: i128| Code::method(x, "powi", vec![Code::Int(n as i32)]);
         if let Some(n) = r.as_integer() {
             return powi(self.receiver(b), n);
         }
@@ -1074,7 +1409,7 @@ impl Emitter {
             // Through the square root's own node, so that `h^3` and `1 / h` share one `sqrt`.
             let root = symbolic::sqrt(b);
             if r.numer() == 1 && !self.is_named(root) {
-                return ast::method(self.receiver(b), "sqrt", Vec::new());
+                return Code::method(self.receiver(b), "sqrt", Vec::new());
             }
             let rt = self.at(root, POSTFIX);
             return if r.numer() == 1 {
@@ -1083,10 +1418,10 @@ impl Emitter {
                 powi(rt, r.numer())
             };
         }
-        ast::method(self.receiver(b), "powf", vec![float(r)])
+        Code::method(self.receiver(b), "powf", vec![float(r)])
     }
 
-    fn product(&self, fs: &[Expr]) -> (syn::Expr, u8) {
+    fn product(&self, fs: &[Expr]) -> (Code, u8) {
         // `b^-(2j+1)/2` alone is cheapest as `sqrt(b) * b^-(j+1)` (a multiplication, no division);
         // next to other factors it is one more divisor, `x / sqrt(b)`, one operation instead of two.
         let alone = fs.iter().all(|f| {
@@ -1095,7 +1430,7 @@ impl Emitter {
         }) && fs.iter().filter(|f| f.as_num().is_none()).count() == 1;
         let mut coeff = Rational::ONE;
         let mut up: Vec<Expr> = Vec::new();
-        let mut down: Vec<syn::Expr> = Vec::new();
+        let mut down: Vec<Code> = Vec::new();
         for &f in fs {
             if let Some(r) = f.as_num() {
                 coeff = r;
@@ -1131,21 +1466,21 @@ impl Emitter {
         }
         let up = self.with_pairs(up);
         let numerator = if up.is_empty() {
-            ast::number(Literal::f64_unsuffixed(1.0))
+            Code::Float(1.0)
         } else {
             join_star(up.into_iter().map(|k| self.factor(k)).collect())
         };
         let body = match down.len() {
             0 => numerator,
-            1 => ast::binary(
+            1 => Code::binary(
                 numerator,
                 '/',
                 down.pop().unwrap_or_else(|| float(Rational::ONE)),
             ),
-            _ => ast::binary(numerator, '/', ast::paren(join_star(down))),
+            _ => Code::binary(numerator, '/', Code::paren(join_star(down))),
         };
         if negative {
-            (ast::neg(ast::paren(body)), UNARY)
+            (Code::neg(Code::paren(body)), UNARY)
         } else {
             (body, PRODUCT)
         }
@@ -1161,19 +1496,17 @@ impl Emitter {
     }
 
     /// One factor of a product: the coefficient, a shared pair's name, or an expression.
-    fn factor(&self, k: Expr) -> syn::Expr {
+    fn factor(&self, k: Expr) -> Code {
         if let Some(&(_, a, b)) = self.pairs.iter().find(|p| p.0 == k) {
             let known = self.pair_names.borrow().get(&k).cloned();
             let name = known.unwrap_or_else(|| {
-                let value = ast::binary(self.factor(a), '*', self.factor(b));
+                let value = Code::binary(self.factor(a), '*', self.factor(b));
                 let name = self.fresh_shared();
-                self.pending
-                    .borrow_mut()
-                    .push(ast::let_stmt(name.clone(), value));
+                self.pending.borrow_mut().push((name.clone(), value));
                 self.pair_names.borrow_mut().insert(k, name.clone());
                 name
             });
-            return ast::var(name);
+            return Code::Var(name);
         }
         match k.as_num() {
             Some(r) if !self.is_named(k) => float(r),
@@ -1286,10 +1619,10 @@ fn shared_pairs(nodes: &[Expr], counts: &NodeMap<u32>) -> Vec<(Expr, Expr, Expr)
     pairs
 }
 
-fn join_star(xs: Vec<syn::Expr>) -> syn::Expr {
+fn join_star(xs: Vec<Code>) -> Code {
     let mut it = xs.into_iter();
     let first = it.next().unwrap_or_else(|| float(Rational::ONE));
-    it.fold(first, |acc, x| ast::binary(acc, '*', x))
+    it.fold(first, |acc, x| Code::binary(acc, '*', x))
 }
 
 /// Calls `f` on the operands of a node as the emitted code uses them: a half-integer power
@@ -1422,7 +1755,7 @@ fn worth_binding(e: Expr) -> bool {
 
 /// Emits one function as a syntax tree, returning `Result<_, error_type>` (a type's name); returns
 /// it and its operation counts.
-pub fn function(spec: &FunctionSpec, error_type: &str) -> (syn::ItemFn, OpStats) {
+pub(crate) fn function(spec: &FunctionSpec, error_type: &str) -> (Function, OpStats) {
     let output = spec.output.map(&mut crate::simplify::for_emission);
     let mut outputs = Vec::new();
     output.flatten(&mut outputs);
@@ -1453,9 +1786,12 @@ pub fn function(spec: &FunctionSpec, error_type: &str) -> (syn::ItemFn, OpStats)
     // temporary, the other checks, and the result.
     let shared = walk.nodes.iter().filter(|&&e| counts.get(e) >= 2).count();
     let checks = spec.domain.len() + spec.program.checks.len();
-    let mut body: Vec<syn::Stmt> = Vec::with_capacity(
-        spec.args.len() + 2 + shared + em.pairs.len() + 2 * temps.len() + checks,
-    );
+    let mut body = Body {
+        lines: Vec::with_capacity(
+            spec.args.len() + 2 + shared + em.pairs.len() + 2 * temps.len() + checks,
+        ),
+        ..Body::default()
+    };
     // Unpack exactly the arguments and parameters the body uses.
     let mut params: Vec<Symbol> = used
         .iter()
@@ -1466,7 +1802,7 @@ pub fn function(spec: &FunctionSpec, error_type: &str) -> (syn::ItemFn, OpStats)
     let p_ident = ident(if params.is_empty() { "_p" } else { "p" });
     if !params.is_empty() {
         let names = params.iter().map(|s| ident(&s.name())).collect();
-        body.push(ast::unpack_struct("Params", names, "p"));
+        body.tree(ast::unpack_struct("Params", names, "p"));
     }
     let mut inputs = vec![(
         p_ident,
@@ -1488,12 +1824,11 @@ pub fn function(spec: &FunctionSpec, error_type: &str) -> (syn::ItemFn, OpStats)
             let names = a
                 .symbols
                 .iter()
-                .map(|s| used.contains(s).then(|| em.symbol(*s)))
+                .map(|s| used.contains(s).then(|| ident(&em.symbol(*s))))
                 .collect();
-            body.push(ast::unpack_array(names, an.clone()));
+            body.tree(ast::unpack_array(names, an.clone()));
         }
     }
-    let unpacked = body.len();
     let mut stats = OpStats {
         function: spec.name.to_string(),
         ..OpStats::default()
@@ -1507,60 +1842,59 @@ pub fn function(spec: &FunctionSpec, error_type: &str) -> (syn::ItemFn, OpStats)
     // is also the `sqrt` of every `1 / h`). The roots come in the order of `roots`, as the walk
     // took them.
     let mut segments = walk.segments();
-    let mut bind_shared =
-        |root: Expr, include_root: bool, em: &mut Emitter, body: &mut Vec<syn::Stmt>| {
-            let nodes = segments.next().unwrap_or_default();
-            debug_assert!(nodes.last().is_none_or(|&last| last == root));
-            for &e in nodes {
-                if (e != root || include_root) && counts.get(e) >= 2 && worth_binding(e) {
-                    let value = em.expr(e);
-                    body.extend(em.take_pending());
-                    // A node that is exactly a shared pair already has the pair's name.
-                    if let Some(name) = ast::as_var(&value) {
-                        em.names.insert(e, name);
-                        continue;
-                    }
-                    let name = em.fresh_shared();
-                    body.push(ast::let_stmt(name.clone(), value));
-                    em.names.insert(e, name);
+    let mut bind_shared = |root: Expr, include_root: bool, em: &mut Emitter, body: &mut Body| {
+        let nodes = segments.next().unwrap_or_default();
+        debug_assert!(nodes.last().is_none_or(|&last| last == root));
+        for &e in nodes {
+            if (e != root || include_root) && counts.get(e) >= 2 && worth_binding(e) {
+                let value = em.expr(e);
+                em.take_pending(body);
+                // A node that is exactly a shared pair already has the pair's name.
+                if let Some(name) = value.as_var() {
+                    em.names.insert(e, name.clone());
+                    continue;
                 }
+                let name = em.fresh_shared();
+                body.bind(&name, value);
+                em.names.insert(e, name);
             }
-        };
+        }
+    };
 
     for (e, text) in &spec.domain {
         let e = positivity_of(*e);
         bind_shared(e, true, &mut em, &mut body);
         // A comparison binds more loosely than any arithmetic.
         let v = em.at(e, SUM);
-        body.extend(em.take_pending());
+        em.take_pending(&mut body);
         stats.checks += 1;
-        body.push(ast::check(v, "OutOfDomain", "constraint", text));
+        body.check(v, "OutOfDomain", "constraint", text);
     }
     for &c in &spec.program.checks {
         let text = c.to_string();
         let c = positivity_of(c);
         bind_shared(c, true, &mut em, &mut body);
         let v = em.at(c, SUM);
-        body.extend(em.take_pending());
+        em.take_pending(&mut body);
         stats.checks += 1;
-        body.push(ast::check(v, "Singular", "pivot", &text));
+        body.check(v, "Singular", "pivot", &text);
     }
     let redundant = redundant_checks(spec, &temps);
     for t in &temps {
         bind_shared(t.value, false, &mut em, &mut body);
         let value = em.expr(t.value);
-        body.extend(em.take_pending());
+        em.take_pending(&mut body);
         // A temporary that is exactly a value already named (`cos(theta)`, bound for a domain
         // check) takes that name rather than a `let` of its own.
         if !t.must_be_positive
             && !t.must_be_nonzero
-            && let Some(existing) = ast::as_var(&value)
+            && let Some(existing) = value.as_var()
         {
-            em.symbols.insert(t.symbol, existing);
+            em.symbols.insert(t.symbol, existing.clone());
             continue;
         }
         let name = em.symbol(t.symbol);
-        body.push(ast::let_stmt(name.clone(), value));
+        body.bind(&name, value);
         // Where the same value turns up again (`1 + Y^2 / h^2` in a pivot and in the Coriolis
         // terms), the temporary stands for it.
         if worth_binding(t.value) {
@@ -1568,35 +1902,29 @@ pub fn function(spec: &FunctionSpec, error_type: &str) -> (syn::ItemFn, OpStats)
         }
         let checked = if t.must_be_nonzero {
             // `abs() > 0` fails for zero and for NaN alike.
-            Some(ast::method(ast::var(name.clone()), "abs", Vec::new()))
+            Some(Code::method(Code::Var(name.clone()), "abs", Vec::new()))
         } else {
-            (t.must_be_positive && !redundant.contains(&t.symbol)).then(|| ast::var(name.clone()))
+            (t.must_be_positive && !redundant.contains(&t.symbol)).then(|| Code::Var(name.clone()))
         };
         if let Some(value) = checked {
             stats.checks += 1;
-            body.push(ast::check(value, "Singular", "pivot", &name.to_string()));
+            body.check(value, "Singular", "pivot", &name);
         }
     }
     for &o in &outputs {
         bind_shared(o, false, &mut em, &mut body);
     }
     let value = output.value(&em);
-    body.extend(em.take_pending());
-    let computed = &body[unpacked..];
-    stats.lets = computed
-        .iter()
-        .filter(|s| matches!(s, syn::Stmt::Local(_)))
-        .count();
-    stats.ops_emitted = computed.iter().map(stmt_ops).sum::<u64>() + expr_ops(&value);
+    em.take_pending(&mut body);
+    stats.lets = body.lets;
+    body.tail(value);
+    stats.ops_emitted = body.ops;
 
     let error_type = ast::path_type(ident(error_type), Vec::new());
     let result = ast::path_type(ident("Result"), vec![output.ty(), error_type]);
-    body.push(syn::Stmt::Expr(
-        ast::call(ast::var(ident("Ok")), vec![value]),
-        None,
-    ));
-    let item = ast::function(ast::doc(&spec.doc), ident(spec.name), inputs, result, body);
-    (item, stats)
+    let (stmts, printed) = body.finish();
+    let item = ast::function(ast::doc(&spec.doc), ident(spec.name), inputs, result, stmts);
+    (Function { item, printed }, stats)
 }
 
 /// What the emitted code compares with zero to check `e > 0`: the radicand for a square root,
@@ -1667,57 +1995,6 @@ fn live_temps<'a>(program: &'a Program, outputs: &[Expr]) -> Vec<&'a crate::prog
         .collect()
 }
 
-/// The floating-point arithmetic in emitted code: binary and unary operations and method calls
-/// (`powi(n)` as its multiplications). A division of two literals is folded by the compiler and
-/// not counted; nor are the comparisons of checks (counted in [`OpStats::checks`]), so that the
-/// count is that of the equations, comparable with `ops_tree` and with generators that check
-/// nothing.
-fn stmt_ops(s: &syn::Stmt) -> u64 {
-    match s {
-        syn::Stmt::Local(l) => l.init.as_ref().map_or(0, |i| expr_ops(&i.expr)),
-        syn::Stmt::Expr(e, _) => expr_ops(e),
-        syn::Stmt::Item(_) | syn::Stmt::Macro(_) => 0,
-    }
-}
-
-fn expr_ops(e: &syn::Expr) -> u64 {
-    use syn::Expr as E;
-    let all = |es: &mut dyn Iterator<Item = &syn::Expr>| es.map(expr_ops).sum::<u64>();
-    match e {
-        E::Binary(b) => {
-            let literals = matches!(&*b.left, E::Lit(_)) && matches!(&*b.right, E::Lit(_));
-            let folded = literals && matches!(b.op, syn::BinOp::Div(_));
-            let comparison = matches!(b.op, syn::BinOp::Gt(_));
-            u64::from(!folded && !comparison) + expr_ops(&b.left) + expr_ops(&b.right)
-        }
-        E::Unary(u) => u64::from(matches!(u.op, syn::UnOp::Neg(_))) + expr_ops(&u.expr),
-        E::MethodCall(m) => {
-            let own = match (m.method.to_string().as_str(), m.args.first()) {
-                (
-                    "powi",
-                    Some(E::Lit(syn::ExprLit {
-                        lit: syn::Lit::Int(n),
-                        ..
-                    })),
-                ) => {
-                    let n: u32 = n.base10_parse().unwrap_or(2);
-                    u64::from(32 - n.leading_zeros() - 1 + n.count_ones().saturating_sub(1))
-                }
-                _ => 1,
-            };
-            own + expr_ops(&m.receiver) + all(&mut m.args.iter())
-        }
-        E::Paren(p) => expr_ops(&p.expr),
-        E::Array(a) => all(&mut a.elems.iter()),
-        E::Tuple(t) => all(&mut t.elems.iter()),
-        E::Call(c) => all(&mut c.args.iter()),
-        E::If(i) => expr_ops(&i.cond) + i.then_branch.stmts.iter().map(stmt_ops).sum::<u64>(),
-        E::Return(r) => r.expr.as_deref().map_or(0, expr_ops),
-        E::Struct(s) => s.fields.iter().map(|f| expr_ops(&f.expr)).sum(),
-        _ => 0,
-    }
-}
-
 /// Operation count of the roots written out as trees (no sharing), saturating; `order` is their
 /// nodes, children first.
 fn tree_ops(roots: &[Expr], order: &[Expr]) -> u64 {
@@ -1734,10 +2011,688 @@ fn tree_ops(roots: &[Expr], order: &[Expr]) -> u64 {
         .fold(0u64, |acc, &r| acc.saturating_add(memo.get(r)))
 }
 
+/// Line breaking of the statements too long for their line, exactly as prettyplease breaks them,
+/// without building `syn` trees for it: the printing algorithm is prettyplease's (Oppen's, as in
+/// rustc's pretty printer; adapted from prettyplease 0.3, `algorithm.rs`, MIT or Apache-2.0), fed
+/// with the boxes and breaks prettyplease's printing of each construct the emitter writes opens,
+/// in the same order. Its widths, margin and rules are the formatter's; the tests compare the two
+/// on many generated statements.
+mod layout {
+    use std::collections::VecDeque;
+
+    use super::{Binding, Code};
+
+    const MARGIN: isize = 89;
+    const INDENT: isize = 4;
+    const MIN_SPACE: isize = 60;
+    const SIZE_INFINITY: isize = 0xffff;
+
+    /// A function's body in the module.
+    const BODY_INDENT: usize = 8;
+
+    #[derive(Clone, Copy, PartialEq)]
+    enum Breaks {
+        Consistent,
+        Inconsistent,
+    }
+
+    #[derive(Clone, Copy, Default)]
+    struct Break {
+        offset: isize,
+        blank_space: usize,
+        pre_break: Option<char>,
+        no_break: Option<char>,
+        if_nonempty: bool,
+        never_break: bool,
+    }
+
+    #[derive(Clone, Copy)]
+    enum Token {
+        /// A word: a range of [`Printer::words`].
+        Word(u32, u32),
+        Break(Break),
+        Begin(isize, Breaks),
+        End,
+    }
+
+    #[derive(Clone, Copy)]
+    enum Frame {
+        Fits,
+        Broken(usize, Breaks),
+    }
+
+    struct Entry {
+        token: Token,
+        size: isize,
+    }
+
+    /// The printer: a ring buffer of tokens whose sizes are not yet known (`offset` is the
+    /// position of its first in the stream), as prettyplease's.
+    struct Printer {
+        out: String,
+        words: String,
+        space: isize,
+        buf: VecDeque<Entry>,
+        offset: usize,
+        left_total: isize,
+        right_total: isize,
+        scan_stack: VecDeque<usize>,
+        print_stack: Vec<Frame>,
+        indent: usize,
+        pending_indentation: usize,
+    }
+
+    /// `let {name} = {value};` as prettyplease prints it in a function's body of the module, its
+    /// first line without the indentation; `None` for a construct it has not been taught.
+    pub(super) fn let_statement(name: &str, value: &Code) -> Option<String> {
+        let mut p = Printer::new();
+        p.ibox(0);
+        p.word("let ");
+        p.word(name);
+        p.word(" = ");
+        p.scan_break(Break {
+            never_break: true,
+            ..Break::default()
+        });
+        p.expr(value)?;
+        p.end();
+        p.word(";");
+        Some(p.finish())
+    }
+
+    /// The tail expression `{value}` of a function's body.
+    pub(super) fn tail(value: &Code) -> Option<String> {
+        let mut p = Printer::new();
+        p.ibox(0);
+        p.expr(value)?;
+        p.end();
+        Some(p.finish())
+    }
+
+    /// The check `if !({value} > 0.0) { return Err(EvalError::{variant} { {field}: "{text}" }); }`;
+    /// `None` for a text whose literal needs escapes.
+    pub(super) fn check(value: &Code, variant: &str, field: &str, text: &str) -> Option<String> {
+        // Printable ASCII but quotes and backslashes is its own string literal.
+        if !text
+            .bytes()
+            .all(|b| (b' '..=b'~').contains(&b) && b != b'"' && b != b'\\')
+        {
+            return None;
+        }
+        let mut p = Printer::new();
+        p.ibox(0);
+        p.cbox(INDENT);
+        p.word("if ");
+        p.cbox(-INDENT);
+        p.cbox(0);
+        p.word("!");
+        p.word("(");
+        // Every operand the emitter writes binds more tightly than a comparison.
+        p.ibox(INDENT);
+        p.ibox(-INDENT);
+        p.expr(value)?;
+        p.end();
+        p.space();
+        p.word(">");
+        p.word(" ");
+        p.word("0.0");
+        p.end();
+        p.word(")");
+        p.space();
+        p.end();
+        p.end();
+        p.word("{");
+        p.hardbreak();
+        p.ibox(0);
+        p.word("return");
+        p.word(" ");
+        p.word("Err");
+        p.word("(");
+        // The struct, the call's only argument, as prettyplease's `expr_struct`.
+        p.cbox(INDENT);
+        p.ibox(-INDENT);
+        p.word("EvalError");
+        p.word("::");
+        p.word(variant);
+        p.end();
+        p.word(" {");
+        p.scan_break(Break {
+            blank_space: 1,
+            if_nonempty: true,
+            ..Break::default()
+        });
+        p.word(field);
+        p.word(": ");
+        p.ibox(0);
+        p.word("\"");
+        p.word(text);
+        p.word("\"");
+        p.end();
+        p.scan_break(Break {
+            blank_space: 1,
+            pre_break: Some(','),
+            ..Break::default()
+        });
+        p.offset(-INDENT);
+        p.end_with_max_width(34);
+        p.word("}");
+        p.word(")");
+        p.word(";");
+        p.end();
+        p.hardbreak();
+        p.offset(-INDENT);
+        p.word("}");
+        p.end();
+        p.end();
+        Some(p.finish())
+    }
+
+    impl Printer {
+        fn new() -> Printer {
+            Printer {
+                out: String::with_capacity(128),
+                words: String::with_capacity(128),
+                // The statement starts a line of the body, after a hard break.
+                space: MARGIN - BODY_INDENT as isize,
+                buf: VecDeque::with_capacity(64),
+                offset: 0,
+                left_total: 0,
+                right_total: 0,
+                scan_stack: VecDeque::with_capacity(32),
+                print_stack: Vec::with_capacity(16),
+                indent: BODY_INDENT,
+                pending_indentation: 0,
+            }
+        }
+
+        /// The text up to the hard break that ends the statement.
+        fn finish(mut self) -> String {
+            self.hardbreak();
+            self.check_stack(0);
+            self.advance_left();
+            self.out.truncate(self.out.trim_end_matches('\n').len());
+            self.out
+        }
+
+        // The emitted constructs, as prettyplease prints them (`expr.rs`).
+
+        fn expr(&mut self, e: &Code) -> Option<()> {
+            match e {
+                Code::Var(name) => self.word(name),
+                Code::Float(_) | Code::Typed(_) | Code::Int(_) => {
+                    let start = self.words.len();
+                    e.write_flat(&mut self.words);
+                    self.push_word(start);
+                }
+                Code::Binary(operands, op) => {
+                    let (left, right) = &**operands;
+                    let own = e.binding();
+                    self.ibox(INDENT);
+                    self.ibox(-INDENT);
+                    self.subexpr(left, left.binding() < own)?;
+                    self.end();
+                    self.space();
+                    let op = match op {
+                        '+' => "+",
+                        '-' => "-",
+                        '*' => "*",
+                        '/' => "/",
+                        _ => return None,
+                    };
+                    self.word(op);
+                    self.word(" ");
+                    self.subexpr(right, right.binding() <= own)?;
+                    self.end();
+                }
+                Code::Neg(x) => {
+                    self.word("-");
+                    self.subexpr(x, x.binding() < Binding::Prefix)?;
+                }
+                Code::Paren(x) => {
+                    self.word("(");
+                    self.expr(x)?;
+                    self.word(")");
+                }
+                Code::Method(..) => {
+                    self.cbox(INDENT);
+                    self.method_chain(e)?;
+                    self.end();
+                }
+                Code::Array(xs) if xs.is_empty() => self.word("[]"),
+                Code::Array(xs) if xs.iter().all(|x| matches!(x, Code::Int(_))) => {
+                    self.cbox(INDENT);
+                    self.word("[");
+                    self.zerobreak();
+                    self.ibox(0);
+                    for (i, x) in xs.iter().enumerate() {
+                        self.expr(x)?;
+                        if i + 1 < xs.len() {
+                            self.word(",");
+                            self.space();
+                        }
+                    }
+                    self.end();
+                    self.trailing_comma(true);
+                    self.offset(-INDENT);
+                    self.word("]");
+                    self.end();
+                }
+                Code::Array(xs) => {
+                    self.word("[");
+                    self.cbox(INDENT);
+                    self.zerobreak();
+                    for (i, x) in xs.iter().enumerate() {
+                        self.expr(x)?;
+                        self.trailing_comma(i + 1 == xs.len());
+                    }
+                    self.offset(-INDENT);
+                    self.end();
+                    self.word("]");
+                }
+                Code::Tuple(xs) => {
+                    self.word("(");
+                    self.cbox(INDENT);
+                    self.zerobreak();
+                    for (i, x) in xs.iter().enumerate() {
+                        self.expr(x)?;
+                        if xs.len() == 1 {
+                            self.word(",");
+                            self.zerobreak();
+                        } else {
+                            self.trailing_comma(i + 1 == xs.len());
+                        }
+                    }
+                    self.offset(-INDENT);
+                    self.end();
+                    self.word(")");
+                }
+                Code::Call(name, args) => {
+                    self.word(name);
+                    self.word("(");
+                    self.call_args(args)?;
+                    self.word(")");
+                }
+            }
+            Some(())
+        }
+
+        fn subexpr(&mut self, e: &Code, group: bool) -> Option<()> {
+            if group {
+                self.word("(");
+            }
+            self.expr(e)?;
+            if group {
+                self.word(")");
+            }
+            Some(())
+        }
+
+        /// prettyplease's `prefix_subexpr_method_call`: a receiver that is a call itself
+        /// continues the chain in the same box.
+        fn method_chain(&mut self, e: &Code) -> Option<()> {
+            let Code::Method(receiver, name, args) = e else {
+                return None;
+            };
+            let group = receiver.binding() < Binding::Unambiguous;
+            if group {
+                self.word("(");
+            }
+            match &**receiver {
+                Code::Method(..) => self.method_chain(receiver)?,
+                Code::Call(..) => return None,
+                receiver => {
+                    self.cbox(-INDENT);
+                    self.expr(receiver)?;
+                    self.end();
+                }
+            }
+            if group {
+                self.word(")");
+            }
+            let no_break = self.ends_with_dot().then_some(' ');
+            self.scan_break(Break {
+                no_break,
+                ..Break::default()
+            });
+            self.word(".");
+            self.word(name);
+            self.cbox(0);
+            self.word("(");
+            self.call_args(args)?;
+            self.word(")");
+            self.end();
+            Some(())
+        }
+
+        fn call_args(&mut self, args: &[Code]) -> Option<()> {
+            if let [arg @ (Code::Array(_) | Code::Tuple(_))] = args {
+                return self.expr(arg);
+            }
+            self.cbox(INDENT);
+            self.zerobreak();
+            for (i, arg) in args.iter().enumerate() {
+                self.expr(arg)?;
+                self.trailing_comma(i + 1 == args.len());
+            }
+            self.offset(-INDENT);
+            self.end();
+            Some(())
+        }
+
+        // prettyplease's `convenience.rs`.
+
+        fn ibox(&mut self, indent: isize) {
+            self.scan_begin(indent, Breaks::Inconsistent);
+        }
+
+        fn cbox(&mut self, indent: isize) {
+            self.scan_begin(indent, Breaks::Consistent);
+        }
+
+        fn end(&mut self) {
+            self.scan_end();
+        }
+
+        fn word(&mut self, w: &str) {
+            let start = self.words.len();
+            self.words.push_str(w);
+            self.push_word(start);
+        }
+
+        fn push_word(&mut self, start: usize) {
+            // The words of one statement are a few kilobytes at most.
+            let range = (start as u32, self.words.len() as u32);
+            self.scan_string(range);
+        }
+
+        fn zerobreak(&mut self) {
+            self.scan_break(Break::default());
+        }
+
+        fn hardbreak(&mut self) {
+            self.scan_break(Break {
+                blank_space: SIZE_INFINITY as usize,
+                ..Break::default()
+            });
+        }
+
+        fn space(&mut self) {
+            self.scan_break(Break {
+                blank_space: 1,
+                ..Break::default()
+            });
+        }
+
+        fn trailing_comma(&mut self, is_last: bool) {
+            if is_last {
+                self.scan_break(Break {
+                    pre_break: Some(','),
+                    ..Break::default()
+                });
+            } else {
+                self.word(",");
+                self.space();
+            }
+        }
+
+        // prettyplease's `algorithm.rs`.
+
+        fn ends_with_dot(&self) -> bool {
+            for entry in self.buf.iter().rev() {
+                if let Token::Word(start, end) = entry.token {
+                    return self.words[start as usize..end as usize].ends_with('.');
+                }
+            }
+            self.out.ends_with('.')
+        }
+
+        fn push(&mut self, entry: Entry) -> usize {
+            let index = self.offset + self.buf.len();
+            self.buf.push_back(entry);
+            index
+        }
+
+        fn entry(&mut self, index: usize) -> &mut Entry {
+            &mut self.buf[index - self.offset]
+        }
+
+        fn scan_begin(&mut self, offset: isize, breaks: Breaks) {
+            if self.scan_stack.is_empty() {
+                self.left_total = 1;
+                self.right_total = 1;
+                self.buf.clear();
+            }
+            let right = self.push(Entry {
+                token: Token::Begin(offset, breaks),
+                size: -self.right_total,
+            });
+            self.scan_stack.push_back(right);
+        }
+
+        fn scan_end(&mut self) {
+            if self.scan_stack.is_empty() {
+                self.print_end();
+                return;
+            }
+            if let Some(Entry {
+                token: Token::Break(b),
+                ..
+            }) = self.buf.back()
+            {
+                let b = *b;
+                if self.buf.len() >= 2
+                    && matches!(self.buf[self.buf.len() - 2].token, Token::Begin(..))
+                {
+                    self.buf.pop_back();
+                    self.buf.pop_back();
+                    self.scan_stack.pop_back();
+                    self.scan_stack.pop_back();
+                    self.right_total -= b.blank_space as isize;
+                    return;
+                }
+                if b.if_nonempty {
+                    self.buf.pop_back();
+                    self.scan_stack.pop_back();
+                    self.right_total -= b.blank_space as isize;
+                }
+            }
+            let right = self.push(Entry {
+                token: Token::End,
+                size: -1,
+            });
+            self.scan_stack.push_back(right);
+        }
+
+        /// Ends a box that breaks if it is wider than `max`, whatever the room on its line.
+        fn end_with_max_width(&mut self, max: isize) {
+            let mut depth = 1;
+            for &index in self.scan_stack.iter().rev() {
+                let entry = &self.buf[index - self.offset];
+                match entry.token {
+                    Token::Begin(..) => {
+                        depth -= 1;
+                        if depth == 0 {
+                            if entry.size < 0 && entry.size + self.right_total > max {
+                                self.push(Entry {
+                                    token: Token::Word(0, 0),
+                                    size: SIZE_INFINITY,
+                                });
+                                self.right_total += SIZE_INFINITY;
+                            }
+                            break;
+                        }
+                    }
+                    Token::End => depth += 1,
+                    Token::Break(_) | Token::Word(..) => {}
+                }
+            }
+            self.scan_end();
+        }
+
+        fn scan_break(&mut self, token: Break) {
+            if self.scan_stack.is_empty() {
+                self.left_total = 1;
+                self.right_total = 1;
+                self.buf.clear();
+            } else {
+                self.check_stack(0);
+            }
+            let right = self.push(Entry {
+                token: Token::Break(token),
+                size: -self.right_total,
+            });
+            self.scan_stack.push_back(right);
+            self.right_total += token.blank_space as isize;
+        }
+
+        fn scan_string(&mut self, (start, end): (u32, u32)) {
+            let len = (end - start) as isize;
+            if self.scan_stack.is_empty() {
+                self.print_string(start, end);
+            } else {
+                self.push(Entry {
+                    token: Token::Word(start, end),
+                    size: len,
+                });
+                self.right_total += len;
+                self.check_stream();
+            }
+        }
+
+        fn offset(&mut self, offset: isize) {
+            if let Some(Entry {
+                token: Token::Break(b),
+                ..
+            }) = self.buf.back_mut()
+            {
+                b.offset += offset;
+            }
+        }
+
+        fn check_stream(&mut self) {
+            while self.right_total - self.left_total > self.space {
+                if self.scan_stack.front() == Some(&self.offset) {
+                    self.scan_stack.pop_front();
+                    if let Some(first) = self.buf.front_mut() {
+                        first.size = SIZE_INFINITY;
+                    }
+                }
+                self.advance_left();
+                if self.buf.is_empty() {
+                    break;
+                }
+            }
+        }
+
+        fn advance_left(&mut self) {
+            while self.buf.front().is_some_and(|e| e.size >= 0) {
+                let Some(left) = self.buf.pop_front() else {
+                    break;
+                };
+                self.offset += 1;
+                match left.token {
+                    Token::Word(start, end) => {
+                        self.left_total += left.size;
+                        self.print_string(start, end);
+                    }
+                    Token::Break(token) => {
+                        self.left_total += token.blank_space as isize;
+                        self.print_break(token, left.size);
+                    }
+                    Token::Begin(offset, breaks) => self.print_begin(offset, breaks, left.size),
+                    Token::End => self.print_end(),
+                }
+            }
+        }
+
+        fn check_stack(&mut self, mut depth: usize) {
+            while let Some(&index) = self.scan_stack.back() {
+                let right_total = self.right_total;
+                let entry = self.entry(index);
+                match entry.token {
+                    Token::Begin(..) => {
+                        if depth == 0 {
+                            break;
+                        }
+                        entry.size += right_total;
+                        self.scan_stack.pop_back();
+                        depth -= 1;
+                    }
+                    Token::End => {
+                        entry.size = 1;
+                        self.scan_stack.pop_back();
+                        depth += 1;
+                    }
+                    Token::Break(_) => {
+                        entry.size += right_total;
+                        self.scan_stack.pop_back();
+                        if depth == 0 {
+                            break;
+                        }
+                    }
+                    Token::Word(..) => unreachable!("words are never on the scan stack"),
+                }
+            }
+        }
+
+        fn print_begin(&mut self, offset: isize, breaks: Breaks, size: isize) {
+            if size > self.space {
+                self.print_stack.push(Frame::Broken(self.indent, breaks));
+                self.indent = (self.indent as isize + offset).max(0) as usize;
+            } else {
+                self.print_stack.push(Frame::Fits);
+            }
+        }
+
+        fn print_end(&mut self) {
+            if let Some(Frame::Broken(indent, _)) = self.print_stack.pop() {
+                self.indent = indent;
+            }
+        }
+
+        fn print_break(&mut self, token: Break, size: isize) {
+            let fits = token.never_break
+                || match self.print_stack.last() {
+                    Some(Frame::Fits) => true,
+                    Some(Frame::Broken(_, Breaks::Consistent)) => false,
+                    Some(Frame::Broken(_, Breaks::Inconsistent)) | None => size <= self.space,
+                };
+            if fits {
+                self.pending_indentation += token.blank_space;
+                self.space -= token.blank_space as isize;
+                if let Some(no_break) = token.no_break {
+                    self.out.push(no_break);
+                    self.space -= no_break.len_utf8() as isize;
+                }
+            } else {
+                if let Some(pre_break) = token.pre_break {
+                    self.print_indent();
+                    self.out.push(pre_break);
+                }
+                self.out.push('\n');
+                let indent = self.indent as isize + token.offset;
+                self.pending_indentation = indent.max(0) as usize;
+                self.space = std::cmp::max(MARGIN - indent, MIN_SPACE);
+            }
+        }
+
+        fn print_string(&mut self, start: u32, end: u32) {
+            self.print_indent();
+            self.out.push_str(&self.words[start as usize..end as usize]);
+            self.space -= (end - start) as isize;
+        }
+
+        fn print_indent(&mut self) {
+            self.out
+                .extend(std::iter::repeat_n(' ', self.pending_indentation));
+            self.pending_indentation = 0;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use quote::quote;
 
     fn emit(outputs: Vec<Expr>, args: &[Symbol]) -> (String, OpStats) {
         emit_in(outputs, args, Vec::new())
@@ -1759,8 +2714,187 @@ mod tests {
             output: Output::Vector(outputs),
             domain,
         };
-        let (item, stats) = function(&spec, "EvalError");
-        (quote!(#item).to_string(), stats)
+        let (f, stats) = function(&spec, "EvalError");
+        let text = f.into_text(|item| {
+            prettyplease::unparse(&syn::File {
+                shebang: None,
+                frontmatter: None,
+                attrs: Vec::new(),
+                items: vec![ast::item_mod(Vec::new(), "m", vec![item])],
+            })
+        });
+        (text, stats)
+    }
+
+    /// A linear congruential generator, for reproducible test cases.
+    struct Rng(u32);
+
+    impl Rng {
+        fn next(&mut self) -> u32 {
+            self.0 = self.0.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+            self.0 >> 16
+        }
+
+        fn pick<T: Copy>(&mut self, xs: &[T]) -> T {
+            xs[self.next() as usize % xs.len()]
+        }
+    }
+
+    /// A pseudo-random expression of the shapes the emitter writes (and some it does not: a
+    /// product as the right operand of a product, a negated variable), with names long enough
+    /// that many statements break.
+    fn random_code(rng: &mut Rng, depth: u32) -> Code {
+        let names = [
+            "x",
+            "s12",
+            "u_y1_1_dX",
+            "u_inv_det_dY",
+            "a_rather_long_temporary_name",
+        ];
+        let leaf = |rng: &mut Rng| match rng.next() % 4 {
+            0 => Code::Float(f64::from(rng.next() % 20) / 4.0),
+            _ => Code::Var(Rc::from(rng.pick(&names))),
+        };
+        if depth == 0 {
+            return leaf(rng);
+        }
+        let sub = |rng: &mut Rng| random_code(rng, depth - 1);
+        match rng.next() % 12 {
+            0 | 1 => leaf(rng),
+            2..=5 => {
+                let op = rng.pick(&['+', '-', '*', '/']);
+                Code::binary(sub(rng), op, sub(rng))
+            }
+            6 => Code::neg(Code::paren(sub(rng))),
+            7 => Code::paren(sub(rng)),
+            8 => Code::method(Code::paren(sub(rng)), "powi", vec![Code::Int(2)]),
+            9 => {
+                let receiver = match rng.next() % 3 {
+                    0 => Code::Typed(2.0),
+                    1 => leaf(rng),
+                    _ => Code::method(leaf(rng), "sqrt", Vec::new()),
+                };
+                Code::method(receiver, "atan2", vec![sub(rng)])
+            }
+            10 => Code::neg(leaf(rng)),
+            _ => Code::method(leaf(rng), "sin", Vec::new()),
+        }
+    }
+
+    /// An output value: a scalar, arrays of them, of integers, matrices, tuples of those.
+    fn random_value(rng: &mut Rng) -> Code {
+        let entries = |n: u32, rng: &mut Rng| -> Vec<Code> {
+            (0..n)
+                .map(|_| {
+                    let depth = rng.next() % 3;
+                    random_code(rng, depth)
+                })
+                .collect()
+        };
+        match rng.next() % 5 {
+            0 => random_code(rng, 4),
+            1 => {
+                let n = rng.next() % 5;
+                Code::Array(entries(n, rng))
+            }
+            2 => Code::Array((0..rng.next() % 4).map(|i| Code::Int(i as i32)).collect()),
+            3 => {
+                let rows = 1 + rng.next() % 3;
+                Code::Array((0..rows).map(|_| Code::Array(entries(3, rng))).collect())
+            }
+            _ => {
+                let n = rng.next() % 3;
+                Code::Tuple(
+                    (0..n)
+                        .map(|_| {
+                            let m = 1 + rng.next() % 3;
+                            Code::Array(entries(m, rng))
+                        })
+                        .collect(),
+                )
+            }
+        }
+    }
+
+    /// The statement as prettyplease prints it in a function's body in a module, and as the
+    /// emitter does (the marker's indentation before its first line).
+    fn both_ways(stmt: syn::Stmt, body: Body) -> (String, String) {
+        let f = ast::function(
+            Vec::new(),
+            ident("f"),
+            Vec::new(),
+            ast::path_type(ident("f64"), Vec::new()),
+            vec![stmt],
+        );
+        let file = syn::File {
+            shebang: None,
+            frontmatter: None,
+            attrs: Vec::new(),
+            items: vec![ast::item_mod(Vec::new(), "m", vec![syn::Item::Fn(f)])],
+        };
+        let text = prettyplease::unparse(&file);
+        let lines: Vec<&str> = text.lines().collect();
+        let formatter = lines[2..lines.len() - 2].join("\n");
+        let (stmts, printed) = body.finish();
+        let ours = match stmts.as_slice() {
+            [syn::Stmt::Local(l)] if l.init.is_none() => format!("        {}", printed.join("")),
+            _ => String::from("(left to the formatter)"),
+        };
+        (formatter, ours)
+    }
+
+    #[test]
+    fn statements_print_as_the_formatter_prints_them() {
+        let mut rng = Rng(11);
+        let mut broken = 0;
+        for _ in 0..3000 {
+            let depth = 1 + rng.next() % 5;
+            let value = random_code(&mut rng, depth);
+            let name = rng.pick(&["s1", "u_x1_1_dX_dot"]);
+            let mut body = Body::default();
+            body.bind(name, value.clone());
+            let stmt = ast::let_stmt(ident(name), value.to_syn());
+            let (formatter, ours) = both_ways(stmt, body);
+            assert_eq!(ours, formatter, "{value:?}");
+            broken += usize::from(formatter.contains('\n'));
+
+            let value = random_value(&mut rng);
+            let mut body = Body::default();
+            body.tail(value.clone());
+            let tail = Code::Call("Ok", vec![value.clone()]).to_syn();
+            let (formatter, ours) = both_ways(syn::Stmt::Expr(tail, None), body);
+            assert_eq!(ours, formatter, "{value:?}");
+
+            let depth = rng.next() % 4;
+            let value = random_code(&mut rng, depth);
+            let variant = rng.pick(&["Singular", "OutOfDomain"]);
+            // Widths of the struct on both sides of the formatter's limit for it.
+            let text = rng.pick(&[
+                "m",
+                "ab",
+                "abc",
+                "u_s11",
+                "sqrt(L^2 - X^2 - Y^2) > 0",
+                "it's",
+            ]);
+            let mut body = Body::default();
+            body.check(value.clone(), variant, "pivot", text);
+            let check = ast::check(value.to_syn(), variant, "pivot", text);
+            let (formatter, ours) = both_ways(check, body);
+            assert_eq!(ours, formatter, "{value:?}");
+        }
+        assert!(broken > 300, "{broken} statements broken");
+    }
+
+    #[test]
+    fn a_string_that_needs_escapes_is_left_to_the_formatter() {
+        let mut body = Body::default();
+        body.check(Code::Var(Rc::from("x")), "Singular", "pivot", "a \"b\"");
+        let (_, ours) = both_ways(
+            ast::check(ast::var(ident("x")), "Singular", "pivot", ""),
+            body,
+        );
+        assert_eq!(ours, "(left to the formatter)");
     }
 
     #[test]

@@ -146,7 +146,7 @@ pub(crate) fn emit_piece(
             let (f, stats) = function(spec, "EvalError");
             let stats = (spec.name != "check_domain").then_some(stats);
             let position = (piece.module_rank(), i);
-            (position, module_body(vec![syn::Item::Fn(f)]), stats)
+            (position, f.into_text(|item| module_body(vec![item])), stats)
         })
         .collect();
     Ok(PieceText {
