@@ -73,15 +73,18 @@ pub(crate) fn split_coefficient(t: Expr) -> (Rational, Expr) {
 /// A term as its numeric coefficient and its factors' exponents: `3 x^2 sin(y)` is `(3, [(x, 2),
 /// (sin(y), 1)])`; a factor with a symbolic exponent is a base of its own, to the first power.
 /// Read in one borrow of the arena, since passes that factor sums take apart every term.
+///
+/// The coefficient is the leading number, as in [`split_coefficient`]: a further number, one
+/// that an overflow left unfolded, is a base of its own, so that no factor of the term is lost.
 pub fn monomial(t: Expr) -> (Rational, Vec<(Expr, Rational)>) {
     with_view(|v| {
-        let mut coeff = Rational::ONE;
+        let mut coeff = None;
         let mut out = Vec::with_capacity(match v.node(t) {
             Node::Mul(fs) => fs.len(),
             _ => 1,
         });
         let mut add = |f: Expr| match v.node(f) {
-            Node::Num(r) => coeff = *r,
+            Node::Num(r) if coeff.is_none() => coeff = Some(*r),
             &Node::Pow(b, x) => match v.node(x) {
                 Node::Num(r) => out.push((b, *r)),
                 _ => out.push((f, Rational::ONE)),
@@ -92,7 +95,7 @@ pub fn monomial(t: Expr) -> (Rational, Vec<(Expr, Rational)>) {
             Node::Mul(fs) => fs.iter().for_each(|&f| add(f)),
             _ => add(t),
         }
-        (coeff, out)
+        (coeff.unwrap_or(Rational::ONE), out)
     })
 }
 
@@ -1047,6 +1050,38 @@ pub(crate) mod tests {
             }
         }
         assert!(plain > 1000, "{plain}");
+    }
+
+    #[test]
+    fn monomials_keep_the_numbers_an_overflow_left_unfolded() {
+        // `3/2 * N * m * x^4` with `3 N / 2` past i128 is a product of two numbers; taking only
+        // one of them as the coefficient would rebuild it as `3 m x^4 / 2`.
+        let mut rng = Lcg(23);
+        let point: FxHashMap<Symbol, f64> = [
+            (Symbol::coordinate("x"), 0.7),
+            (Symbol::coordinate("y"), 0.3),
+            (Symbol::parameter("m"), 1.9),
+        ]
+        .into_iter()
+        .collect();
+        let mut unfolded = 0;
+        for _ in 0..2000 {
+            let t = product([num(rng.rational()), num(rng.rational()), rng.term()]);
+            let numbers = t.peek(|n| match n {
+                Node::Mul(fs) => fs.iter().filter(|f| f.as_num().is_some()).count(),
+                _ => 0,
+            });
+            unfolded += usize::from(numbers > 1);
+            let (c, powers) = monomial(t);
+            let back = from_monomial(c, &powers);
+            let value = |e: Expr| crate::eval(e, &point).unwrap_or(f64::NAN);
+            let (a, b) = (value(t), value(back));
+            assert!(
+                (a - b).abs() <= 1e-12 * a.abs(),
+                "{t:?}: {a} vs {back:?}: {b}"
+            );
+        }
+        assert!(unfolded > 100, "{unfolded}");
     }
 
     #[test]

@@ -58,13 +58,14 @@ fn write_prec(out: &mut String, e: Expr, min: u8) {
 }
 
 /// Splits a product's factors into those of the numerator and those of the denominator
-/// (negative exponents), the coefficient split likewise.
+/// (negative exponents), the coefficient split likewise. The coefficient is the leading number: a
+/// further one (left unfolded by an overflow) is printed as a factor, in parentheses if need be.
 fn fraction_parts(factors: &[Expr]) -> (Rational, Vec<Expr>, Vec<Expr>) {
-    let mut coeff = Rational::ONE;
+    let mut coeff = None;
     let (mut up, mut down) = (Vec::new(), Vec::new());
     for &f in factors {
         match f.node() {
-            Node::Num(r) => coeff = r,
+            Node::Num(r) if coeff.is_none() => coeff = Some(r),
             Node::Pow(b, x) if x.as_num().is_some_and(Rational::is_negative) => {
                 let r = x.as_num().unwrap_or(Rational::ONE);
                 down.push(crate::ops::pow(
@@ -75,7 +76,7 @@ fn fraction_parts(factors: &[Expr]) -> (Rational, Vec<Expr>, Vec<Expr>) {
             _ => up.push(f),
         }
     }
-    (coeff, up, down)
+    (coeff.unwrap_or(Rational::ONE), up, down)
 }
 
 fn write_product(out: &mut String, factors: &[Expr]) {
@@ -176,5 +177,22 @@ impl fmt::Display for Expr {
         let mut s = String::new();
         write_expr(&mut s, *self);
         f.write_str(&s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::graph::Symbol;
+    use crate::ops::{num, product};
+    use crate::rational::Rational;
+
+    #[test]
+    fn numbers_an_overflow_left_unfolded_are_printed_as_factors() {
+        let big = i128::MAX / 2;
+        let m = Symbol::parameter("m").expr();
+        let three_halves = num(Rational::new(3, 2).unwrap_or(Rational::ONE));
+        let t = product([three_halves, num(Rational::int(big)), m]);
+        assert!(t.peek(|n| matches!(n, crate::Node::Mul(fs) if fs.len() == 3)));
+        assert_eq!(t.to_string(), format!("{big} * (3/2) * m"));
     }
 }
