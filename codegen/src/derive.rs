@@ -80,10 +80,18 @@ impl Equations {
             ));
         }
         let momenta: Vec<Expr> = qd.iter().map(|&v| partial(kinetic, v)).collect();
-        let mass_matrix: Vec<Vec<Expr>> = momenta
-            .iter()
-            .map(|&p| qd.iter().map(|&v| partial(p, v)).collect())
-            .collect();
+        // Symmetric: each entry above the diagonal is the one below it, taken once.
+        let mut mass_matrix: Vec<Vec<Expr>> = vec![Vec::with_capacity(n); n];
+        for i in 0..n {
+            for j in 0..n {
+                let entry = if j < i {
+                    mass_matrix[j][i]
+                } else {
+                    partial(momenta[i], qd[j])
+                };
+                mass_matrix[i].push(entry);
+            }
+        }
         let gravity: Vec<Expr> = q.iter().map(|&s| partial(potential, s)).collect();
         // d/dt (dT/dq'_i) - dT/dq_i with q'' = 0: sum_j dp_i/dq_j q'_j - dT/dq_i.
         let coriolis: Vec<Expr> = (0..n)

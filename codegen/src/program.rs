@@ -11,6 +11,8 @@
 //! temporaries are taken in forward mode ([`Program::derivative`]), so Jacobians of the internal
 //! dynamics cost a constant factor over the dynamics themselves.
 
+use std::rc::Rc;
+
 use rustc_hash::FxHashMap;
 use symbolic::{
     Expr, Node, Rational, Symbol, SymbolKind, expand, free_symbols, num, partial, pow, product,
@@ -47,7 +49,7 @@ pub struct Program {
     derivatives: FxHashMap<(Symbol, Symbol), Expr>,
     /// Memo of the temporaries an expression holds and its partial derivatives by them, which a
     /// Jacobian needs once per variable.
-    chains: FxHashMap<Expr, Vec<(Symbol, Expr)>>,
+    chains: FxHashMap<Expr, Rc<[(Symbol, Expr)]>>,
     prefix: String,
 }
 
@@ -60,11 +62,11 @@ fn is_parameter(e: Expr) -> bool {
 /// Whether an expression is cheap enough to repeat rather than bind: a number, a symbol, or a
 /// number times a symbol.
 fn is_simple(e: Expr) -> bool {
-    match e.node() {
+    e.with_node(|n| match n {
         Node::Num(_) | Node::Sym(_) => true,
         Node::Mul(fs) => fs.len() == 2 && fs[0].as_num().is_some() && fs[1].as_symbol().is_some(),
         _ => false,
-    }
+    })
 }
 
 impl Program {
@@ -318,19 +320,19 @@ impl Program {
     /// (forward mode: each `d temp / d var` becomes a temporary of its own, bound once).
     pub fn derivative(&mut self, e: Expr, var: Symbol) -> Expr {
         let chain = match self.chains.get(&e) {
-            Some(chain) => chain.clone(),
+            Some(chain) => Rc::clone(chain),
             None => {
-                let chain: Vec<(Symbol, Expr)> = free_symbols(e)
+                let chain: Rc<[(Symbol, Expr)]> = free_symbols(e)
                     .into_iter()
                     .filter(|&s| self.is_temp(s))
                     .map(|s| (s, partial(e, s)))
                     .collect();
-                self.chains.insert(e, chain.clone());
+                self.chains.insert(e, Rc::clone(&chain));
                 chain
             }
         };
         let mut terms = vec![partial(e, var)];
-        for (s, de_ds) in chain {
+        for &(s, de_ds) in chain.iter() {
             let dt = self.temp_derivative(s, var);
             if !dt.is_zero() {
                 terms.push(product([de_ds, dt]));
@@ -345,12 +347,18 @@ impl Program {
         }
         let value = self.temps[self.index[&temp]].value;
         let d = self.derivative(value, var);
-        let name = format!(
-            "{}_d{}",
-            temp.name().trim_start_matches(&self.prefix),
-            rust_name(var)
-        );
-        let d = self.bind(&name, d, false);
+        // As `bind` would, but without spelling the name of a temporary that is not made: most
+        // derivatives by a variable are zero.
+        let d = if is_simple(d) {
+            d
+        } else {
+            let name = format!(
+                "{}_d{}",
+                temp.name().trim_start_matches(&self.prefix),
+                rust_name(var)
+            );
+            self.push(&name, d, false, false)
+        };
         self.derivatives.insert((temp, var), d);
         d
     }

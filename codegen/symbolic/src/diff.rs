@@ -3,7 +3,7 @@
 
 use rustc_hash::FxHashMap;
 
-use crate::graph::{Expr, Func, Node, Symbol, SymbolKind, memo_map};
+use crate::graph::{Expr, Func, Node, Symbol, SymbolKind};
 use crate::ops::{int, num, one, pow, product, sum, zero};
 use crate::rational::Rational;
 use crate::subs::depends_on;
@@ -27,12 +27,25 @@ struct Differentiator<F> {
     /// For a partial derivative, the symbol: a subexpression free of it has derivative zero,
     /// which its remembered symbol set tells without walking it.
     wrt: Option<Symbol>,
-    memo: FxHashMap<Expr, Expr>,
+    memo: Memo,
+}
+
+/// Derivatives by arena position, `None` where not taken yet: the nodes below an expression sit
+/// close together in the arena, and indexing costs less than hashing.
+type Memo = Vec<Option<Expr>>;
+
+/// Remembers `d` as the derivative of `e`.
+fn remember(memo: &mut Memo, e: Expr, d: Expr) {
+    let i = e.index();
+    if memo.len() <= i {
+        memo.resize(i + 1, None);
+    }
+    memo[i] = Some(d);
 }
 
 impl<F: FnMut(Symbol) -> Result<Expr, DiffError>> Differentiator<F> {
     fn d(&mut self, e: Expr) -> Result<Expr, DiffError> {
-        if let Some(&r) = self.memo.get(&e) {
+        if let Some(&Some(r)) = self.memo.get(e.index()) {
             return Ok(r);
         }
         let node = e.shared();
@@ -40,7 +53,7 @@ impl<F: FnMut(Symbol) -> Result<Expr, DiffError>> Differentiator<F> {
             && !matches!(*node, Node::Num(_) | Node::Sym(_))
             && !depends_on(e, s)
         {
-            self.memo.insert(e, zero());
+            remember(&mut self.memo, e, zero());
             return Ok(zero());
         }
         let r = match &*node {
@@ -112,7 +125,7 @@ impl<F: FnMut(Symbol) -> Result<Expr, DiffError>> Differentiator<F> {
                 }
             }
         };
-        self.memo.insert(e, r);
+        remember(&mut self.memo, e, r);
         Ok(r)
     }
 }
@@ -123,12 +136,10 @@ pub fn partial(e: Expr, s: Symbol) -> Expr {
     // differentiate the same subexpressions many times, so the memo per symbol lives with the
     // thread's arena.
     thread_local! {
-        static MEMO: std::cell::RefCell<FxHashMap<Symbol, FxHashMap<Expr, Expr>>> =
+        static MEMO: std::cell::RefCell<FxHashMap<Symbol, Memo>> =
             std::cell::RefCell::new(FxHashMap::default());
     }
-    let memo = MEMO
-        .with(|m| m.borrow_mut().remove(&s))
-        .unwrap_or_else(memo_map);
+    let memo = MEMO.with(|m| m.borrow_mut().remove(&s)).unwrap_or_default();
     let mut d = Differentiator {
         leaf: |x: Symbol| Ok(if x == s { one() } else { zero() }),
         wrt: Some(s),
@@ -169,7 +180,7 @@ pub fn time_derivative(e: Expr) -> Result<Expr, DiffError> {
     Differentiator {
         leaf,
         wrt: None,
-        memo: FxHashMap::default(),
+        memo: Memo::new(),
     }
     .d(e)
 }
@@ -195,7 +206,7 @@ mod tests {
             let walked = Differentiator {
                 leaf: |s: Symbol| Ok(if s == x { one() } else { zero() }),
                 wrt: None,
-                memo: FxHashMap::default(),
+                memo: Memo::new(),
             }
             .d(e);
             assert_eq!(partial(e, x), walked.unwrap_or_else(|_| zero()), "{e}");

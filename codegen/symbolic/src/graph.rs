@@ -7,10 +7,13 @@
 //! the `!Send` marker on [`Expr`] enforces at compile time.
 
 use std::cell::RefCell;
+use std::hash::BuildHasher;
 use std::marker::PhantomData;
 use std::rc::Rc;
 
-use rustc_hash::FxHashMap;
+use hashbrown::HashTable;
+use hashbrown::hash_table::Entry;
+use rustc_hash::{FxBuildHasher, FxHashMap};
 
 use crate::rational::Rational;
 
@@ -135,7 +138,10 @@ struct SymbolData {
 #[derive(Default)]
 struct Arena {
     nodes: Vec<Rc<Node>>,
-    index: FxHashMap<Rc<Node>, u32>,
+    /// The position of every node, found by the node's hash: a table of positions rather than a
+    /// map from nodes, so that a node is hashed once whether it is found or inserted, and is not
+    /// stored twice.
+    index: HashTable<u32>,
     symbols: Vec<SymbolData>,
     // Keyed by kind first so that a lookup by `&str` needs no allocation.
     symbol_index: FxHashMap<SymbolKind, FxHashMap<String, u32>>,
@@ -148,7 +154,7 @@ impl Arena {
         const NODES: usize = 1 << 12;
         let mut a = Arena {
             nodes: Vec::with_capacity(NODES),
-            index: FxHashMap::with_capacity_and_hasher(NODES, Default::default()),
+            index: HashTable::with_capacity(NODES),
             ..Arena::default()
         };
         // Zero and one first, where `Expr::ZERO` and `Expr::ONE` find them without a look-up:
@@ -159,14 +165,22 @@ impl Arena {
     }
 
     fn intern(&mut self, node: Node) -> u32 {
-        if let Some(&id) = self.index.get(&node) {
-            return id;
+        let nodes = &self.nodes;
+        let found = self.index.entry(
+            FxBuildHasher.hash_one(&node),
+            |&id| *nodes[id as usize] == node,
+            |&id| FxBuildHasher.hash_one(&*nodes[id as usize]),
+        );
+        match found {
+            Entry::Occupied(entry) => *entry.get(),
+            Entry::Vacant(entry) => {
+                let id =
+                    u32::try_from(self.nodes.len()).expect("expression arena exceeds 2^32 nodes");
+                entry.insert(id);
+                self.nodes.push(Rc::new(node));
+                id
+            }
         }
-        let id = u32::try_from(self.nodes.len()).expect("expression arena exceeds 2^32 nodes");
-        let node = Rc::new(node);
-        self.nodes.push(Rc::clone(&node));
-        self.index.insert(node, id);
-        id
     }
 
     fn symbol(&mut self, name: &str, kind: SymbolKind) -> u32 {
@@ -261,6 +275,7 @@ impl Expr {
     }
 
     /// The node, shared: no deep clone, and no borrow of the arena held while the caller uses it.
+    #[inline]
     pub(crate) fn shared(self) -> Rc<Node> {
         ARENA.with(|a| Rc::clone(&a.borrow().nodes[self.id as usize]))
     }
@@ -277,7 +292,11 @@ impl Expr {
         self.id as usize
     }
 
+    // The accessors from here on are `#[inline]` so that codegen's passes, which ask them of
+    // nearly every node they meet, do not pay a call into this crate each time.
+
     /// The constant value, if this is a number.
+    #[inline]
     pub fn as_num(self) -> Option<Rational> {
         self.peek(|n| match n {
             Node::Num(r) => Some(*r),
@@ -286,6 +305,7 @@ impl Expr {
     }
 
     /// The symbol, if this is one.
+    #[inline]
     pub fn as_symbol(self) -> Option<Symbol> {
         self.peek(|n| match n {
             Node::Sym(s) => Some(*s),
@@ -294,6 +314,7 @@ impl Expr {
     }
 
     /// The function and its argument, if this is a call.
+    #[inline]
     pub fn as_call(self) -> Option<(Func, Expr)> {
         self.peek(|n| match n {
             Node::Call(f, x) => Some((*f, *x)),
@@ -302,6 +323,7 @@ impl Expr {
     }
 
     /// Whether this is a sum.
+    #[inline]
     pub fn is_sum(self) -> bool {
         self.peek(|n| matches!(n, Node::Add(_)))
     }
@@ -370,6 +392,7 @@ impl Symbol {
     }
 
     /// What the symbol stands for.
+    #[inline]
     pub fn kind(self) -> SymbolKind {
         ARENA.with(|a| a.borrow().symbols[self.id as usize].kind)
     }

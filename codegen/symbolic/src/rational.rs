@@ -180,10 +180,18 @@ impl Rational {
     }
 
     /// Sum, `None` on overflow.
+    #[inline]
     pub fn checked_add(self, o: Rational) -> Option<Rational> {
         if self.den == 1 && o.den == 1 {
             return Some(Rational::int(self.num.checked_add(o.num)?));
         }
+        self.add_fractions(o)
+    }
+
+    /// [`Rational::checked_add`] of operands not both integers: apart, so that the sum of two
+    /// integers, the common case, does not pay for this path's registers.
+    #[inline(never)]
+    fn add_fractions(self, o: Rational) -> Option<Rational> {
         let g = gcd_i(self.den, o.den)?;
         let l = mul(div(self.den, g), o.den)?;
         let a = mul(self.num, div(l, self.den))?;
@@ -192,15 +200,23 @@ impl Rational {
     }
 
     /// Product, `None` on overflow.
+    #[inline]
     pub fn checked_mul(self, o: Rational) -> Option<Rational> {
+        if self.den == 1 && o.den == 1 {
+            return Some(Rational::int(mul(self.num, o.num)?));
+        }
+        self.mul_fractions(o)
+    }
+
+    /// [`Rational::checked_mul`] of operands not both integers: apart, as
+    /// [`Rational::add_fractions`].
+    #[inline(never)]
+    fn mul_fractions(self, o: Rational) -> Option<Rational> {
         if self.is_one() {
             return Some(o);
         }
         if o.is_one() {
             return Some(self);
-        }
-        if self.den == 1 && o.den == 1 {
-            return Some(Rational::int(mul(self.num, o.num)?));
         }
         if self.num == 0 || o.num == 0 {
             return Some(Rational::ZERO);
@@ -377,6 +393,24 @@ mod tests {
         assert_eq!(Rational::int(2).exact_root(2), None);
         assert_eq!(Rational::int(2).checked_powi(-3), Rational::new(1, 8));
         assert_eq!(Rational::int(i128::MAX).checked_add(Rational::ONE), None);
+    }
+
+    #[test]
+    fn products_and_sums_are_the_normalized_cross_products() {
+        // Integers and fractions, one and zero among them, through both paths of each operation.
+        let parts = [-7, -3, -1, 0, 1, 2, 3, 6, 10, 1 << 40];
+        let values: Vec<Rational> = parts
+            .iter()
+            .flat_map(|&n| [1, 2, 3, 9, 1 << 20].map(|d| Rational::new(n, d).unwrap()))
+            .collect();
+        for &a in &values {
+            for &b in &values {
+                let (n, d) = (a.num * b.num, a.den * b.den);
+                assert_eq!(a.checked_mul(b), Rational::new(n, d), "{a} * {b}");
+                let n = a.num * b.den + b.num * a.den;
+                assert_eq!(a.checked_add(b), Rational::new(n, d), "{a} + {b}");
+            }
+        }
     }
 
     #[test]
