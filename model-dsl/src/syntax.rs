@@ -5,6 +5,7 @@
 //! the power and binds tightest.
 
 use proc_macro2::{Span, TokenStream};
+use syn::buffer::Cursor;
 use syn::parse::ParseStream;
 use syn::{Attribute, Ident, Lit, LitStr, Token, braced, bracketed, parenthesized};
 
@@ -232,8 +233,8 @@ pub(crate) const SECTIONS: [&str; 15] = [
 /// parser cannot overflow the stack on hostile input.
 const MAX_DEPTH: usize = 500;
 
-fn doc_text(attrs: &[Attribute]) -> syn::Result<String> {
-    let mut lines = Vec::new();
+/// Appends to `lines` the text of doc comments that syn read as attributes, one line each.
+fn doc_lines(attrs: &[Attribute], lines: &mut Vec<String>) -> syn::Result<()> {
     for a in attrs {
         if !a.path().is_ident("doc") {
             return Err(syn::Error::new_spanned(
@@ -252,12 +253,72 @@ fn doc_text(attrs: &[Attribute]) -> syn::Result<String> {
             _ => return Err(syn::Error::new_spanned(a, "a doc comment must be text")),
         }
     }
+    Ok(())
+}
+
+/// The lines of doc comments joined into one text.
+fn join_doc(lines: &[String]) -> String {
     // `/// text` arrives as " text"; one leading space is the comment's, the rest the author's.
     let lines: Vec<&str> = lines
         .iter()
         .map(|l| l.strip_prefix(' ').unwrap_or(l))
         .collect();
-    Ok(lines.join("\n"))
+    lines.join("\n")
+}
+
+/// The text of the doc comment `#[doc = "text"]` at the head of `cursor`, and what follows it;
+/// `None` for any other shape.
+fn plain_doc(cursor: Cursor) -> Option<(String, Cursor)> {
+    let (hash, rest) = cursor.punct()?;
+    if hash.as_char() != '#' {
+        return None;
+    }
+    let (inner, _, rest) = rest.group(proc_macro2::Delimiter::Bracket)?;
+    let (name, inner) = inner.ident()?;
+    let (eq, inner) = inner.punct()?;
+    let (text, inner) = inner.literal()?;
+    if name != "doc" || eq.as_char() != '=' || !inner.eof() {
+        return None;
+    }
+    Some((string_value(text)?, rest))
+}
+
+/// The value of a string literal; `None` if the literal is not a string. A string without
+/// escapes or carriage returns (a doc comment, a description) is its text between the quotes;
+/// any other goes through syn, which would read even a plain one twice (to check it, then for
+/// its value).
+fn string_value(token: proc_macro2::Literal) -> Option<String> {
+    let repr = token.to_string();
+    if let Some(inner) = repr.strip_prefix('"').and_then(|r| r.strip_suffix('"'))
+        && !inner.contains(['\\', '\r'])
+    {
+        return Some(inner.to_string());
+    }
+    match Lit::new(token) {
+        Lit::Str(s) => Some(s.value()),
+        _ => None,
+    }
+}
+
+/// The doc comments `inner` (already parsed) and the outer ones at the head of `input`, joined.
+/// proc-macro2 turns each `/// text` into `#[doc = "text"]`; those are read straight off the
+/// tokens, since syn's `Attribute` would parse each one as a meta item and read its text twice
+/// more. Whatever else stands there (other attributes, a doc that is not a plain string) goes
+/// through syn, for its checks and messages, which come in the order syn's alone would give.
+fn docs(input: ParseStream, inner: &[Attribute]) -> syn::Result<String> {
+    let mut plain = Vec::new();
+    while let Some(line) = input.step(|cursor| match plain_doc(*cursor) {
+        Some((line, rest)) => Ok((Some(line), rest)),
+        None => Ok((None, *cursor)),
+    })? {
+        plain.push(line);
+    }
+    let others = input.call(Attribute::parse_outer)?;
+    let mut lines = Vec::new();
+    doc_lines(inner, &mut lines)?;
+    lines.append(&mut plain);
+    doc_lines(&others, &mut lines)?;
+    Ok(join_doc(&lines))
 }
 
 /// What the next token is, for "found ..." in messages.
@@ -334,7 +395,7 @@ fn comma_list<T>(
 ) -> syn::Result<Vec<T>> {
     let mut out = Vec::new();
     while !content.is_empty() {
-        let doc = doc_text(&content.call(Attribute::parse_outer)?)?;
+        let doc = docs(content, &[])?;
         out.push(entry(content, doc)?);
         if content.is_empty() {
             break;
@@ -554,10 +615,15 @@ fn params(content: ParseStream) -> syn::Result<Vec<ParamAst>> {
         c.parse::<Token![:]>()?;
         let default = expr(c, 0)?;
         let unit = bracketed_unit(c)?;
-        let mut description = None;
-        if c.peek(LitStr) {
-            description = Some(c.parse::<LitStr>()?.value());
-        }
+        let description = c.step(|cursor| {
+            match cursor
+                .literal()
+                .and_then(|(token, rest)| Some((string_value(token)?, rest)))
+            {
+                Some((text, rest)) => Ok((Some(text), rest)),
+                None => Ok((None, *cursor)),
+            }
+        })?;
         if !c.is_empty() && !c.peek(Token![,]) {
             return Err(error(
                 c,
@@ -847,9 +913,8 @@ fn item(input: ParseStream) -> syn::Result<Item> {
 
 /// Parses a model file: `/// docs`, then `model name { items }`, and nothing after.
 pub(crate) fn model(input: ParseStream) -> syn::Result<ModelAst> {
-    let mut attrs = input.call(Attribute::parse_inner)?;
-    attrs.extend(input.call(Attribute::parse_outer)?);
-    let doc = doc_text(&attrs)?;
+    let inner = input.call(Attribute::parse_inner)?;
+    let doc = docs(input, &inner)?;
     match peek_word(input) {
         Some(w) if w == "model" => {
             input.call(<Ident as syn::ext::IdentExt>::parse_any)?;
@@ -865,7 +930,7 @@ pub(crate) fn model(input: ParseStream) -> syn::Result<ModelAst> {
     let mut items = Vec::new();
     while !content.is_empty() {
         // Doc comments on items are documentation for the reader of the file, not for the model.
-        doc_text(&content.call(Attribute::parse_outer)?)?;
+        docs(&content, &[])?;
         if content.is_empty() {
             break;
         }
@@ -979,5 +1044,100 @@ mod tests {
             assert_eq!(head(other, number), head(other, by_syn_types), "{other}");
         }
         assert!(compared > 300, "only {compared} texts lexed");
+    }
+
+    #[test]
+    fn a_string_is_read_as_syn_reads_it() {
+        let bodies = [
+            "",
+            "a",
+            "mass of the beam",
+            "é ∂ 😀",
+            "tab\there",
+            "quote \\\" in",
+            "back\\\\slash",
+            "\\n",
+            "\\u{2212}",
+            "line\\\ncontinued",
+            "crlf\r\nend",
+            "lf\nend",
+            "  spaces  ",
+        ];
+        let mut compared = 0;
+        for body in bodies {
+            for (open, close) in [("\"", "\""), ("r\"", "\""), ("r#\"", "\"#"), ("b\"", "\"")] {
+                for suffix in ["", "kg", "_x"] {
+                    let text = format!("{open}{body}{close}{suffix}");
+                    let Ok(tokens) = TokenStream::from_str(&text) else {
+                        continue;
+                    };
+                    let Some(proc_macro2::TokenTree::Literal(token)) = tokens.into_iter().next()
+                    else {
+                        continue;
+                    };
+                    let by_syn = match Lit::new(token.clone()) {
+                        Lit::Str(s) => Some(s.value()),
+                        _ => None,
+                    };
+                    assert_eq!(string_value(token), by_syn, "{text}");
+                    compared += 1;
+                }
+            }
+        }
+        // Doc comments arrive as string literals made by proc-macro2, escapes and all.
+        for text in bodies {
+            let token = proc_macro2::Literal::string(text);
+            assert_eq!(string_value(token), Some(text.to_string()), "{text:?}");
+        }
+        for other in ["1", "1.5", "'a'", "b'x'"] {
+            let token = proc_macro2::Literal::from_str(other).unwrap();
+            assert_eq!(string_value(token), None, "{other}");
+        }
+        assert!(compared > 100, "only {compared} strings lexed");
+    }
+
+    #[test]
+    fn doc_comments_are_read_as_syn_reads_them() {
+        // What `docs` gives, error or text, and the tokens it leaves.
+        fn read(text: &str, by_syn: bool) -> String {
+            let tokens = TokenStream::from_str(text).unwrap();
+            let parsed = (|input: ParseStream| {
+                let inner = input.call(Attribute::parse_inner)?;
+                let doc = if by_syn {
+                    let mut lines = Vec::new();
+                    doc_lines(&inner, &mut lines)?;
+                    doc_lines(&input.call(Attribute::parse_outer)?, &mut lines)?;
+                    join_doc(&lines)
+                } else {
+                    docs(input, &inner)?
+                };
+                Ok((doc, input.parse::<TokenStream>()?))
+            })
+            .parse2(tokens);
+            match parsed {
+                Ok((doc, rest)) => format!("{doc:?} then {rest}"),
+                Err(e) => format!("error at {:?}: {e}", Sp::of(e.span())),
+            }
+        }
+        let texts = [
+            "/// one\n/// two\nx",
+            "///\n///  indented\n/** block\n */ x",
+            "/// \"quoted\" \\ and \t tab\nx",
+            "//! inner\n/// outer\nx",
+            "#![doc = \"inner\"] #![allow(x)] /// outer\nx",
+            "#[doc = \"written\"] #[doc = r\"raw\"] #[doc = \"suffixed\"s] x",
+            "/// doc\n#[allow(x)] x",
+            "/// doc\n#[doc = 5] x",
+            "/// doc\n#[doc(hidden)] x",
+            "/// doc\n#[doc = \"a\" \"b\"] x",
+            "/// doc\n# x",
+            "/// doc\n#! [x] y",
+            "#[r#doc = \"raw name\"] x",
+            "x",
+            "",
+        ];
+        for text in texts {
+            assert_eq!(read(text, false), read(text, true), "{text}");
+        }
     }
 }
