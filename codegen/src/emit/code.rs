@@ -1,0 +1,336 @@
+//! The emitted code's expressions, a small type of their own, and the statements of a function's
+//! body made of them, printed as the formatter prints them.
+
+use std::rc::Rc;
+
+use proc_macro2::Literal;
+
+use super::{ast, ident, layout};
+
+/// An expression of the emitted code, in the few forms the emitter writes. Lighter to build than
+/// `syn`'s trees (no spans, no punctuation), it is printed by the emitter as the formatter would
+/// print it: on one line where its statement fits (almost all of them), else broken by
+/// [`layout`], the formatter's algorithm. A `syn` tree is made of it only where a statement holds
+/// something `layout` does not know.
+#[derive(Clone, Debug, PartialEq)]
+pub(super) enum Code {
+    /// A variable.
+    Var(Rc<str>),
+    /// A number, printed as `Literal::f64_unsuffixed` prints it (`2.0`, `0.35`).
+    Float(f64),
+    /// A number with its type, as a method's receiver (`2f64.sqrt()`).
+    Typed(f64),
+    /// An integer (`powi`'s exponent).
+    Int(i32),
+    /// `left op right`, `op` one of `+ - * /`.
+    Binary(Box<(Code, Code)>, char),
+    /// `-x`.
+    Neg(Box<Code>),
+    /// `(x)`.
+    Paren(Box<Code>),
+    /// `receiver.name(args)`.
+    Method(Box<Code>, &'static str, Vec<Code>),
+    /// `[a, b, ..]`.
+    Array(Vec<Code>),
+    /// `(a, b, ..)`, `(a,)` for one.
+    Tuple(Vec<Code>),
+    /// `name(args)`.
+    Call(&'static str, Vec<Code>),
+}
+
+/// The precedences the formatter compares to decide where an operand needs parentheses of its
+/// own (prettyplease's `Precedence`, the levels the emitted code meets).
+#[derive(Clone, Copy, PartialEq, PartialOrd)]
+pub(super) enum Binding {
+    Sum,
+    Product,
+    Prefix,
+    Unambiguous,
+}
+
+impl Code {
+    pub(super) fn binary(left: Code, op: char, right: Code) -> Code {
+        Code::Binary(Box::new((left, right)), op)
+    }
+
+    pub(super) fn paren(x: Code) -> Code {
+        Code::Paren(Box::new(x))
+    }
+
+    pub(super) fn neg(x: Code) -> Code {
+        Code::Neg(Box::new(x))
+    }
+
+    pub(super) fn method(receiver: Code, name: &'static str, args: Vec<Code>) -> Code {
+        Code::Method(Box::new(receiver), name, args)
+    }
+
+    /// The variable this is, if it is one.
+    pub(super) fn as_var(&self) -> Option<&Rc<str>> {
+        match self {
+            Code::Var(name) => Some(name),
+            _ => None,
+        }
+    }
+
+    fn is_literal(&self) -> bool {
+        matches!(self, Code::Float(_) | Code::Typed(_) | Code::Int(_))
+    }
+
+    pub(super) fn binding(&self) -> Binding {
+        match self {
+            Code::Binary(_, '+' | '-') => Binding::Sum,
+            Code::Binary(..) => Binding::Product,
+            Code::Neg(_) => Binding::Prefix,
+            _ => Binding::Unambiguous,
+        }
+    }
+
+    /// Appends the code on one line, exactly as prettyplease prints it when nothing breaks,
+    /// parentheses it adds included (an operand that binds as loosely as its operator on the
+    /// right, or more loosely on the left, gets them).
+    pub(super) fn write_flat(&self, out: &mut String) {
+        use std::fmt::Write;
+        let grouped = |x: &Code, group: bool, out: &mut String| {
+            if group {
+                out.push('(');
+                x.write_flat(out);
+                out.push(')');
+            } else {
+                x.write_flat(out);
+            }
+        };
+        let list = |xs: &[Code], out: &mut String| {
+            for (i, x) in xs.iter().enumerate() {
+                if i > 0 {
+                    out.push_str(", ");
+                }
+                x.write_flat(out);
+            }
+        };
+        match self {
+            Code::Var(name) => out.push_str(name),
+            Code::Float(x) => {
+                let start = out.len();
+                let _ = write!(out, "{x}");
+                if !out[start..].contains('.') {
+                    out.push_str(".0");
+                }
+            }
+            Code::Typed(x) => {
+                let _ = write!(out, "{x}f64");
+            }
+            Code::Int(n) => {
+                let _ = write!(out, "{n}");
+            }
+            Code::Binary(operands, op) => {
+                let (left, right) = &**operands;
+                let own = self.binding();
+                grouped(left, left.binding() < own, out);
+                out.push(' ');
+                out.push(*op);
+                out.push(' ');
+                grouped(right, right.binding() <= own, out);
+            }
+            Code::Neg(x) => {
+                out.push('-');
+                grouped(x, x.binding() < Binding::Prefix, out);
+            }
+            Code::Paren(x) => grouped(x, true, out),
+            Code::Method(receiver, name, args) => {
+                grouped(receiver, receiver.binding() < Binding::Unambiguous, out);
+                out.push('.');
+                out.push_str(name);
+                out.push('(');
+                list(args, out);
+                out.push(')');
+            }
+            Code::Array(xs) => {
+                out.push('[');
+                list(xs, out);
+                out.push(']');
+            }
+            Code::Tuple(xs) => {
+                out.push('(');
+                list(xs, out);
+                if xs.len() == 1 {
+                    out.push(',');
+                }
+                out.push(')');
+            }
+            Code::Call(name, args) => {
+                out.push_str(name);
+                out.push('(');
+                list(args, out);
+                out.push(')');
+            }
+        }
+    }
+
+    /// The same expression as a `syn` tree, for the formatter.
+    pub(super) fn to_syn(&self) -> syn::Expr {
+        let all = |xs: &[Code]| xs.iter().map(Code::to_syn).collect();
+        match self {
+            Code::Var(name) => ast::var(ident(name)),
+            Code::Float(x) => ast::number(Literal::f64_unsuffixed(*x)),
+            Code::Typed(x) => ast::number(Literal::f64_suffixed(*x)),
+            Code::Int(n) => ast::int(Literal::i32_unsuffixed(*n)),
+            Code::Binary(operands, op) => {
+                ast::binary(operands.0.to_syn(), *op, operands.1.to_syn())
+            }
+            Code::Neg(x) => ast::neg(x.to_syn()),
+            Code::Paren(x) => ast::paren(x.to_syn()),
+            Code::Method(receiver, name, args) => ast::method(receiver.to_syn(), name, all(args)),
+            Code::Array(xs) => ast::array(all(xs)),
+            Code::Tuple(xs) => ast::tuple(all(xs)),
+            Code::Call(name, args) => ast::call(ast::var(ident(name)), all(args)),
+        }
+    }
+
+    /// The floating-point arithmetic the code does: binary and unary operations and method calls
+    /// (`powi(n)` as its multiplications). A division of two literals is folded by the compiler
+    /// and not counted; nor are the comparisons of checks (counted in
+    /// [`super::OpStats::checks`]), so that the count is that of the equations, comparable with
+    /// `ops_tree` and with generators that check nothing.
+    pub(super) fn ops(&self) -> u64 {
+        let all = |xs: &[Code]| xs.iter().map(Code::ops).sum::<u64>();
+        match self {
+            Code::Var(_) | Code::Float(_) | Code::Typed(_) | Code::Int(_) => 0,
+            Code::Binary(operands, op) => {
+                let (left, right) = &**operands;
+                let folded = *op == '/' && left.is_literal() && right.is_literal();
+                u64::from(!folded) + left.ops() + right.ops()
+            }
+            Code::Neg(x) => 1 + x.ops(),
+            Code::Paren(x) => x.ops(),
+            Code::Method(receiver, name, args) => {
+                let own = match (*name, args.first()) {
+                    ("powi", Some(&Code::Int(n))) => {
+                        let n = u32::try_from(n).unwrap_or(2);
+                        u64::from(32 - n.leading_zeros() - 1 + n.count_ones().saturating_sub(1))
+                    }
+                    _ => 1,
+                };
+                own + receiver.ops() + all(args)
+            }
+            Code::Array(xs) | Code::Tuple(xs) | Code::Call(_, xs) => all(xs),
+        }
+    }
+}
+
+/// The room a statement has on its line: prettyplease's margin (89 columns) less the indentation
+/// of a function's body in the module (8). The formatter breaks nothing in a statement that fits
+/// (no construct the emitter writes in a `let` breaks otherwise), so that one is written as it
+/// is; [`layout`] breaks a longer one.
+const STATEMENT_WIDTH: usize = 89 - 8;
+
+/// The statement that stands, in the tree given to the formatter, for one the emitter printed: a
+/// `let` without a value, which the emitter never writes otherwise.
+pub(super) const MARKER: &str = "let __printed;";
+
+/// One statement of a function's body.
+pub(super) enum Line {
+    /// Printed by the emitter: its lines, the first without its indentation.
+    Printed(String),
+    /// Left to the formatter.
+    Tree(Box<syn::Stmt>),
+}
+
+/// An emitted function: the tree for the formatter, with a [`MARKER`] for each statement the
+/// emitter printed, and those statements in order.
+pub(crate) struct Function {
+    pub(super) item: syn::ItemFn,
+    pub(super) printed: Vec<String>,
+}
+
+impl Function {
+    /// The function's text: `format` formats its item in the module, and the statements the
+    /// emitter printed take the place of their markers.
+    pub(crate) fn into_text(self, format: impl FnOnce(syn::Item) -> String) -> String {
+        let formatted = format(syn::Item::Fn(self.item));
+        let mut printed = self.printed.into_iter();
+        let mut text = String::with_capacity(formatted.len() + 48 * printed.len());
+        for line in formatted.split_inclusive('\n') {
+            let code = line.trim_start_matches(' ');
+            if code.trim_end() == MARKER {
+                let indent = &line[..line.len() - code.len()];
+                debug_assert_eq!(indent.len(), 8, "a function's body in the module");
+                text.push_str(indent);
+                text.push_str(&printed.next().unwrap_or_default());
+                text.push('\n');
+            } else {
+                text.push_str(line);
+            }
+        }
+        text
+    }
+}
+
+/// The statements of a function's body as they are made, with the counts `OpStats` reports.
+#[derive(Default)]
+pub(super) struct Body {
+    pub(super) lines: Vec<Line>,
+    pub(super) ops: u64,
+    pub(super) lets: usize,
+}
+
+impl Body {
+    pub(super) fn tree(&mut self, stmt: syn::Stmt) {
+        self.lines.push(Line::Tree(Box::new(stmt)));
+    }
+
+    /// `let name = value;`, broken as the formatter breaks it where it does not fit on its line.
+    pub(super) fn bind(&mut self, name: &str, value: Code) {
+        self.ops += value.ops();
+        self.lets += 1;
+        let mut line = String::with_capacity(STATEMENT_WIDTH);
+        line.push_str("let ");
+        line.push_str(name);
+        line.push_str(" = ");
+        value.write_flat(&mut line);
+        line.push(';');
+        if line.len() > STATEMENT_WIDTH {
+            line = match layout::let_statement(name, &value) {
+                Some(broken) => broken,
+                None => return self.tree(ast::let_stmt(ident(name), value.to_syn())),
+            };
+        }
+        self.lines.push(Line::Printed(line));
+    }
+
+    /// The function's value, `Ok(value)`.
+    pub(super) fn tail(&mut self, value: Code) {
+        self.ops += value.ops();
+        let value = Code::Call("Ok", vec![value]);
+        match layout::tail(&value) {
+            Some(text) => self.lines.push(Line::Printed(text)),
+            None => self.tree(syn::Stmt::Expr(value.to_syn(), None)),
+        }
+    }
+
+    /// `if !(value > 0.0) { return Err(..) }`; the comparison is not counted.
+    pub(super) fn check(&mut self, value: Code, variant: &str, field: &str, text: &str) {
+        self.ops += value.ops();
+        match layout::check(&value, variant, field, text) {
+            Some(text) => self.lines.push(Line::Printed(text)),
+            None => self.tree(ast::check(value.to_syn(), variant, field, text)),
+        }
+    }
+
+    /// The statements as a function's block, with markers, and the statements printed.
+    pub(super) fn finish(self) -> (Vec<syn::Stmt>, Vec<String>) {
+        let mut printed = Vec::new();
+        let stmts = self
+            .lines
+            .into_iter()
+            .map(|line| match line {
+                Line::Tree(stmt) => *stmt,
+                Line::Printed(text) => {
+                    printed.push(text);
+                    ast::marker()
+                }
+            })
+            .collect();
+        (stmts, printed)
+    }
+}

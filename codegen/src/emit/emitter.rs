@@ -1,0 +1,441 @@
+//! Expressions to code: the names of a function's symbols and shared subexpressions, and the
+//! code each node is written as.
+
+use std::cell::{Cell, RefCell};
+use std::rc::Rc;
+
+use rustc_hash::{FxHashMap, FxHashSet};
+use symbolic::ops::coefficient;
+use symbolic::{Expr, Func, Node, Rational, Symbol, SymbolKind, num};
+
+use super::code::{Body, Code};
+use super::pairs::replace_pair;
+use super::walk::{NodeSet, reciprocal_partner};
+use crate::names::rust_name;
+
+/// One function's emission: the names given so far, and the pairs its products share.
+pub(super) struct Emitter {
+    /// Names of the shared subexpressions bound so far.
+    pub(super) names: FxHashMap<Expr, Rc<str>>,
+    /// The identifier of every symbol the function mentions.
+    pub(super) symbols: FxHashMap<Symbol, Rc<str>>,
+    /// Every identifier in use, so that generated names never shadow the model's.
+    taken: RefCell<FxHashSet<String>>,
+    /// Every node of the function, to know which powers are computed anyway.
+    present: NodeSet,
+    /// Products of two factors that several products share, in the order they were chosen:
+    /// `(key, a, b)`, `key` standing for `a * b` in later pairs.
+    pub(super) pairs: Vec<(Expr, Expr, Expr)>,
+    /// The names of the pairs bound so far.
+    pair_names: RefCell<FxHashMap<Expr, Rc<str>>>,
+    /// `let`s of pairs first needed by the statement being built, to go before it: `(name, value)`.
+    pending: RefCell<Vec<(Rc<str>, Code)>>,
+    /// The number of the next shared subexpression, `s{next}`.
+    next: Cell<usize>,
+}
+
+impl Emitter {
+    /// Names the symbols (repeats allowed): the model's own (parameters, coordinates, inputs,
+    /// disturbances) keep their names; generated ones (temporaries, commanded accelerations) give
+    /// way with a `_`, in canonical order, the only order a name depends on.
+    pub(super) fn new(symbols: &[Symbol], present: NodeSet) -> Emitter {
+        let mut em = Emitter {
+            names: FxHashMap::default(),
+            symbols: FxHashMap::default(),
+            taken: RefCell::default(),
+            present,
+            pairs: Vec::new(),
+            pair_names: RefCell::default(),
+            pending: RefCell::default(),
+            next: Cell::new(1),
+        };
+        let (mut generated, model): (Vec<Symbol>, Vec<Symbol>) =
+            symbols.iter().partition(|s| s.kind() == SymbolKind::Free);
+        for s in model {
+            if let std::collections::hash_map::Entry::Vacant(slot) = em.symbols.entry(s) {
+                let name = rust_name(s);
+                slot.insert(Rc::from(name.as_str()));
+                em.taken.borrow_mut().insert(name);
+            }
+        }
+        generated.sort_unstable_by(|a, b| symbolic::order::cmp_symbols(*a, *b));
+        generated.dedup();
+        for s in generated {
+            let id = em.fresh(&rust_name(s));
+            em.symbols.insert(s, id);
+        }
+        em
+    }
+
+    /// `base`, or `base` with underscores appended until it is free; then marks it taken.
+    fn fresh(&self, base: &str) -> Rc<str> {
+        let mut taken = self.taken.borrow_mut();
+        let mut name = base.to_string();
+        while taken.contains(&name) {
+            name.push('_');
+        }
+        let id = Rc::from(name.as_str());
+        taken.insert(name);
+        id
+    }
+
+    /// A fresh name for the next shared subexpression.
+    pub(super) fn fresh_shared(&self) -> Rc<str> {
+        let n = self.next.get();
+        self.next.set(n + 1);
+        self.fresh(&format!("s{n}"))
+    }
+
+    /// Statements the last expressions built need before them (the `let`s of new pairs).
+    pub(super) fn take_pending(&self, body: &mut Body) {
+        for (name, value) in self.pending.borrow_mut().drain(..) {
+            body.bind(&name, value);
+        }
+    }
+
+    /// The name bound to `e`, if any.
+    fn name(&self, e: Expr) -> Option<&Rc<str>> {
+        self.names.get(&e)
+    }
+
+    fn is_named(&self, e: Expr) -> bool {
+        self.name(e).is_some()
+    }
+
+    pub(super) fn symbol(&self, s: Symbol) -> Rc<str> {
+        self.symbols
+            .get(&s)
+            .cloned()
+            .unwrap_or_else(|| Rc::from(rust_name(s).as_str()))
+    }
+}
+
+fn float(r: Rational) -> Code {
+    let lit = |n: i128| Code::Float(n as f64);
+    if r.is_integer() {
+        lit(r.numer())
+    } else {
+        Code::paren(Code::binary(lit(r.numer()), '/', lit(r.denom())))
+    }
+}
+
+pub(super) const SUM: u8 = 1;
+const PRODUCT: u8 = 2;
+const UNARY: u8 = 3;
+const POSTFIX: u8 = 4;
+
+impl Emitter {
+    pub(super) fn expr(&self, e: Expr) -> Code {
+        self.at(e, 0)
+    }
+
+    /// The code of `e` in a context that needs at least precedence `min`.
+    pub(super) fn at(&self, e: Expr, min: u8) -> Code {
+        let (x, prec) = self.raw(e);
+        if prec < min { Code::paren(x) } else { x }
+    }
+
+    fn raw(&self, e: Expr) -> (Code, u8) {
+        if let Some(name) = self.name(e) {
+            return (Code::Var(name.clone()), POSTFIX);
+        }
+        // The node is borrowed, not cloned: a sum's or product's list would be copied.
+        e.with_node(|n| match n {
+            &Node::Num(r) => {
+                if r.is_negative() {
+                    (Code::neg(float(r.checked_neg().unwrap_or(r))), UNARY)
+                } else {
+                    (float(r), POSTFIX)
+                }
+            }
+            &Node::Sym(s) => (Code::Var(self.symbol(s)), POSTFIX),
+            Node::Add(ts) => {
+                // Lead with a term that is not negated, so that `a - b` costs no negation.
+                let negated = |t: Expr| coefficient(t).is_negative() && !self.is_named(t);
+                let mut order: Vec<Expr> = ts.to_vec();
+                if let Some(i) = order.iter().position(|&t| !negated(t)) {
+                    let lead = order.remove(i);
+                    order.insert(0, lead);
+                }
+                let mut acc: Option<Code> = None;
+                for &t in order.iter() {
+                    let c = coefficient(t);
+                    acc = Some(match acc {
+                        None => self.at(t, SUM),
+                        Some(left) if c.is_negative() && !self.is_named(t) => {
+                            Code::binary(left, '-', self.at(-t, PRODUCT))
+                        }
+                        Some(left) => Code::binary(left, '+', self.at(t, PRODUCT)),
+                    });
+                }
+                (acc.unwrap_or_else(|| float(Rational::ZERO)), SUM)
+            }
+            Node::Mul(fs) => self.product(fs),
+            &Node::Pow(b, x) => match x.as_num() {
+                Some(r) if r.is_negative() => self.product(&[e]),
+                Some(r) => (self.positive_power(b, r), POSTFIX),
+                None => (
+                    Code::method(self.receiver(b), "powf", vec![self.expr(x)]),
+                    POSTFIX,
+                ),
+            },
+            &Node::Call(f, x) => {
+                let name = match f {
+                    Func::Sin => "sin",
+                    Func::Cos => "cos",
+                    Func::Tan => "tan",
+                    Func::Exp => "exp",
+                    Func::Ln => "ln",
+                };
+                (Code::method(self.receiver(x), name, Vec::new()), POSTFIX)
+            }
+            &Node::Atan2(y, x) => (
+                Code::method(self.receiver(y), "atan2", vec![self.expr(x)]),
+                POSTFIX,
+            ),
+        })
+    }
+
+    /// A method-call receiver: a bare literal needs its type (`2.0_f64.sqrt()`).
+    fn receiver(&self, b: Expr) -> Code {
+        match b.as_num() {
+            Some(r) if !self.is_named(b) => Code::Typed(r.to_f64()),
+            _ => self.at(b, POSTFIX),
+        }
+    }
+
+    fn positive_power(&self, b: Expr, r: Rational) -> Code {
+        let powi = |x: Code, n: i128| Code::method(x, "powi", vec![Code::Int(n as i32)]);
+        if let Some(n) = r.as_integer() {
+            return powi(self.receiver(b), n);
+        }
+        if r.denom() == 2 {
+            // Through the square root's own node, so that `h^3` and `1 / h` share one `sqrt`.
+            let root = symbolic::sqrt(b);
+            if r.numer() == 1 && !self.is_named(root) {
+                return Code::method(self.receiver(b), "sqrt", Vec::new());
+            }
+            let rt = self.at(root, POSTFIX);
+            return if r.numer() == 1 {
+                rt
+            } else {
+                powi(rt, r.numer())
+            };
+        }
+        Code::method(self.receiver(b), "powf", vec![float(r)])
+    }
+
+    fn product(&self, fs: &[Expr]) -> (Code, u8) {
+        // `b^-(2j+1)/2` alone is cheapest as `sqrt(b) * b^-(j+1)` (a multiplication, no division);
+        // next to other factors it is one more divisor, `x / sqrt(b)`, one operation instead of two.
+        let alone = fs.iter().all(|f| {
+            f.as_num()
+                .is_none_or(|c| c.is_one() || c.checked_neg().is_some_and(Rational::is_one))
+        }) && fs.iter().filter(|f| f.as_num().is_none()).count() == 1;
+        let mut coeff = Rational::ONE;
+        // Whether the further numbers change the coefficient's sign.
+        let mut flipped = false;
+        let mut up: Vec<Expr> = Vec::new();
+        let mut down: Vec<Code> = Vec::new();
+        for (i, &f) in fs.iter().enumerate() {
+            if let Some(r) = f.as_num() {
+                // The leading number is the coefficient, as `split_coefficient` takes it; a
+                // further one, which an overflow left unfolded, is a factor of its own: its
+                // magnitude, as `shared_pairs` counts it, its sign taken into the product's.
+                if i == 0 {
+                    coeff = r;
+                } else {
+                    flipped ^= r.is_negative();
+                    let m = magnitude(r);
+                    if !m.is_one() {
+                        up.push(num(m));
+                    }
+                }
+                continue;
+            }
+            match negative_power(f) {
+                Some((b, r)) if !self.is_named(f) => {
+                    if let Some(rec) = reciprocal_partner(b, r, &self.present).filter(|_| alone) {
+                        up.push(symbolic::sqrt(b));
+                        up.push(rec);
+                        continue;
+                    }
+                    let r = r.checked_neg().unwrap_or(r);
+                    down.push(if r.is_one() {
+                        self.at(b, POSTFIX)
+                    } else {
+                        self.positive_power(b, r)
+                    });
+                }
+                _ => up.push(f),
+            }
+        }
+        let negative = coeff.is_negative() != flipped;
+        let c = magnitude(coeff);
+        // A fractional coefficient is one constant factor `(4.0 / 3.0)`, which the compiler folds,
+        // rather than a division at run time.
+        if !c.is_one() {
+            up.insert(0, num(c));
+        }
+        let up = self.with_pairs(up);
+        let numerator = if up.is_empty() {
+            Code::Float(1.0)
+        } else {
+            join_star(up.into_iter().map(|k| self.factor(k)).collect())
+        };
+        let body = match down.len() {
+            0 => numerator,
+            1 => Code::binary(
+                numerator,
+                '/',
+                down.pop().unwrap_or_else(|| float(Rational::ONE)),
+            ),
+            _ => Code::binary(numerator, '/', Code::paren(join_star(down))),
+        };
+        if negative {
+            (Code::neg(Code::paren(body)), UNARY)
+        } else {
+            (body, PRODUCT)
+        }
+    }
+
+    /// The factors of a product with every shared pair they hold replaced by its key, in the
+    /// order the pairs were chosen (the order [`super::pairs::shared_pairs`] replaced them in).
+    fn with_pairs(&self, mut keys: Vec<Expr>) -> Vec<Expr> {
+        for &(key, a, b) in &self.pairs {
+            replace_pair(&mut keys, (key, a, b));
+        }
+        keys
+    }
+
+    /// One factor of a product: the coefficient, a shared pair's name, or an expression.
+    fn factor(&self, k: Expr) -> Code {
+        if let Some(&(_, a, b)) = self.pairs.iter().find(|p| p.0 == k) {
+            let known = self.pair_names.borrow().get(&k).cloned();
+            let name = known.unwrap_or_else(|| {
+                let value = Code::binary(self.factor(a), '*', self.factor(b));
+                let name = self.fresh_shared();
+                self.pending.borrow_mut().push((name.clone(), value));
+                self.pair_names.borrow_mut().insert(k, name.clone());
+                name
+            });
+            return Code::Var(name);
+        }
+        match k.as_num() {
+            Some(r) if !self.is_named(k) => float(r),
+            _ => self.at(k, PRODUCT),
+        }
+    }
+}
+
+/// `|r|`; `r` itself where `-r` is past `i128`.
+pub(super) fn magnitude(r: Rational) -> Rational {
+    if r.is_negative() {
+        r.checked_neg().unwrap_or(r)
+    } else {
+        r
+    }
+}
+
+/// `(b, r)` for a factor `b^r` with a negative number `r`.
+pub(super) fn negative_power(f: Expr) -> Option<(Expr, Rational)> {
+    f.with_node(|n| match n {
+        Node::Pow(b, x) => x.as_num().filter(|r| r.is_negative()).map(|r| (*b, r)),
+        _ => None,
+    })
+}
+
+fn join_star(xs: Vec<Code>) -> Code {
+    let mut it = xs.into_iter();
+    let first = it.next().unwrap_or_else(|| float(Rational::ONE));
+    it.fold(first, |acc, x| Code::binary(acc, '*', x))
+}
+
+#[cfg(test)]
+mod tests {
+    use rustc_hash::FxHashMap;
+    use symbolic::{Symbol, post_order, product};
+
+    use super::super::pairs::shared_pairs;
+    use super::super::walk::Walk;
+    use super::*;
+
+    /// The value of code made of variables, numbers, arithmetic and `powi`.
+    fn value(code: &Code, vars: &FxHashMap<String, f64>) -> f64 {
+        match code {
+            Code::Var(name) => vars[&**name],
+            Code::Float(x) | Code::Typed(x) => *x,
+            Code::Int(n) => f64::from(*n),
+            Code::Binary(operands, op) => {
+                let (a, b) = (value(&operands.0, vars), value(&operands.1, vars));
+                match op {
+                    '+' => a + b,
+                    '-' => a - b,
+                    '*' => a * b,
+                    _ => a / b,
+                }
+            }
+            Code::Neg(x) => -value(x, vars),
+            Code::Paren(x) => value(x, vars),
+            Code::Method(x, "powi", args) => {
+                let [Code::Int(n)] = args.as_slice() else {
+                    panic!("{code:?}")
+                };
+                value(x, vars).powi(*n)
+            }
+            _ => panic!("{code:?}"),
+        }
+    }
+
+    #[test]
+    fn a_product_writes_every_number_an_overflow_left_unfolded() {
+        // `2^100 * 3^70` is past i128: the product keeps both numbers (and `2^100` three times
+        // over keeps three), and the code must multiply by each of them, in the pairs that
+        // products share too.
+        let [x, y] = ["x", "y"].map(Symbol::coordinate);
+        let n = |p: i128, q: i128| num(Rational::new(p, q).unwrap_or(Rational::ONE));
+        let (two, three) = (1i128 << 100, 3i128.pow(70));
+        let products = [
+            product([n(two, 1), n(three, 1), x.expr()]),
+            product([n(two, 1), n(-three, 1), x.expr()]),
+            product([n(-two, 7), n(three, 5), x.expr(), y.expr().recip()]),
+            product([n(two, 1), n(two, 1), n(two, 1), x.expr().powi(2)]),
+            product([n(two, 1), n(two, 1), n(two, 1), y.expr()]),
+            product([n(-two, 1), n(-three, 1), y.expr().powi(-3)]),
+        ];
+        for p in products {
+            let numbers = p.with_node(|n| match n {
+                Node::Mul(fs) => fs.iter().filter(|f| f.as_num().is_some()).count(),
+                _ => 0,
+            });
+            assert!(numbers >= 2, "{p:?}");
+        }
+        let order = post_order(&products);
+        let mut present = NodeSet::new();
+        order.iter().for_each(|&e| *present.get_mut(e) = true);
+        let counts = Walk::new(&products, &present, order.len()).use_counts(&products, &present);
+        let mut em = Emitter::new(&[x, y], present);
+        em.pairs = shared_pairs(&order, &counts);
+        let numbers =
+            |&(_, a, b): &(Expr, Expr, Expr)| a.as_num().is_some() && b.as_num().is_some();
+        assert!(em.pairs.iter().any(numbers), "{:?}", em.pairs);
+        let env: FxHashMap<Symbol, f64> = [(x, 0.7), (y, 0.3)].into_iter().collect();
+        let mut vars: FxHashMap<String, f64> =
+            [("x".into(), 0.7), ("y".into(), 0.3)].into_iter().collect();
+        for p in products {
+            let code = em.expr(p);
+            for (name, pair) in em.pending.borrow_mut().drain(..) {
+                let v = value(&pair, &vars);
+                vars.insert(name.to_string(), v);
+            }
+            let (expected, emitted) = (
+                symbolic::eval(p, &env).unwrap_or(f64::NAN),
+                value(&code, &vars),
+            );
+            assert!(
+                (expected - emitted).abs() <= 1e-12 * expected.abs(),
+                "{p:?}: {expected} vs {code:?}: {emitted}"
+            );
+        }
+    }
+}

@@ -1,0 +1,135 @@
+//! The nodes of a function as emission meets them: values per node, the walk in emission order,
+//! and how often each node is used.
+
+use symbolic::{Expr, Node, Rational};
+
+/// A value per node, in a vector indexed by arena position (`T::default()` for a node never set):
+/// the arena is dense and small next to the walks emission makes over a function's nodes, several
+/// per node, so each question costs an index where a hash map would hash and probe. Positions
+/// only identify nodes here; nothing is ordered by them.
+pub(super) struct NodeMap<T> {
+    values: Vec<T>,
+}
+
+impl<T: Copy + Default> NodeMap<T> {
+    pub(super) fn new() -> NodeMap<T> {
+        NodeMap { values: Vec::new() }
+    }
+
+    pub(super) fn get(&self, e: Expr) -> T {
+        self.values.get(e.index()).copied().unwrap_or_default()
+    }
+
+    pub(super) fn get_mut(&mut self, e: Expr) -> &mut T {
+        let i = e.index();
+        if i >= self.values.len() {
+            self.values.resize(i + 1, T::default());
+        }
+        &mut self.values[i]
+    }
+}
+
+/// A set of nodes.
+pub(super) type NodeSet = NodeMap<bool>;
+
+impl NodeSet {
+    /// Adds `e`; whether it was new.
+    pub(super) fn insert(&mut self, e: Expr) -> bool {
+        !std::mem::replace(self.get_mut(e), true)
+    }
+}
+
+/// Calls `f` on the operands of a node as the emitted code uses them: a half-integer power
+/// `b^(k/2)` is computed from the node `sqrt(b)`, so that all powers of one square root share it.
+/// (A callback, not a list: this runs several times per node of every function.)
+fn for_each_emit_child(e: Expr, present: &NodeSet, mut f: impl FnMut(Expr)) {
+    let half_power = e.with_node(|n| match n {
+        Node::Pow(b, x) => x
+            .as_num()
+            .filter(|r| r.denom() == 2 && *r != Rational::HALF)
+            .map(|r| (*b, r)),
+        _ => None,
+    });
+    match half_power {
+        Some((b, r)) => {
+            f(symbolic::sqrt(b));
+            if let Some(rec) = reciprocal_partner(b, r, present) {
+                f(rec);
+            }
+        }
+        None => e.with_node(|n| symbolic::for_each_child(n, f)),
+    }
+}
+
+/// For `b^-(2j+1)/2`, the power `b^-(j+1)` if the function computes it anyway: then
+/// `b^-(2j+1)/2 = sqrt(b) * b^-(j+1)` costs a multiplication instead of a division.
+pub(super) fn reciprocal_partner(b: Expr, r: Rational, present: &NodeSet) -> Option<Expr> {
+    if !r.is_negative() || r.denom() != 2 {
+        return None;
+    }
+    let j1 = (-r.numer() + 1) / 2;
+    let rec = symbolic::pow(b, symbolic::num(Rational::int(-j1)));
+    present.get(rec).then_some(rec)
+}
+
+/// The nodes below `root` (and `root`) not yet in `visited`, children first; marks them visited.
+fn unvisited_post_order(root: Expr, visited: &mut NodeSet, present: &NodeSet) -> Vec<Expr> {
+    let mut out = Vec::new();
+    let mut stack = vec![(root, false)];
+    while let Some((e, expanded)) = stack.pop() {
+        if expanded {
+            out.push(e);
+        } else if visited.insert(e) {
+            stack.push((e, true));
+            // Pushed in reverse, so that the first operand is visited first.
+            let first = stack.len();
+            for_each_emit_child(e, present, |c| {
+                if !visited.get(c) {
+                    stack.push((c, false));
+                }
+            });
+            stack[first..].reverse();
+        }
+    }
+    out
+}
+
+/// Every node of a function in the order emission meets them: children first, each once, root by
+/// root; `ends[i]` is where the nodes that root `i` is the first to need end.
+pub(super) struct Walk {
+    pub(super) nodes: Vec<Expr>,
+    ends: Vec<usize>,
+}
+
+impl Walk {
+    pub(super) fn new(roots: &[Expr], present: &NodeSet, size: usize) -> Walk {
+        let mut visited = NodeSet::new();
+        let mut nodes = Vec::with_capacity(size);
+        let ends = roots
+            .iter()
+            .map(|&r| {
+                nodes.extend(unvisited_post_order(r, &mut visited, present));
+                nodes.len()
+            })
+            .collect();
+        Walk { nodes, ends }
+    }
+
+    /// The nodes each root is the first to need, root by root.
+    pub(super) fn segments(&self) -> impl Iterator<Item = &[Expr]> {
+        let starts = std::iter::once(0).chain(self.ends.iter().copied());
+        starts.zip(&self.ends).map(|(s, &e)| &self.nodes[s..e])
+    }
+
+    /// How often each node is referenced (by parents in the DAG, and by the roots).
+    pub(super) fn use_counts(&self, roots: &[Expr], present: &NodeSet) -> NodeMap<u32> {
+        let mut counts = NodeMap::new();
+        for &e in &self.nodes {
+            for_each_emit_child(e, present, |c| *counts.get_mut(c) += 1);
+        }
+        for &r in roots {
+            *counts.get_mut(r) += 1;
+        }
+        counts
+    }
+}
