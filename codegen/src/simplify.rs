@@ -46,23 +46,26 @@ pub(crate) fn together(e: Expr, whole: bool) -> Option<Expr> {
         _ => None,
     })?;
     // Per sum-valued base: the smallest and largest negative power among the terms, and how
-    // many terms carry it.
-    let mut denominators: FxHashMap<Expr, (i128, i128, usize)> = FxHashMap::default();
-    let monomials: Vec<(Rational, Vec<(Expr, Rational)>)> =
-        terms.iter().map(|&t| monomial(t)).collect();
+    // many terms carry it. A list: a sum has few distinct denominators.
+    let mut denominators: Vec<(Expr, (i128, i128, usize))> = Vec::new();
+    let monomials = symbolic::monomials(&terms);
     for (_, powers) in &monomials {
         for &(b, x) in powers {
-            if let (true, Some(k)) = (b.is_sum(), x.as_integer())
+            // The exponent first: it is at hand, the base is looked up in the arena.
+            if let Some(k) = x.as_integer()
                 && k < 0
+                && b.is_sum()
             {
-                let entry = denominators.entry(b).or_insert((-k, -k, 0));
-                *entry = (entry.0.min(-k), entry.1.max(-k), entry.2 + 1);
+                match denominators.iter_mut().find(|d| d.0 == b) {
+                    Some((_, entry)) => *entry = (entry.0.min(-k), entry.1.max(-k), entry.2 + 1),
+                    None => denominators.push((b, (-k, -k, 1))),
+                }
             }
         }
     }
     if whole {
         // A term without the base has it to the power zero (`1 + X^2 / h2` is `(h2 + X^2) / h2`).
-        for entry in denominators.values_mut() {
+        for (_, entry) in &mut denominators {
             if entry.2 < terms.len() {
                 entry.0 = 0;
             }
@@ -70,7 +73,7 @@ pub(crate) fn together(e: Expr, whole: bool) -> Option<Expr> {
     }
     // Only where a base appears to different powers can numerators cancel; elsewhere multiplying
     // out would only cost time.
-    if !denominators.values().any(|&(lo, hi, _)| lo != hi) {
+    if !denominators.iter().any(|&(_, (lo, hi, _))| lo != hi) {
         return None;
     }
     let mut bases: Vec<(Expr, i128)> = denominators
@@ -445,10 +448,13 @@ pub(crate) fn coefficient_gcd(coefficients: impl IntoIterator<Item = Rational>) 
 /// A term as Horner's rule works on it: its coefficient and its factors' exponents. Dividing a
 /// factor out or scaling the coefficient edits the lists; the term is interned only once, when
 /// it leaves the rule.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 struct Term {
     coefficient: Rational,
     factors: Vec<(Expr, Rational)>,
+    /// The interned term the lists were read from, while they are unchanged: most terms leave
+    /// the rule as they came, and rebuilding them would only make the same node again.
+    interned: Option<Expr>,
 }
 
 impl Term {
@@ -457,28 +463,39 @@ impl Term {
         Term {
             coefficient,
             factors,
+            interned: Some(t),
+        }
+    }
+
+    /// A term built from its lists, with no interned form yet.
+    fn new(coefficient: Rational, factors: Vec<(Expr, Rational)>) -> Term {
+        Term {
+            coefficient,
+            factors,
+            interned: None,
         }
     }
 
     fn expr(&self) -> Expr {
-        symbolic::from_monomial(self.coefficient, &self.factors)
+        self.interned
+            .unwrap_or_else(|| symbolic::from_monomial(self.coefficient, &self.factors))
     }
 
     /// The term times `base^e`.
-    fn times(&self, base: Expr, e: Rational) -> Option<Term> {
-        let mut t = self.clone();
-        match t.factors.iter().position(|f| f.0 == base) {
+    fn times(mut self, base: Expr, e: Rational) -> Option<Term> {
+        match self.factors.iter().position(|f| f.0 == base) {
             Some(i) => {
-                let sum = t.factors[i].1.checked_add(e)?;
+                let sum = self.factors[i].1.checked_add(e)?;
                 if sum.is_zero() {
-                    t.factors.remove(i);
+                    self.factors.remove(i);
                 } else {
-                    t.factors[i].1 = sum;
+                    self.factors[i].1 = sum;
                 }
             }
-            None => t.factors.push((base, e)),
+            None => self.factors.push((base, e)),
         }
-        Some(t)
+        self.interned = None;
+        Some(self)
     }
 
     /// Whether the two terms have the same factors to the same exponents, in whatever order
@@ -525,7 +542,10 @@ fn horner_from(mut terms: Vec<Term>, step: Step) -> Expr {
     };
     let (group, rest): (Vec<Term>, Vec<Term>) = terms.drain(..).partition(has);
     let divide = exponent.checked_neg().unwrap_or(exponent);
-    let inner: Vec<Term> = group.iter().filter_map(|t| t.times(base, divide)).collect();
+    let inner: Vec<Term> = group
+        .into_iter()
+        .filter_map(|t| t.times(base, divide))
+        .collect();
     let factored = product([pow(base, num(exponent)), horner_terms(inner)]);
     if rest.is_empty() {
         factored
@@ -564,10 +584,9 @@ fn first_step(terms: &[Term]) -> Step {
         let scaled: Option<Vec<Term>> = terms
             .iter()
             .map(|t| {
-                t.coefficient.checked_mul(inv).map(|c| Term {
-                    coefficient: c,
-                    factors: t.factors.clone(),
-                })
+                t.coefficient
+                    .checked_mul(inv)
+                    .map(|c| Term::new(c, t.factors.clone()))
             })
             .collect();
         if let Some(scaled) = scaled {
@@ -576,19 +595,15 @@ fn first_step(terms: &[Term]) -> Step {
     }
     // For each (base, sign of exponent): how many terms have it, and the smallest |exponent|. A
     // list: a sum has few distinct bases, and the choice below does not depend on the order.
-    let mut counts: Vec<((Expr, bool), (usize, Rational))> = Vec::new();
+    // Counted on machine integers: only integer exponents are pulled out.
+    let mut counts: Vec<((Expr, bool), (usize, i128))> = Vec::new();
     for t in terms {
         for &(b, e) in &t.factors {
-            if !e.is_integer() || e.is_zero() {
+            let Some(k) = e.as_integer().filter(|&k| k != 0) else {
                 continue;
-            }
-            let negative = e.is_negative();
-            let magnitude = if negative {
-                e.checked_neg().unwrap_or(e)
-            } else {
-                e
             };
-            let key = (b, negative);
+            let key = (b, k < 0);
+            let magnitude = k.checked_abs().unwrap_or(k);
             let i = match counts.iter().position(|c| c.0 == key) {
                 Some(i) => i,
                 None => {
@@ -598,9 +613,7 @@ fn first_step(terms: &[Term]) -> Step {
             };
             let entry = &mut counts[i].1;
             entry.0 += 1;
-            if magnitude < entry.1 {
-                entry.1 = magnitude;
-            }
+            entry.1 = entry.1.min(magnitude);
         }
     }
     let best = counts
@@ -613,14 +626,12 @@ fn first_step(terms: &[Term]) -> Step {
                 .then_with(|| b.0.1.cmp(&a.0.1))
         })
         .map(|&((b, negative), (_, magnitude))| {
-            (
-                b,
-                if negative {
-                    magnitude.checked_neg().unwrap_or(magnitude)
-                } else {
-                    magnitude
-                },
-            )
+            let k = if negative {
+                magnitude.checked_neg().unwrap_or(magnitude)
+            } else {
+                magnitude
+            };
+            (b, Rational::int(k))
         });
     match best {
         Some((base, exponent)) => Step::Factor(base, exponent),
@@ -641,7 +652,7 @@ fn pythagorean(terms: &[Term]) -> Option<Vec<Term>> {
                     return None;
                 }
                 let arg = b.as_call().filter(|c| c.0 == func)?.1;
-                Some((arg, t.times(b, Rational::int(-2))?))
+                Some((arg, t.clone().times(b, Rational::int(-2))?))
             })
             .collect()
     };
@@ -705,13 +716,7 @@ fn binomial_square(terms: &[Term]) -> Option<Vec<Term>> {
                     Some((b, Rational::int(k / 2)))
                 })
                 .collect::<Option<Vec<_>>>()?;
-            Some((
-                i,
-                Term {
-                    coefficient: Rational::ONE,
-                    factors,
-                },
-            ))
+            Some((i, Term::new(Rational::ONE, factors)))
         })
         .collect();
     if roots.len() < 2 {
@@ -760,11 +765,7 @@ fn binomial_square(terms: &[Term]) -> Option<Vec<Term>> {
                     ))
                 })
                 .collect();
-            let g = Term {
-                coefficient: Rational::ONE,
-                factors: shared,
-            }
-            .expr();
+            let g = Term::new(Rational::ONE, shared).expr();
             let g_inv = g.recip();
             let inner = sum([
                 product([a.expr(), g_inv]),
@@ -787,7 +788,15 @@ fn binomial_square(terms: &[Term]) -> Option<Vec<Term>> {
 /// Pulls common factors out of one sum, if that changes anything.
 fn factor_sum(terms: &[Expr]) -> Option<Expr> {
     let len = terms.len();
-    let terms: Vec<Term> = terms.iter().map(|&t| Term::of(t)).collect();
+    let terms: Vec<Term> = symbolic::monomials(terms)
+        .into_iter()
+        .zip(terms)
+        .map(|((coefficient, factors), &t)| Term {
+            coefficient,
+            factors,
+            interned: Some(t),
+        })
+        .collect();
     // Nothing to pull out of the whole sum: it stays, without being rebuilt to find that out.
     let step = match first_step(&terms) {
         Step::Keep => return None,

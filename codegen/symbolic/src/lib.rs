@@ -35,8 +35,8 @@ pub use expand::{
 };
 pub use graph::{Expr, Func, Node, Symbol, SymbolKind};
 pub use ops::{
-    atan2, call, frac, from_monomial, int, monomial, neg, num, one, pow, powi, product, recip,
-    sqrt, sum, zero,
+    atan2, call, frac, from_monomial, int, monomial, monomials, neg, num, one, pow, powi, product,
+    recip, sqrt, sum, zero,
 };
 pub use poly::sum_expanded;
 pub use print::symbol_text;

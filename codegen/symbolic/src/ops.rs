@@ -77,26 +77,35 @@ pub(crate) fn split_coefficient(t: Expr) -> (Rational, Expr) {
 /// The coefficient is the leading number, as in [`split_coefficient`]: a further number, one
 /// that an overflow left unfolded, is a base of its own, so that no factor of the term is lost.
 pub fn monomial(t: Expr) -> (Rational, Vec<(Expr, Rational)>) {
-    with_view(|v| {
-        let mut coeff = None;
-        let mut out = Vec::with_capacity(match v.node(t) {
-            Node::Mul(fs) => fs.len(),
-            _ => 1,
-        });
-        let mut add = |f: Expr| match v.node(f) {
-            Node::Num(r) if coeff.is_none() => coeff = Some(*r),
-            &Node::Pow(b, x) => match v.node(x) {
-                Node::Num(r) => out.push((b, *r)),
-                _ => out.push((f, Rational::ONE)),
-            },
+    with_view(|v| monomial_in(v, t))
+}
+
+/// [`monomial`] of each of `terms`, all read in one borrow of the arena: the terms of a sum are
+/// taken apart together.
+pub fn monomials(terms: &[Expr]) -> Vec<(Rational, Vec<(Expr, Rational)>)> {
+    with_view(|v| terms.iter().map(|&t| monomial_in(v, t)).collect())
+}
+
+/// [`monomial`] in a borrow of the arena.
+fn monomial_in(v: &View<'_>, t: Expr) -> (Rational, Vec<(Expr, Rational)>) {
+    let mut coeff = None;
+    let mut out = Vec::with_capacity(match v.node(t) {
+        Node::Mul(fs) => fs.len(),
+        _ => 1,
+    });
+    let mut add = |f: Expr| match v.node(f) {
+        Node::Num(r) if coeff.is_none() => coeff = Some(*r),
+        &Node::Pow(b, x) => match v.node(x) {
+            Node::Num(r) => out.push((b, *r)),
             _ => out.push((f, Rational::ONE)),
-        };
-        match v.node(t) {
-            Node::Mul(fs) => fs.iter().for_each(|&f| add(f)),
-            _ => add(t),
-        }
-        (coeff.unwrap_or(Rational::ONE), out)
-    })
+        },
+        _ => out.push((f, Rational::ONE)),
+    };
+    match v.node(t) {
+        Node::Mul(fs) => fs.iter().for_each(|&f| add(f)),
+        _ => add(t),
+    }
+    (coeff.unwrap_or(Rational::ONE), out)
 }
 
 /// The term `c * b1^e1 * b2^e2 ...`, canonical: the inverse of [`monomial`]. Distinct bases that
@@ -1082,6 +1091,29 @@ pub(crate) mod tests {
             );
         }
         assert!(unfolded > 100, "{unfolded}");
+    }
+
+    #[test]
+    fn the_terms_of_a_sum_are_taken_apart_as_one_by_one() {
+        // `monomials` reads every term in one borrow; each must come apart as `monomial` takes
+        // it, and rebuild to the very term, which is what lets factoring keep untouched terms
+        // (all but those with a number an overflow left unfolded, which the product puts first).
+        let mut rng = Lcg(29);
+        for _ in 0..500 {
+            let e = sum((0..1 + rng.below(6)).map(|_| rng.term()));
+            let terms = match e.node() {
+                Node::Add(ts) => ts.to_vec(),
+                _ => vec![e],
+            };
+            let together = monomials(&terms);
+            assert_eq!(together.len(), terms.len());
+            for (&t, (c, powers)) in terms.iter().zip(&together) {
+                assert_eq!(monomial(t), (*c, powers.clone()), "{t}");
+                if powers.iter().all(|p| p.0.as_num().is_none()) {
+                    assert_eq!(from_monomial(*c, powers), t, "{t}");
+                }
+            }
+        }
     }
 
     #[test]
