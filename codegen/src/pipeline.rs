@@ -1,26 +1,26 @@
 //! The whole way from a model file's text to its generated module, on one thread or several.
 //!
 //! The expression arena is per thread, so a thread cannot use another's expressions: each thread
-//! parses and derives the model itself (1.9 M instructions for the pendulum) and then takes
+//! parses and derives the model itself (1.6 M instructions for the pendulum) and then takes
 //! pieces of the module ([`Piece::ALL`], most expensive first) until none is left. The pieces
 //! come back as formatted text and are joined in module order; the engine's canonical order is
 //! structural, not by arena position, so the bytes do not depend on which thread made which
-//! piece. With the Jacobian of the internal dynamics a piece of its own (45% of the work), the
-//! busier of two threads executes 57% of the instructions of one for the pendulum (15.3 M of
-//! 26.7 M).
+//! piece. With the Jacobian of the internal dynamics a piece of its own (about half of the work
+//! after the derivation), the busier of two threads executes 61% of the instructions of one for
+//! the pendulum (8.8 M of 14.5 M).
 //!
 //! On the 2-vCPU VM a thread spawned for a call started 0.4-0.7 ms after it (sometimes 3-4 ms:
-//! it queued behind the caller), a fifth of the whole call on one thread. So the other threads
-//! are helpers that each serve one call: a helper, once it has reported its share, spawns its
-//! successor, which waits on a channel ([`STANDBY`]) with a pristine arena, and ends, its arena
-//! and the engine's thread-local caches with it. A call hands a share to the waiting helper,
-//! which starts at once; only a process's first call, or one that finds the helper taken by a
-//! concurrent call, spawns one, whose job is waiting when it starts. Measured on the VM kept busy
-//! by other jobs (a load of 3 on its 2 vCPUs), the helper started a median 0.09 ms after the call
-//! instead of 2.2 ms, and the pendulum took 2.5-3.2 ms on two threads against 3.7-4.0 ms on one
-//! (best of 80); the mean under that load still favours one thread (criterion: 6.3 ms against
-//! 5.9 ms), as a helper descheduled in the middle of a piece holds up the call. A failed share
-//! stops the others taking pieces, and a call returns only once every helper has reported.
+//! it queued behind the caller). So the other threads are helpers that each serve one call: a
+//! helper, once it has reported its share, spawns its successor, which waits on a channel
+//! ([`STANDBY`]) with a pristine arena, and ends, its arena and the engine's thread-local caches
+//! with it. A call hands a share to the waiting helper, which starts at once; only a process's
+//! first call, or one that finds the helper taken by a concurrent call, spawns one, whose job is
+//! waiting when it starts (measured under load: a median 0.09 ms after the call instead of
+//! 2.2 ms). Two threads pay in the best case and not yet on average: on the idle VM the pendulum
+//! took 1.7-1.9 ms on two threads against 2.1-3.0 ms on one (best of 100), but the criterion
+//! means were 3.5 ms against 3.15 ms, as a helper that the host deschedules in the middle of a
+//! piece holds up the call. A failed share stops the others taking pieces, and a call returns
+//! only once every helper has reported.
 
 use std::panic::{self, AssertUnwindSafe};
 use std::sync::atomic::{AtomicUsize, Ordering};
