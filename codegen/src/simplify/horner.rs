@@ -1,0 +1,292 @@
+//! Greedy multivariate Horner form of a sum, on coefficient and exponent lists (`Term`), and the
+//! rational gcd of coefficients that it pulls out first.
+
+use symbolic::{Expr, Node, Rational, num, pow, product, sum};
+
+use super::identities::{binomial_square, pythagorean};
+use super::monomial;
+
+pub(super) fn gcd(a: i128, b: i128) -> i128 {
+    let (mut a, mut b) = (a.abs(), b.abs());
+    // 128-bit division is a library call; coefficients nearly always fit 64 bits.
+    if let (Ok(mut x), Ok(mut y)) = (u64::try_from(a), u64::try_from(b)) {
+        while y != 0 {
+            (x, y) = (y, x % y);
+        }
+        return i128::from(x);
+    }
+    while b != 0 {
+        (a, b) = (b, a % b);
+    }
+    a
+}
+
+/// The rational gcd of the coefficients (negative if all are), so that `6a + 9b = 3 (2a + 3b)`.
+pub(crate) fn coefficient_gcd(coefficients: impl IntoIterator<Item = Rational>) -> Rational {
+    let (mut num_gcd, mut den_lcm, mut all_negative) = (0i128, 1i128, true);
+    for c in coefficients {
+        num_gcd = gcd(num_gcd, c.numer());
+        // An integer leaves the lcm as it is (and 128-bit division is a library call).
+        if !c.is_integer() {
+            let g = gcd(den_lcm, c.denom());
+            den_lcm = den_lcm / g * c.denom();
+        }
+        all_negative &= c.is_negative();
+    }
+    let g = Rational::new(num_gcd.max(1), den_lcm.max(1)).unwrap_or(Rational::ONE);
+    if all_negative {
+        g.checked_neg().unwrap_or(g)
+    } else {
+        g
+    }
+}
+
+/// A term as Horner's rule works on it: its coefficient and its factors' exponents. Dividing a
+/// factor out or scaling the coefficient edits the lists; the term is interned only once, when
+/// it leaves the rule.
+#[derive(Clone, Debug)]
+pub(super) struct Term {
+    pub(super) coefficient: Rational,
+    pub(super) factors: Vec<(Expr, Rational)>,
+    /// The interned term the lists were read from, while they are unchanged: most terms leave
+    /// the rule as they came, and rebuilding them would only make the same node again.
+    interned: Option<Expr>,
+}
+
+impl Term {
+    pub(super) fn of(t: Expr) -> Term {
+        let (coefficient, factors) = monomial(t);
+        Term {
+            coefficient,
+            factors,
+            interned: Some(t),
+        }
+    }
+
+    /// A term built from its lists, with no interned form yet.
+    pub(super) fn new(coefficient: Rational, factors: Vec<(Expr, Rational)>) -> Term {
+        Term {
+            coefficient,
+            factors,
+            interned: None,
+        }
+    }
+
+    pub(super) fn expr(&self) -> Expr {
+        self.interned
+            .unwrap_or_else(|| symbolic::from_monomial(self.coefficient, &self.factors))
+    }
+
+    /// The term times `base^e`.
+    pub(super) fn times(mut self, base: Expr, e: Rational) -> Option<Term> {
+        match self.factors.iter().position(|f| f.0 == base) {
+            Some(i) => {
+                let sum = self.factors[i].1.checked_add(e)?;
+                if sum.is_zero() {
+                    self.factors.remove(i);
+                } else {
+                    self.factors[i].1 = sum;
+                }
+            }
+            None => self.factors.push((base, e)),
+        }
+        self.interned = None;
+        Some(self)
+    }
+
+    /// Whether the two terms have the same factors to the same exponents, in whatever order
+    /// (each base appears once in a term, and terms have a handful of factors).
+    pub(super) fn same_monomial(&self, other: &Term) -> bool {
+        self.factors.len() == other.factors.len()
+            && self.factors.iter().all(|f| other.factors.contains(f))
+    }
+}
+
+/// The first move of Horner's rule on a sum's terms.
+enum Step {
+    /// A Pythagorean pair or a binomial square collapsed: fewer terms, to factor again.
+    Fewer(Vec<Term>),
+    /// A coefficient the terms share, and the terms divided by it.
+    Scale(Rational, Vec<Term>),
+    /// The power of a base that the most terms share, to pull out of them.
+    Factor(Expr, Rational),
+    /// Nothing to pull out: the sum stays as it is.
+    Keep,
+}
+
+/// Greedy multivariate Horner form of a sum: pull out the factor shared by the most terms, recurse
+/// on the terms that had it and on the others. Only integer powers are pulled out (a fractional
+/// one would assume its base non-negative), and only powers of one sign, so that nothing is divided
+/// by what was a numerator.
+fn horner_terms(terms: Vec<Term>) -> Expr {
+    let step = first_step(&terms);
+    horner_from(terms, step)
+}
+
+/// [`horner_terms`] with its first step chosen.
+fn horner_from(mut terms: Vec<Term>, step: Step) -> Expr {
+    let (base, exponent) = match step {
+        Step::Keep => return sum(terms.iter().map(Term::expr)),
+        Step::Fewer(fewer) => return horner_terms(fewer),
+        Step::Scale(g, scaled) => return product([num(g), horner_terms(scaled)]),
+        Step::Factor(base, exponent) => (base, exponent),
+    };
+    let has = |t: &Term| {
+        t.factors
+            .iter()
+            .any(|&(b, e)| b == base && e.is_integer() && e.is_negative() == exponent.is_negative())
+    };
+    let (group, rest): (Vec<Term>, Vec<Term>) = terms.drain(..).partition(has);
+    let divide = exponent.checked_neg().unwrap_or(exponent);
+    let inner: Vec<Term> = group
+        .into_iter()
+        .filter_map(|t| t.times(base, divide))
+        .collect();
+    let factored = product([pow(base, num(exponent)), horner_terms(inner)]);
+    if rest.is_empty() {
+        factored
+    } else {
+        sum([factored, horner_terms(rest)])
+    }
+}
+
+/// What [`horner_terms`] does first with `terms`.
+fn first_step(terms: &[Term]) -> Step {
+    if terms.len() < 2 {
+        return Step::Keep;
+    }
+    if let Some(fewer) = pythagorean(terms).or_else(|| binomial_square(terms)) {
+        return Step::Fewer(fewer);
+    }
+    // A coefficient the terms share comes out first when that leaves fewer multiplications by
+    // numbers: `-4 a / 3 - 4 b / 3` costs one as `-4 (a + b) / 3` and one per term otherwise,
+    // however the rest factors; `a + 4 b / 3` stays as it is.
+    let g = coefficient_gcd(terms.iter().map(|t| t.coefficient));
+    // The coefficients that stay numbers to multiply by once `scale` is divided out: all but
+    // `scale` and `-scale` (exact rationals, so a quotient is one or minus one only for these).
+    let scaled_numbers = |scale: Rational| {
+        let minus = scale.checked_neg();
+        terms
+            .iter()
+            .filter(|t| t.coefficient != scale && Some(t.coefficient) != minus)
+            .count()
+    };
+    // Dividing by one or minus one leaves as many of them.
+    let unit = g.is_one() || g == Rational::MINUS_ONE;
+    if !unit
+        && scaled_numbers(g) + 1 < scaled_numbers(Rational::ONE)
+        && let Some(inv) = g.recip()
+    {
+        let scaled: Option<Vec<Term>> = terms
+            .iter()
+            .map(|t| {
+                t.coefficient
+                    .checked_mul(inv)
+                    .map(|c| Term::new(c, t.factors.clone()))
+            })
+            .collect();
+        if let Some(scaled) = scaled {
+            return Step::Scale(g, scaled);
+        }
+    }
+    // For each (base, sign of exponent): how many terms have it, and the smallest |exponent|. A
+    // list: a sum has few distinct bases, and the choice below does not depend on the order.
+    // Counted on machine integers: only integer exponents are pulled out.
+    let mut counts: Vec<((Expr, bool), (usize, i128))> = Vec::new();
+    for t in terms {
+        for &(b, e) in &t.factors {
+            let Some(k) = e.as_integer().filter(|&k| k != 0) else {
+                continue;
+            };
+            let key = (b, k < 0);
+            let magnitude = k.checked_abs().unwrap_or(k);
+            let i = match counts.iter().position(|c| c.0 == key) {
+                Some(i) => i,
+                None => {
+                    counts.push((key, (0, magnitude)));
+                    counts.len() - 1
+                }
+            };
+            let entry = &mut counts[i].1;
+            entry.0 += 1;
+            entry.1 = entry.1.min(magnitude);
+        }
+    }
+    let best = counts
+        .iter()
+        .filter(|(_, (n, _))| *n >= 2)
+        .max_by(|a, b| {
+            (a.1.0)
+                .cmp(&b.1.0)
+                .then_with(|| symbolic::order::cmp_exprs(b.0.0, a.0.0))
+                .then_with(|| b.0.1.cmp(&a.0.1))
+        })
+        .map(|&((b, negative), (_, magnitude))| {
+            let k = if negative {
+                magnitude.checked_neg().unwrap_or(magnitude)
+            } else {
+                magnitude
+            };
+            (b, Rational::int(k))
+        });
+    match best {
+        Some((base, exponent)) => Step::Factor(base, exponent),
+        None => Step::Keep,
+    }
+}
+
+/// Pulls common factors out of one sum, if that changes anything.
+pub(super) fn factor_sum(terms: &[Expr]) -> Option<Expr> {
+    let len = terms.len();
+    let terms: Vec<Term> = symbolic::monomials(terms)
+        .into_iter()
+        .zip(terms)
+        .map(|((coefficient, factors), &t)| Term {
+            coefficient,
+            factors,
+            interned: Some(t),
+        })
+        .collect();
+    // Nothing to pull out of the whole sum: it stays, without being rebuilt to find that out.
+    let step = match first_step(&terms) {
+        Step::Keep => return None,
+        step => step,
+    };
+    let h = horner_from(terms, step);
+    h.with_node(|n| !matches!(n, Node::Add(ts) if ts.len() == len))
+        .then_some(h)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::simplify::tests::vars;
+    use crate::simplify::{factor, op_count};
+    use rustc_hash::FxHashMap;
+    use symbolic::{Symbol, expand};
+
+    #[test]
+    fn a_shared_coefficient_comes_out() {
+        let (a, b, c) = vars();
+        let k = num(Rational::new(-4, 3).unwrap_or(Rational::ONE));
+        let e = expand(k * a * c + k * b * c * c + 2 * k * a * b);
+        let f = factor(e);
+        assert!(op_count(f) < op_count(e), "{e} -> {f}");
+        let point: FxHashMap<Symbol, f64> = [("a", 0.7), ("b", -1.3), ("c", 2.1)]
+            .into_iter()
+            .map(|(n, v)| (Symbol::free(n), v))
+            .collect();
+        let (ve, vf) = (
+            symbolic::eval(e, &point).unwrap(),
+            symbolic::eval(f, &point).unwrap(),
+        );
+        assert!((ve - vf).abs() < 1e-14 * ve.abs(), "{ve} vs {vf}");
+    }
+
+    #[test]
+    fn mixed_coefficients_stay() {
+        let (a, b, _) = vars();
+        let e = expand(a + num(Rational::new(4, 3).unwrap_or(Rational::ONE)) * b);
+        assert_eq!(factor(e), e);
+    }
+}

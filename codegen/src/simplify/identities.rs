@@ -1,0 +1,205 @@
+//! The two identities Horner's rule tries before it pulls out common factors, which no choice of
+//! common factors finds: `sin^2 + cos^2 = 1` and binomial squares.
+
+use symbolic::{Expr, Func, Rational, num, product, sum};
+
+use super::horner::Term;
+
+/// The terms with one pair `c R sin(u)^2 + c R cos(u)^2` among them written as `c R` (a rod's
+/// kinetic energy, `(l θ' cos θ)^2 + (l θ' sin θ)^2`, has one). `None` if there is no such pair.
+pub(super) fn pythagorean(terms: &[Term]) -> Option<Vec<Term>> {
+    // Each term holding `f(u)^k`, `k >= 2`, `f` sine or cosine, divided by `f(u)^2`.
+    let reduced = |t: &Term, func: Func| -> Vec<(Expr, Term)> {
+        t.factors
+            .iter()
+            .filter_map(|&(b, e)| {
+                // The exponent first: it is at hand, the call is looked up in the arena.
+                if e.as_integer().is_none_or(|k| k < 2) {
+                    return None;
+                }
+                let arg = b.as_call().filter(|c| c.0 == func)?.1;
+                Some((arg, t.clone().times(b, Rational::int(-2))?))
+            })
+            .collect()
+    };
+    let cosines: Vec<(usize, Expr, Term)> = terms
+        .iter()
+        .enumerate()
+        .flat_map(|(j, t)| {
+            reduced(t, Func::Cos)
+                .into_iter()
+                .map(move |(u, r)| (j, u, r))
+        })
+        .collect();
+    if cosines.is_empty() {
+        return None;
+    }
+    for (i, t) in terms.iter().enumerate() {
+        for (u, rest) in reduced(t, Func::Sin) {
+            let partner = cosines.iter().find(|(j, v, r)| {
+                *j != i && *v == u && r.coefficient == rest.coefficient && r.same_monomial(&rest)
+            });
+            if let Some(&(j, _, _)) = partner {
+                let mut fewer: Vec<Term> = terms
+                    .iter()
+                    .enumerate()
+                    .filter(|&(k, _)| k != i && k != j)
+                    .map(|(_, t)| t.clone())
+                    .collect();
+                fewer.push(rest);
+                return Some(fewer);
+            }
+        }
+    }
+    None
+}
+
+/// The terms with one `c A^2 + c B^2 ± 2 c A B` among them (`A`, `B` monomials) written as
+/// `c G^2 (a ± b)^2`, `G` the monomial `A` and `B` share: three terms and their products become
+/// one square, which no choice of common factors finds (the Coriolis terms of Appendix A hold
+/// `(X X' + Y Y')^2 / h^4`). `None` if there is no such triple.
+pub(super) fn binomial_square(terms: &[Term]) -> Option<Vec<Term>> {
+    // Counted before any root is built: most sums hold fewer than two squares.
+    let square = |t: &&Term| {
+        t.factors
+            .iter()
+            .all(|&(_, e)| e.as_integer().is_some_and(|k| k % 2 == 0))
+    };
+    if terms.iter().filter(square).count() < 2 {
+        return None;
+    }
+    // The square roots of the terms that are squares: every exponent an even integer.
+    let roots: Vec<(usize, Term)> = terms
+        .iter()
+        .enumerate()
+        .filter_map(|(i, t)| {
+            let factors = t
+                .factors
+                .iter()
+                .map(|&(b, e)| {
+                    // Half of a fraction is never an integer.
+                    let k = e.as_integer().filter(|k| k % 2 == 0)?;
+                    Some((b, Rational::int(k / 2)))
+                })
+                .collect::<Option<Vec<_>>>()?;
+            Some((i, Term::new(Rational::ONE, factors)))
+        })
+        .collect();
+    if roots.len() < 2 {
+        return None;
+    }
+    for (n, (i, a)) in roots.iter().enumerate() {
+        for (j, b) in &roots[n + 1..] {
+            let c = terms[*i].coefficient;
+            if terms[*j].coefficient != c {
+                continue;
+            }
+            let cross = b
+                .factors
+                .iter()
+                .try_fold(a.clone(), |acc, &(base, e)| acc.times(base, e))?;
+            let twice = c.checked_mul(Rational::int(2))?;
+            let Some((k, sign)) = (0..terms.len()).find_map(|k| {
+                if k == *i || k == *j || !terms[k].same_monomial(&cross) {
+                    return None;
+                }
+                let ck = terms[k].coefficient;
+                if ck == twice {
+                    Some((k, Rational::ONE))
+                } else if twice.checked_neg() == Some(ck) {
+                    Some((k, Rational::MINUS_ONE))
+                } else {
+                    None
+                }
+            }) else {
+                continue;
+            };
+            // The shared monomial: each common base to the exponent nearer zero, when both have
+            // the same sign.
+            let shared: Vec<(Expr, Rational)> = a
+                .factors
+                .iter()
+                .filter_map(|&(base, ea)| {
+                    let &(_, eb) = b.factors.iter().find(|f| f.0 == base)?;
+                    (ea.is_negative() == eb.is_negative()).then_some((
+                        base,
+                        if ea.is_negative() {
+                            ea.max(eb)
+                        } else {
+                            ea.min(eb)
+                        },
+                    ))
+                })
+                .collect();
+            let g = Term::new(Rational::ONE, shared).expr();
+            let g_inv = g.recip();
+            let inner = sum([
+                product([a.expr(), g_inv]),
+                product([num(sign), b.expr(), g_inv]),
+            ]);
+            let square = product([num(c), g.powi(2), inner.powi(2)]);
+            let mut fewer: Vec<Term> = terms
+                .iter()
+                .enumerate()
+                .filter(|&(t, _)| t != *i && t != *j && t != k)
+                .map(|(_, t)| t.clone())
+                .collect();
+            fewer.push(Term::of(square));
+            return Some(fewer);
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::simplify::tests::{value, vars};
+    use crate::simplify::{factor, op_count};
+    use symbolic::expand;
+
+    #[test]
+    fn binomial_squares_are_found_with_either_sign() {
+        let (a, b, c) = vars();
+        let k = num(Rational::new(-4, 3).unwrap_or(Rational::ONE));
+        let point = [("a", 0.7), ("b", -1.3), ("c", 2.1)];
+        for sign in [1, -1] {
+            // k c^2 (a^2 b^2 ± 2 a b c + c^2) + a: a square of (a b ± c) times k c^2, plus a.
+            let e = expand(
+                k * c.powi(2) * (a.powi(2) * b.powi(2) + 2 * sign * a * b * c + c.powi(2)) + a,
+            );
+            let f = factor(e);
+            // Either orientation: the canonical order may write `(c - a b)^2`.
+            let nodes = symbolic::post_order(&[f]);
+            let holds_square = [a * b + sign * c, -(a * b) - sign * c]
+                .iter()
+                .any(|inner| nodes.contains(&inner.powi(2)));
+            assert!(holds_square, "{e} -> {f}");
+            assert!(op_count(f) < op_count(e), "{e} -> {f}");
+            let (ve, vf) = (value(e, &point), value(f, &point));
+            assert!((ve - vf).abs() < 1e-13 * ve.abs(), "{ve} vs {vf}");
+        }
+        // Not a square: the cross term's coefficient is off.
+        let e = expand(a.powi(2) + 3 * a * b + b.powi(2));
+        assert!(
+            !symbolic::post_order(&[factor(e)])
+                .iter()
+                .any(|x| *x == (a + b).powi(2))
+        );
+    }
+
+    #[test]
+    fn sine_squared_plus_cosine_squared_is_one() {
+        let (a, b, c) = vars();
+        let (s, co) = (symbolic::call(Func::Sin, c), symbolic::call(Func::Cos, c));
+        let e = expand(
+            3 * a * b.powi(2) * (s.powi(2) + co.powi(2)) + a * s.powi(3) + a * s * co.powi(2),
+        );
+        let f = factor(e);
+        // 3 a b^2 + a sin(c): both pairs collapse.
+        assert_eq!(f, factor(expand(3 * a * b.powi(2) + a * s)), "{e} -> {f}");
+        // Different arguments or coefficients stay.
+        let kept = expand(a * s.powi(2) + 2 * a * co.powi(2));
+        assert!(symbolic::post_order(&[factor(kept)]).contains(&co.powi(2)));
+    }
+}
