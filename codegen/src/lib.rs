@@ -2,7 +2,7 @@
 //! feedback linearization blocks and the internal dynamics with their Jacobians, emitted as
 //! formatted, deterministic Rust.
 //!
-//! The pipeline is [`Equations::derive`] (Euler-Lagrange, eq. (18)) then [`generate`] (one module
+//! The pipeline is [`Equations::derive`] (Euler-Lagrange, eq. (18)) then [`generate()`] (one module
 //! per model). [`generate_from_file`] runs the whole way from a model file ([`generate_from_source`]
 //! from its text, on as many threads as asked).
 
