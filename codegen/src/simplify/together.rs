@@ -1,8 +1,7 @@
 //! A sum brought over a common denominator, and the count, on exponent lists, of its numerator's
 //! distinct terms that turns most sums down before anything is built.
 
-use rustc_hash::FxHashMap;
-use symbolic::{Expr, Node, Rational, num, pow, product};
+use symbolic::{Expr, LinearMap, Node, Rational, num, pow, product};
 
 use super::horner::gcd;
 use super::monomial;
@@ -191,47 +190,29 @@ impl Magnitudes {
     }
 }
 
-/// Exponent lists with integer coefficients, collected; searched linearly while small.
-#[derive(Default)]
-struct Tally {
-    terms: Vec<(Exponents, i128)>,
-    index: Option<FxHashMap<Exponents, usize>>,
+/// Exponent lists with integer coefficients, collected.
+struct Tally(LinearMap<Exponents, i128>);
+
+impl Default for Tally {
+    fn default() -> Tally {
+        Tally(LinearMap::with_capacity(24, 0))
+    }
 }
 
 impl Tally {
-    const LINEAR: usize = 24;
-
     fn add(&mut self, e: Exponents, c: i128) -> Option<()> {
-        let found = match &self.index {
-            Some(m) => m.get(&e).copied(),
-            None => self.terms.iter().position(|t| t.0 == e),
-        };
-        if let Some(i) = found {
-            self.terms[i].1 = self.terms[i].1.checked_add(c)?;
-            return Some(());
-        }
-        self.terms.push((e, c));
-        match &mut self.index {
-            Some(m) => {
-                m.insert(e, self.terms.len() - 1);
-            }
-            None if self.terms.len() > Self::LINEAR => {
-                self.index = Some(
-                    self.terms
-                        .iter()
-                        .enumerate()
-                        .map(|(i, t)| (t.0, i))
-                        .collect(),
-                );
-            }
-            None => {}
-        }
-        Some(())
+        self.0.add(e, c, |acc, c| {
+            *acc = acc.checked_add(c)?;
+            Some(())
+        })
+    }
+
+    fn terms(&self) -> &[(Exponents, i128)] {
+        self.0.entries()
     }
 
     fn clear(&mut self) {
-        self.terms.clear();
-        self.index = None;
+        self.0.clear();
     }
 }
 
@@ -343,7 +324,7 @@ fn numerator_terms(
         for &(s, n) in &multiplied[plan.sums] {
             for _ in 0..n {
                 next.clear();
-                for &(a, ca) in &stage.terms {
+                for &(a, ca) in stage.terms() {
                     for &(b, cb, has_sum) in &expanded[s] {
                         let mut e = a;
                         for (x, y) in e.iter_mut().zip(b) {
@@ -358,11 +339,11 @@ fn numerator_terms(
                 std::mem::swap(&mut stage, &mut next);
             }
         }
-        for &(e, c) in &stage.terms {
+        for &(e, c) in stage.terms() {
             collected.add(e, c)?;
         }
     }
-    Some(collected.terms.iter().filter(|t| t.1 != 0).count())
+    Some(collected.terms().iter().filter(|t| t.1 != 0).count())
 }
 
 #[cfg(test)]

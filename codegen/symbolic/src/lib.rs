@@ -20,6 +20,7 @@ mod diff;
 mod eval;
 mod expand;
 mod graph;
+mod linear_map;
 pub mod ops;
 pub mod order;
 mod poly;
@@ -34,6 +35,7 @@ pub use expand::{
     polynomial_coefficients,
 };
 pub use graph::{Expr, Func, Node, Symbol, SymbolKind};
+pub use linear_map::LinearMap;
 pub use ops::{
     atan2, call, frac, from_monomial, int, monomial, monomials, neg, num, one, pow, powi, product,
     recip, sqrt, sum, zero,

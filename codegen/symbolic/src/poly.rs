@@ -21,6 +21,7 @@ use std::rc::Rc;
 use rustc_hash::FxHashMap;
 
 use crate::graph::{Expr, Node, View, memo_map, with_view};
+use crate::linear_map::LinearMap;
 use crate::ops::{num, one, scaled, split_coefficient, with_scratch, zero};
 use crate::order::sort_canonical_by_key;
 use crate::rational::{Headroom, Rational};
@@ -58,7 +59,7 @@ pub(crate) fn distribute_collected(
             acc.scale(rt, ct)?;
             continue;
         }
-        let mut next = Collected::with_capacity(acc.terms.len() * terms.len());
+        let mut next = Collected::with_capacity(acc.terms.entries().len() * terms.len());
         for &(ra, ca) in acc.nonzero() {
             for &(t, rt, ct) in terms.iter() {
                 match multiply_rests(ra, rt)? {
@@ -141,20 +142,21 @@ fn split(t: Expr) -> Option<(Expr, Rational)> {
 ///
 /// The rules add like terms in an order of their own; the [`Headroom`] of every coefficient added
 /// shows that no order overflows, so that they fold exactly what this folds.
-#[derive(Default)]
 pub(crate) struct Collected {
-    terms: Vec<(Expr, Rational)>,
-    index: Option<FxHashMap<Expr, usize>>,
+    terms: LinearMap<Expr, Rational>,
     headroom: Headroom,
 }
 
-impl Collected {
-    const LINEAR: usize = 16;
+impl Default for Collected {
+    fn default() -> Collected {
+        Collected::with_capacity(0)
+    }
+}
 
+impl Collected {
     fn with_capacity(n: usize) -> Collected {
         Collected {
-            terms: Vec::with_capacity(n),
-            index: None,
+            terms: LinearMap::with_capacity(16, n),
             headroom: Headroom::default(),
         }
     }
@@ -162,45 +164,19 @@ impl Collected {
     /// Adds `c * rest`; `None` if the coefficients could overflow.
     fn add(&mut self, rest: Expr, c: Rational) -> Option<()> {
         self.headroom.add(c)?;
-        let found = match &self.index {
-            Some(m) => m.get(&rest).copied(),
-            None => self.terms.iter().position(|t| t.0 == rest),
-        };
-        if let Some(i) = found {
-            let acc = &mut self.terms[i].1;
+        self.terms.add(rest, c, |acc, c| {
             *acc = acc.checked_add(c)?;
-            return Some(());
-        }
-        self.terms.push((rest, c));
-        match &mut self.index {
-            Some(m) => {
-                m.insert(rest, self.terms.len() - 1);
-            }
-            None if self.terms.len() > Self::LINEAR => {
-                self.index = Some(
-                    self.terms
-                        .iter()
-                        .enumerate()
-                        .map(|(i, t)| (t.0, i))
-                        .collect(),
-                );
-            }
-            None => {}
-        }
-        Some(())
+            Some(())
+        })
     }
 
     /// Multiplies every term by `c * rest`; `None` where that is not a plain product of rests.
     fn scale(&mut self, rest: Expr, c: Rational) -> Option<()> {
-        for t in &mut self.terms {
+        self.terms.update_all(|t| {
             t.0 = multiply_rests(t.0, rest)??;
             t.1 = t.1.checked_mul(c)?;
-        }
-        if let Some(m) = &mut self.index {
-            m.clear();
-            m.extend(self.terms.iter().enumerate().map(|(i, t)| (t.0, i)));
-        }
-        Some(())
+            Some(())
+        })
     }
 
     /// Adds the terms `other` collected, as [`Collected::add_all`] adds those of the sum `other`
@@ -224,14 +200,14 @@ impl Collected {
 
     /// The terms that did not cancel.
     fn nonzero(&self) -> impl Iterator<Item = &(Expr, Rational)> {
-        self.terms.iter().filter(|t| !t.1.is_zero())
+        self.terms.entries().iter().filter(|t| !t.1.is_zero())
     }
 
     /// The canonical sum: the constant first, then the terms by their rests in canonical order.
     pub(crate) fn into_sum(self) -> Expr {
         let one = one();
         let mut constant = None;
-        let mut rests: Vec<(Expr, Rational)> = Vec::with_capacity(self.terms.len());
+        let mut rests: Vec<(Expr, Rational)> = Vec::with_capacity(self.terms.entries().len());
         for &(rest, c) in self.nonzero() {
             if rest == one {
                 constant = Some(num(c));
