@@ -195,6 +195,15 @@ fn piece_specs(eq: &Equations, piece: Piece) -> Vec<FunctionSpec> {
         .iter()
         .map(|&d| (d, format!("{d} > 0")))
         .collect();
+    // The internal dynamics and their Jacobian take the same arguments.
+    let internal_args = || {
+        vec![
+            arg("zeta", &zeta),
+            arg("xi", &xi),
+            arg("v", &v),
+            arg("vf", &vf),
+        ]
+    };
     match piece {
         Piece::Scaffold => Vec::new(),
         Piece::Mechanics => {
@@ -340,12 +349,7 @@ fn piece_specs(eq: &Equations, piece: Piece) -> Vec<FunctionSpec> {
                         "`q''_u = H21 u + H22` with `u = H11^-1 (v - H12)`."
                     }
                 ),
-                args: vec![
-                    arg("zeta", &zeta),
-                    arg("xi", &xi),
-                    arg("v", &v),
-                    arg("vf", &vf),
-                ],
+                args: internal_args(),
                 program,
                 output: Output::Vector(s),
                 domain,
@@ -360,12 +364,7 @@ fn piece_specs(eq: &Equations, piece: Piece) -> Vec<FunctionSpec> {
                 doc: " The Jacobians `(ds/dzeta, ds/dxi, ds/dv)` of the internal dynamics, \
                       everywhere; at the\n equilibrium `ds/dzeta` is A_zeta of (27)."
                     .into(),
-                args: vec![
-                    arg("zeta", &zeta),
-                    arg("xi", &xi),
-                    arg("v", &v),
-                    arg("vf", &vf),
-                ],
+                args: internal_args(),
                 program,
                 output: Output::Tuple(vec![
                     Output::Matrix(jz),
