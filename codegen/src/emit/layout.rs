@@ -4,6 +4,9 @@
 //! it from rustc's pretty printer), fed with the boxes and breaks prettyplease's printing of each
 //! construct the emitter writes opens, in the same order. Its widths, margin and rules are the
 //! formatter's; the tests compare the two on many generated statements.
+//!
+//! The ported part is David Tolnay's, used under the MIT license; its text, prettyplease's
+//! `LICENSE-MIT`, is `LICENSE-prettyplease-MIT` beside this file.
 
 use std::collections::VecDeque;
 
