@@ -81,7 +81,7 @@ impl Equations {
         }
         let momenta: Vec<Expr> = qd.iter().map(|&v| partial(kinetic, v)).collect();
         // Symmetric: each entry above the diagonal is the one below it, taken once.
-        let mut mass_matrix: Vec<Vec<Expr>> = vec![Vec::with_capacity(n); n];
+        let mut mass_matrix: Vec<Vec<Expr>> = (0..n).map(|_| Vec::with_capacity(n)).collect();
         for i in 0..n {
             for j in 0..n {
                 let entry = if j < i {

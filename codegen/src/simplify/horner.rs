@@ -6,19 +6,10 @@ use symbolic::{Expr, Node, Rational, num, pow, product, sum};
 use super::identities::{binomial_square, pythagorean};
 use super::monomial;
 
+/// The gcd of `|a|` and `|b|` ([`symbolic::gcd`]), 1 where it does not fit an `i128` (only for
+/// `|i128::MIN|`), which leaves a coefficient where it is.
 pub(super) fn gcd(a: i128, b: i128) -> i128 {
-    let (mut a, mut b) = (a.abs(), b.abs());
-    // 128-bit division is a library call; coefficients nearly always fit 64 bits.
-    if let (Ok(mut x), Ok(mut y)) = (u64::try_from(a), u64::try_from(b)) {
-        while y != 0 {
-            (x, y) = (y, x % y);
-        }
-        return i128::from(x);
-    }
-    while b != 0 {
-        (a, b) = (b, a % b);
-    }
-    a
+    i128::try_from(symbolic::gcd(a, b)).unwrap_or(1)
 }
 
 /// The rational gcd of the coefficients (negative if all are), so that `6a + 9b = 3 (2a + 3b)`.

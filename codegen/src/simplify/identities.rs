@@ -85,9 +85,6 @@ pub(super) fn binomial_square(terms: &[Term]) -> Option<Vec<Term>> {
             Some((i, Term::new(Rational::ONE, factors)))
         })
         .collect();
-    if roots.len() < 2 {
-        return None;
-    }
     for (n, (i, a)) in roots.iter().enumerate() {
         for (j, b) in &roots[n + 1..] {
             let c = terms[*i].coefficient;

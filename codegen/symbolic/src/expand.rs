@@ -95,7 +95,7 @@ fn add_expanded(acc: &mut Collected, p: Expr, memo: &mut FxHashMap<Expr, Expr>) 
         });
         if let Some(fs) = factors {
             let parts: Vec<Expr> = fs.iter().map(|&f| expand_in(f, memo)).collect();
-            if parts == fs && !parts.iter().any(|&f| is_sum(f)) {
+            if parts == fs && !parts.iter().any(|&f| f.is_sum()) {
                 return acc.add_all(p);
             }
             let terms = crate::poly::distribute_collected(&parts, |a, t| multiply(a, t, memo));
@@ -122,7 +122,7 @@ fn expand_in(e: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
         Node::Mul(fs) => {
             let parts: Vec<Expr> = fs.iter().map(|&f| expand_in(f, memo)).collect();
             // Expanded factors and no sum among them: nothing to multiply out (as for a sum).
-            if parts[..] == fs[..] && !parts.iter().any(|&p| is_sum(p)) {
+            if parts[..] == fs[..] && !parts.iter().any(|&p| p.is_sum()) {
                 e
             } else {
                 distribute(&parts, memo)
@@ -131,7 +131,7 @@ fn expand_in(e: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
         &Node::Pow(b, x) => {
             let (b, x) = (expand_in(b, memo), expand_in(x, memo));
             match x.as_num().and_then(Rational::as_integer) {
-                Some(n) if (2..=MAX_EXPANDED_POWER).contains(&n) && is_sum(b) => {
+                Some(n) if (2..=MAX_EXPANDED_POWER).contains(&n) && b.is_sum() => {
                     let copies = vec![b; n as usize];
                     distribute(&copies, memo)
                 }
@@ -145,16 +145,12 @@ fn expand_in(e: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
     r
 }
 
-fn is_sum(e: Expr) -> bool {
-    e.peek(|n| matches!(n, Node::Add(_)))
-}
-
 /// Whether a factor is a sum or a power of a sum that [`expand`] multiplies out.
 fn is_expandable_factor(f: Expr) -> bool {
     f.peek(|n| match n {
         Node::Add(_) => true,
         Node::Pow(b, x) => {
-            is_sum(*b)
+            b.is_sum()
                 && x.as_num()
                     .and_then(Rational::as_integer)
                     .is_some_and(|n| (2..=MAX_EXPANDED_POWER).contains(&n))
@@ -389,7 +385,7 @@ mod tests {
                 }
                 if node.is_sum() {
                     assert_eq!(sum(operands), node, "{node}");
-                } else if !operands.iter().any(|&x| is_sum(x)) {
+                } else if !operands.iter().any(|&x| x.is_sum()) {
                     assert_eq!(distribute(&operands, &mut memo), node, "{node}");
                 }
                 kept += 1;

@@ -42,7 +42,7 @@ pub use ops::{
 };
 pub use poly::sum_expanded;
 pub use print::symbol_text;
-pub use rational::Rational;
+pub use rational::{Rational, gcd};
 pub use subs::{
     children, dag_size, depends_on, for_each_child, free_symbols, post_order, rewrite, substitute,
 };

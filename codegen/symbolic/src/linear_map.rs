@@ -23,21 +23,17 @@ impl<K: Copy + Eq + Hash, V> LinearMap<K, V> {
         }
     }
 
-    /// Merges `value` into the value of `key` with `merge`, or inserts it for a new key; `None`
-    /// if `merge` fails (an overflow, say), the map then holding whatever `merge` left.
-    pub fn add(
-        &mut self,
-        key: K,
-        value: V,
-        merge: impl FnOnce(&mut V, V) -> Option<()>,
-    ) -> Option<()> {
-        let found = match &self.index {
+    /// The value of `key`, if it is in the map.
+    pub fn get_mut(&mut self, key: K) -> Option<&mut V> {
+        let i = match &self.index {
             Some(m) => m.get(&key).copied(),
             None => self.entries.iter().position(|e| e.0 == key),
-        };
-        if let Some(i) = found {
-            return merge(&mut self.entries[i].1, value);
-        }
+        }?;
+        Some(&mut self.entries[i].1)
+    }
+
+    /// Adds `key`, which must not be in the map yet, with `value`.
+    pub fn insert_new(&mut self, key: K, value: V) {
         self.entries.push((key, value));
         match &mut self.index {
             Some(m) => {
@@ -46,7 +42,23 @@ impl<K: Copy + Eq + Hash, V> LinearMap<K, V> {
             None if self.entries.len() > self.linear => self.reindex(),
             None => {}
         }
-        Some(())
+    }
+
+    /// Merges `value` into the value of `key` with `merge`, or inserts it for a new key; `None`
+    /// if `merge` fails (an overflow, say), the map then holding whatever `merge` left.
+    pub fn add(
+        &mut self,
+        key: K,
+        value: V,
+        merge: impl FnOnce(&mut V, V) -> Option<()>,
+    ) -> Option<()> {
+        match self.get_mut(key) {
+            Some(old) => merge(old, value),
+            None => {
+                self.insert_new(key, value);
+                Some(())
+            }
+        }
     }
 
     /// Changes every entry with `f`, keys included (they must stay distinct); `None` as soon as
@@ -62,6 +74,11 @@ impl<K: Copy + Eq + Hash, V> LinearMap<K, V> {
     /// The entries, in the order their keys were first added.
     pub fn entries(&self) -> &[(K, V)] {
         &self.entries
+    }
+
+    /// The entries, in the order their keys were first added.
+    pub fn into_entries(self) -> Vec<(K, V)> {
+        self.entries
     }
 
     /// Removes every entry, keeping the room.

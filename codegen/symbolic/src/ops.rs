@@ -6,7 +6,7 @@ use std::cell::RefCell;
 use std::ops::{Add, Div, Mul, Neg, Sub};
 use std::thread::LocalKey;
 
-use rustc_hash::FxHashMap;
+use crate::linear_map::LinearMap;
 
 use crate::graph::{Expr, Func, Node, View, with_view};
 use crate::order::{cmp_exprs, sort_canonical_by_key};
@@ -166,52 +166,9 @@ pub fn coefficient(t: Expr) -> Rational {
     })
 }
 
-/// An insertion-ordered map from expressions, searched linearly while small: most sums and
-/// products have a handful of operands, where a hash map's allocation and hashing cost more than
-/// the scan.
-struct Collector<V> {
-    items: Vec<(Expr, V)>,
-    index: Option<FxHashMap<Expr, usize>>,
-}
-
-impl<V> Collector<V> {
-    const LINEAR: usize = 12;
-
-    /// Room for `n` items, so that collecting a list of operands does not grow the list.
-    fn with_capacity(n: usize) -> Self {
-        Collector {
-            items: Vec::with_capacity(n),
-            index: None,
-        }
-    }
-
-    fn get_mut(&mut self, k: Expr) -> Option<&mut V> {
-        let i = match &self.index {
-            Some(m) => m.get(&k).copied(),
-            None => self.items.iter().position(|(e, _)| *e == k),
-        }?;
-        Some(&mut self.items[i].1)
-    }
-
-    fn insert_new(&mut self, k: Expr, v: V) {
-        self.items.push((k, v));
-        match &mut self.index {
-            Some(m) => {
-                m.insert(k, self.items.len() - 1);
-            }
-            None if self.items.len() > Self::LINEAR => {
-                self.index = Some(
-                    self.items
-                        .iter()
-                        .enumerate()
-                        .map(|(i, (e, _))| (*e, i))
-                        .collect(),
-                );
-            }
-            None => {}
-        }
-    }
-}
+/// How many operands a sum or product collects by scanning before it hashes them: most have a
+/// handful, where a hash map's allocation and hashing cost more than the scan.
+const LINEAR_OPERANDS: usize = 12;
 
 /// `c * rest` for a `rest` that carries no coefficient of its own.
 pub(crate) fn scaled(c: Rational, rest: Expr) -> Expr {
@@ -387,8 +344,8 @@ pub fn sum(terms: impl IntoIterator<Item = Expr>) -> Expr {
 fn sum_by_rules(mut stack: Vec<Expr>) -> Expr {
     let mut constant = Rational::ZERO;
     let mut unfolded: Vec<Expr> = Vec::new();
-    let mut coefficients: Collector<(Rational, Option<Expr>)> =
-        Collector::with_capacity(stack.len());
+    let mut coefficients: LinearMap<Expr, (Rational, Option<Expr>)> =
+        LinearMap::with_capacity(LINEAR_OPERANDS, stack.len());
     while let Some(t) = stack.pop() {
         // Nested sums are flattened in place, without cloning their operand lists.
         let r = t.peek(|n| match n {
@@ -422,7 +379,7 @@ fn sum_by_rules(mut stack: Vec<Expr>) -> Expr {
         }
     }
     let mut out: Vec<(Expr, Rational, Option<Expr>)> = coefficients
-        .items
+        .into_entries()
         .into_iter()
         .map(|(rest, (c, original))| (rest, c, original))
         .collect();
@@ -430,8 +387,7 @@ fn sum_by_rules(mut stack: Vec<Expr>) -> Expr {
     let term = |(rest, c, original): (Expr, Rational, Option<Expr>)| {
         original.unwrap_or_else(|| scaled(c, rest))
     };
-    let is_sum = |e: Expr| e.peek(|n| matches!(n, Node::Add(_)));
-    if out.iter().any(|&(rest, c, _)| c.is_one() && is_sum(rest)) {
+    if out.iter().any(|&(rest, c, _)| c.is_one() && rest.is_sum()) {
         // A multiple of a sum collected to coefficient one (`2 (a - 1) - (a - 1)`): that sum is
         // now a plain term and must be flattened into this one, its terms collected with the others.
         let mut terms: Vec<Expr> = Vec::with_capacity(out.len() + unfolded.len() + 1);
@@ -470,8 +426,8 @@ fn product_by_rules(mut stack: Vec<Expr>) -> Expr {
     let mut coeff = Rational::ONE;
     let mut unfolded: Vec<Expr> = Vec::new();
     // Per base: its first exponent, and any further ones (rarely more than one).
-    let mut exponents: Collector<(Expr, Vec<Expr>, Option<Expr>)> =
-        Collector::with_capacity(stack.len());
+    let mut exponents: LinearMap<Expr, (Expr, Vec<Expr>, Option<Expr>)> =
+        LinearMap::with_capacity(LINEAR_OPERANDS, stack.len());
     while let Some(f) = stack.pop() {
         enum Factor {
             Flattened,
@@ -516,9 +472,9 @@ fn product_by_rules(mut stack: Vec<Expr>) -> Expr {
             }
         }
     }
-    let mut out: Vec<Expr> = Vec::with_capacity(exponents.items.len());
+    let mut out: Vec<Expr> = Vec::with_capacity(exponents.entries().len());
     let mut redistribute = false;
-    for (base, (first, more, original)) in exponents.items {
+    for (base, (first, more, original)) in exponents.into_entries() {
         let p = if let Some(f) = original {
             f
         } else if more.is_empty() {
@@ -965,6 +921,8 @@ scalar_on_left!(i64, i32, Rational);
 
 #[cfg(test)]
 pub(crate) mod tests {
+    use rustc_hash::FxHashMap;
+
     use super::*;
     use crate::graph::Symbol;
 

@@ -352,7 +352,7 @@ fn multiply_powers(a: Expr, b: Expr, merged: &mut Vec<Power>) -> RestProduct {
             factors.push(f);
             continue;
         }
-        if expandable(p.exponent) && p.base.peek(|n| matches!(n, Node::Add(_))) {
+        if expandable(p.exponent) && p.base.is_sum() {
             return Some(None);
         }
         factors.push(if p.exponent.is_one() {

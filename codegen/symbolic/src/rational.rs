@@ -14,7 +14,7 @@ pub struct Rational {
 }
 
 /// The gcd of `|a|` and `|b|`, in `u128` because `|i128::MIN|` does not fit an `i128`.
-fn gcd(a: i128, b: i128) -> u128 {
+pub fn gcd(a: i128, b: i128) -> u128 {
     let (mut a, mut b) = (a.unsigned_abs(), b.unsigned_abs());
     // 128-bit division is a library call; nearly every constant of a model fits 64 bits.
     if let (Ok(mut x), Ok(mut y)) = (u64::try_from(a), u64::try_from(b)) {
