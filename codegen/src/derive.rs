@@ -361,8 +361,9 @@ impl Equations {
     }
 
     /// The internal dynamics and their Jacobians with respect to `zeta`, `xi` and `v`, everywhere.
-    /// Returns the program, `s`, and the three Jacobians (rows: entries of `s`).
-    pub fn internal_jacobians(&self, v: &[Symbol]) -> (Program, Vec<Expr>, [Vec<Vec<Expr>>; 3]) {
+    /// Returns the program (that of [`Equations::internal_dynamics`], extended) and the three
+    /// Jacobians (rows: entries of `s`).
+    pub fn internal_jacobians(&self, v: &[Symbol]) -> (Program, [Vec<Vec<Expr>>; 3]) {
         let v_exprs: Vec<Expr> = v.iter().map(|s| s.expr()).collect();
         let (mut p, s) = self.internal_dynamics(&v_exprs);
         let (zeta, xi) = (self.zeta_symbols(), self.xi_symbols());
@@ -374,7 +375,7 @@ impl Equations {
         let jz = jac(&mut p, &zeta);
         let jx = jac(&mut p, &xi);
         let jv = jac(&mut p, v);
-        (p, s, [jz, jx, jv])
+        (p, [jz, jx, jv])
     }
 
     /// The parameters only the dissipation uses (the Rayleigh function, the `friction { }`

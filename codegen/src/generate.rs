@@ -5,7 +5,7 @@ use proc_macro2::{Ident, Literal, Span};
 use quote::quote;
 use symbolic::{Expr, Symbol};
 
-use crate::derive::{DeriveError, Equations};
+use crate::derive::Equations;
 use crate::emit::{Arg, FunctionSpec, OpStats, Output, ast, function};
 use crate::program::Program;
 
@@ -84,12 +84,12 @@ pub(crate) struct PieceText {
 }
 
 /// Generates the Rust module for `eq`; `source` names the model file in the header.
-pub fn generate(eq: &Equations, source: &str) -> Result<Generated, DeriveError> {
+pub fn generate(eq: &Equations, source: &str) -> Generated {
     let pieces = Piece::ALL
         .iter()
         .map(|&p| emit_piece(eq, source, p))
-        .collect::<Result<Vec<_>, _>>()?;
-    Ok(assemble(&eq.model.name, source, pieces))
+        .collect();
+    assemble(&eq.model.name, source, pieces)
 }
 
 /// Joins the pieces of a module, in whatever order they were made, into its source.
@@ -123,21 +123,17 @@ pub(crate) fn assemble(name: &str, source: &str, pieces: Vec<PieceText>) -> Gene
 }
 
 /// Emits and formats one piece of the module for `eq`.
-pub(crate) fn emit_piece(
-    eq: &Equations,
-    source: &str,
-    piece: Piece,
-) -> Result<PieceText, DeriveError> {
+pub(crate) fn emit_piece(eq: &Equations, source: &str, piece: Piece) -> PieceText {
     if piece == Piece::Scaffold {
         let (head, tail) = scaffold(eq, source);
         // The functions go between the two halves: each is formatted as the body of a module so
         // that its indentation, and so its line breaks, are those of the whole.
         let head = prettyplease::unparse(&head);
         let head = head.strip_suffix("}\n").unwrap_or(&head).to_string();
-        return Ok(PieceText {
+        return PieceText {
             scaffold: Some((head, module_body(tail))),
             functions: Vec::new(),
-        });
+        };
     }
     let functions = piece_specs(eq, piece)
         .iter()
@@ -149,10 +145,10 @@ pub(crate) fn emit_piece(
             (position, f.into_text(|item| module_body(vec![item])), stats)
         })
         .collect();
-    Ok(PieceText {
+    PieceText {
         scaffold: None,
         functions,
-    })
+    }
 }
 
 /// `items` formatted as the body of a module, at the module's indentation.
@@ -195,6 +191,7 @@ fn piece_specs(eq: &Equations, piece: Piece) -> Vec<FunctionSpec> {
         .iter()
         .map(|&d| (d, format!("{d} > 0")))
         .collect();
+    let v_exprs: Vec<Expr> = v.iter().map(|s| s.expr()).collect();
     // The internal dynamics and their Jacobian take the same arguments.
     let internal_args = || {
         vec![
@@ -313,7 +310,6 @@ fn piece_specs(eq: &Equations, piece: Piece) -> Vec<FunctionSpec> {
             }])
         }
         Piece::InputFor => {
-            let v_exprs: Vec<Expr> = v.iter().map(|s| s.expr()).collect();
             let (program, u_for) = eq.input_for(&v_exprs);
             Vec::from([FunctionSpec {
                 name: "input_for",
@@ -336,7 +332,6 @@ fn piece_specs(eq: &Equations, piece: Piece) -> Vec<FunctionSpec> {
         Piece::InternalDynamics => {
             // Its own program, not the Jacobian's: that one only appends temporaries, which this
             // function does not use, so the code is the same.
-            let v_exprs: Vec<Expr> = v.iter().map(|s| s.expr()).collect();
             let (program, s) = eq.internal_dynamics(&v_exprs);
             Vec::from([FunctionSpec {
                 name: "internal_dynamics",
@@ -358,7 +353,7 @@ fn piece_specs(eq: &Equations, piece: Piece) -> Vec<FunctionSpec> {
         Piece::InternalJacobian => {
             // The program of the internal dynamics, extended by the derivatives' temporaries: on
             // one thread it is built twice, 0.1 M instructions for the pendulum.
-            let (program, _, [jz, jx, jv]) = eq.internal_jacobians(&v);
+            let (program, [jz, jx, jv]) = eq.internal_jacobians(&v);
             Vec::from([FunctionSpec {
                 name: "internal_jacobian",
                 doc: " The Jacobians `(ds/dzeta, ds/dxi, ds/dv)` of the internal dynamics, \

@@ -158,7 +158,7 @@ fn spawn_helper(jobs: Receiver<Job>) -> bool {
 
 /// A helper's whole life: one job, its report, a successor left waiting if there is none, the end.
 fn serve(jobs: Receiver<Job>) {
-    // No job comes when the sender is gone: another thread already stood by.
+    // No job comes only if the sender is gone, which nothing does while this thread waits.
     let Ok(Job { call, report }) = jobs.recv() else {
         return;
     };
@@ -199,7 +199,7 @@ fn work(call: &Call) -> Result<Option<String>, Error> {
                 slot.insert(Equations::derive(&model)?)
             }
         };
-        let piece = emit_piece(eq, &call.display_path, piece)?;
+        let piece = emit_piece(eq, &call.display_path, piece);
         call.made
             .lock()
             .unwrap_or_else(PoisonError::into_inner)

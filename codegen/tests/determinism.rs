@@ -53,7 +53,7 @@ fn the_thread_count_does_not_change_a_byte() {
         // The single-threaded path on already derived equations, too.
         let model = model_dsl::parse_model(&text, "model.model").expect("parses");
         let eq = codegen::Equations::derive(&model).expect("derives");
-        let direct = codegen::generate(&eq, "model.model").expect("generates");
+        let direct = codegen::generate(&eq, "model.model");
         assert_eq!(one.code, direct.code, "{}", f.display());
         for threads in [2, 3, 8] {
             let many =

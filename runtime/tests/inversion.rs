@@ -224,16 +224,18 @@ fn leaving_the_domain_is_a_typed_error_naming_t_and_the_constraint() {
     // the residual check.
     let model = pendulum();
     let fast = Trajectory::ellipse(2.0, 4.0, 10.0, 0.0, 16.0 * PI / 20.0, Ease::Abrupt).unwrap();
+    // Without the coarse grid every pass runs on the fine one, whose 22.5k nodes are enough for
+    // the threaded passes: the thread counts then take different code.
     let run = |threads, check_residual| {
         let settings = InversionSettings {
             threads,
             check_residual,
+            coarsening: 1,
             ..InversionSettings::default()
         };
         invert(&model, &fast, &settings).unwrap_err()
     };
     let err = run(1, true);
-    println!("{err}");
     match &err {
         InversionError::OutOfDomain {
             t,

@@ -222,7 +222,7 @@ impl Code {
 /// of a function's body in the module (8). The formatter breaks nothing in a statement that fits
 /// (no construct the emitter writes in a `let` breaks otherwise), so that one is written as it
 /// is; [`layout`] breaks a longer one.
-const STATEMENT_WIDTH: usize = 89 - 8;
+const STATEMENT_WIDTH: usize = super::layout::MARGIN as usize - super::layout::BODY_INDENT;
 
 /// The statement that stands, in the tree given to the formatter, for one the emitter printed: a
 /// `let` without a value, which the emitter never writes otherwise.
@@ -254,7 +254,11 @@ impl Function {
             let code = line.trim_start_matches(' ');
             if code.trim_end() == MARKER {
                 let indent = &line[..line.len() - code.len()];
-                debug_assert_eq!(indent.len(), 8, "a function's body in the module");
+                debug_assert_eq!(
+                    indent.len(),
+                    super::layout::BODY_INDENT,
+                    "a function's body in the module"
+                );
                 text.push_str(indent);
                 text.push_str(&printed.next().unwrap_or_default());
                 text.push('\n');

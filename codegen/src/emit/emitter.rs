@@ -143,7 +143,7 @@ impl Emitter {
         e.with_node(|n| match n {
             &Node::Num(r) => {
                 if r.is_negative() {
-                    (Code::neg(float(r.checked_neg().unwrap_or(r))), UNARY)
+                    (Code::neg(float(magnitude(r))), UNARY)
                 } else {
                     (float(r), POSTFIX)
                 }
@@ -260,7 +260,7 @@ impl Emitter {
                         up.push(rec);
                         continue;
                     }
-                    let r = r.checked_neg().unwrap_or(r);
+                    let r = magnitude(r);
                     down.push(if r.is_one() {
                         self.at(b, POSTFIX)
                     } else {

@@ -12,13 +12,13 @@ use std::collections::VecDeque;
 
 use super::code::{Binding, Code};
 
-const MARGIN: isize = 89;
+pub(super) const MARGIN: isize = 89;
 const INDENT: isize = 4;
 const MIN_SPACE: isize = 60;
 const SIZE_INFINITY: isize = 0xffff;
 
 /// A function's body in the module.
-const BODY_INDENT: usize = 8;
+pub(super) const BODY_INDENT: usize = 8;
 
 #[derive(Clone, Copy, PartialEq)]
 enum Breaks {

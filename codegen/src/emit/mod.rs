@@ -391,8 +391,8 @@ fn redundant_checks(spec: &FunctionSpec, temps: &[crate::program::Temp]) -> FxHa
     redundant
 }
 
-/// The temporaries the outputs need, in program order: a program built for several purposes (the
-/// internal dynamics and their Jacobians) leaves some unused by any one function.
+/// The temporaries the outputs need, in program order: a program may hold some that a function
+/// does not use (the pivots' checks stay, however).
 fn live_temps<'a>(program: &'a Program, outputs: &[Expr]) -> Vec<&'a crate::program::Temp> {
     let mut visited = NodeSet::new();
     let mut live = FxHashSet::default();
