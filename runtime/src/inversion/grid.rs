@@ -360,8 +360,9 @@ impl Grid {
             fill(layout, m, &e, xi, v);
         }
         let mut nodes = Records::with_capacity((total + 1) * f.len, (total + 1) * 2 * nz);
-        // A grid too small to split is sampled on this thread, whatever `threads` says.
-        if par::threads_for(threads, total + 1) <= 1 {
+        // A grid too small to split is sampled on this thread, whatever `threads` says. Both
+        // branches sample the nodes `0..total`; the last node's record is written below.
+        if par::threads_for(threads, total) <= 1 {
             let buf = nodes.buf();
             let mut samples = Vec::new();
             for s in &segments {
@@ -670,6 +671,28 @@ impl Grid {
         stage_records(&mut stage, recs, self.f, last, eval)?;
         push_staged(self.nodes.buf(), &stage[..1], nz);
         debug_assert!(self.nodes.complete());
+        Ok(())
+    }
+
+    /// `s` at every segment end (left limits, into `s_end`), at the nodes' `zeta`: the last
+    /// interval of each segment interpolates with it.
+    pub(crate) fn evaluate_ends<M: MechanicalModel + ?Sized>(
+        &mut self,
+        model: &M,
+        vf: &[f64],
+        iteration: usize,
+    ) -> Result<(), InversionError> {
+        let f = self.f;
+        let (nz, st) = (f.nz, f.nx + f.k);
+        let zs = self.nodes.zs();
+        let ends = self.s_end.chunks_exact_mut(nz);
+        for (si, (seg, s)) in self.segments.iter().zip(ends).enumerate() {
+            let node = seg.first + seg.n;
+            let (x, v) = self.yd_end[si * st..(si + 1) * st].split_at(f.nx);
+            model
+                .internal_dynamics(&zs[2 * nz * node..2 * nz * node + nz], x, v, vf, s)
+                .map_err(|e| model_error(e, seg.t1, iteration))?;
+        }
         Ok(())
     }
 }

@@ -318,7 +318,7 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
             grid.nodes.buf().resize(full, 0.0);
             grid.resample_and_evaluate(coarse, eval, threads)?;
         }
-        evaluate_ends(model, grid, &vf, iteration)?;
+        grid.evaluate_ends(model, &vf, iteration)?;
         debug_assert!(grid.nodes.complete());
         let decoupled = mats.decoupled.is_some()
             && grid.coefs.iter().all(|c| {
@@ -434,13 +434,9 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
             return Ok(None);
         };
         let (model, threads) = (self.model, self.threads);
-        if threads <= 1 {
-            residual::evaluate_and_check(model, self.grid, trajectory, layout, &self.vf, iteration)
-        } else {
-            residual::evaluate_and_check_par(
-                model, self.grid, trajectory, layout, &self.vf, iteration, threads,
-            )
-        }
+        residual::evaluate_and_check(
+            model, self.grid, trajectory, layout, &self.vf, iteration, threads,
+        )
         .map(Some)
     }
 
@@ -484,7 +480,7 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
 
     /// `s` at every segment end (left limits), after every node's `zeta` is set.
     fn evaluate_ends(&mut self, iteration: usize) -> Result<(), InversionError> {
-        evaluate_ends(self.model, self.grid, &self.vf, iteration)
+        self.grid.evaluate_ends(self.model, &self.vf, iteration)
     }
 
     /// The exact convolutions of (34) for piecewise-linear `psi`: `eta_s` forward from
@@ -707,32 +703,6 @@ impl<'a, M: MechanicalModel + ?Sized> Work<'a, M> {
         let at = g.t(acc.at);
         (acc.change, (acc.biggest, at), acc.finite)
     }
-}
-
-/// `s` at every segment end of `grid` (left limits, into `s_end`), at the nodes' `zeta`.
-pub(crate) fn evaluate_ends<M: MechanicalModel + ?Sized>(
-    model: &M,
-    grid: &mut Grid,
-    vf: &[f64],
-    iteration: usize,
-) -> Result<(), InversionError> {
-    let f = grid.f;
-    let nz = f.nz;
-    let st = f.nx + f.k;
-    let zs = grid.nodes.zs();
-    for (si, (seg, s)) in grid
-        .segments
-        .iter()
-        .zip(grid.s_end.chunks_exact_mut(nz))
-        .enumerate()
-    {
-        let node = seg.first + seg.n;
-        let (x, v) = grid.yd_end[si * st..(si + 1) * st].split_at(f.nx);
-        model
-            .internal_dynamics(&zs[2 * nz * node..2 * nz * node + nz], x, v, vf, s)
-            .map_err(|e| model_error(e, seg.t1, iteration))?;
-    }
-    Ok(())
 }
 
 /// A model failure as an inversion error: leaving the domain is its own variant.

@@ -12,14 +12,14 @@
 //! then the check's.
 
 use super::grid::{Grid, Segment, eval_record, fill_record, sample_segment};
-use super::par::for_chunks;
-use super::picard::{evaluate_ends, model_error};
+use super::par::{self, for_chunks};
+use super::picard::model_error;
 use super::{InversionError, Layout, MAX_STATE};
 use crate::model::{EvalError, MechanicalModel};
 use crate::trajectory::Trajectory;
 
 /// `s` at every node and segment end of `grid`, and the largest midpoint residual and where it
-/// occurs, on one thread (one pass).
+/// occurs (`(-1, NaN)` without intervals), in one pass on up to `threads` threads.
 pub(crate) fn evaluate_and_check<M: MechanicalModel + ?Sized>(
     model: &M,
     grid: &mut Grid,
@@ -27,10 +27,14 @@ pub(crate) fn evaluate_and_check<M: MechanicalModel + ?Sized>(
     layout: &Layout,
     vf: &[f64],
     iteration: usize,
+    threads: usize,
 ) -> Result<(f64, f64), InversionError> {
+    if par::threads_for(threads, grid.len()) > 1 {
+        return evaluate_and_check_par(model, grid, trajectory, layout, vf, iteration, threads);
+    }
     // The segment ends' left limits first: the last interval of each segment needs them. Their
     // failure is reported after the nodes', as the two-pass order has it.
-    let ends = evaluate_ends(model, grid, vf, iteration);
+    let ends = grid.evaluate_ends(model, vf, iteration);
     let (done, check) = match grid.f.nz {
         2 => fused::<2, 2, M>(model, grid, trajectory, layout, vf, iteration),
         4 => fused::<4, 4, M>(model, grid, trajectory, layout, vf, iteration),
@@ -45,13 +49,12 @@ pub(crate) fn evaluate_and_check<M: MechanicalModel + ?Sized>(
         eval_record(model, f, vf, y, zs, iteration)?;
     }
     ends?;
-    check
+    check.map(Worst::into_pair)
 }
 
 /// The fused pass of [`evaluate_and_check`] (`NZ` is `nz` when nonzero, `CAP` sizes the local
 /// arrays), with the segment ends evaluated: a node's failure, or the number of nodes evaluated
 /// (from the first, all unless the check failed) and the check's outcome.
-#[allow(clippy::type_complexity)]
 fn fused<const NZ: usize, const CAP: usize, M: MechanicalModel + ?Sized>(
     model: &M,
     grid: &mut Grid,
@@ -59,7 +62,7 @@ fn fused<const NZ: usize, const CAP: usize, M: MechanicalModel + ?Sized>(
     layout: &Layout,
     vf: &[f64],
     iteration: usize,
-) -> Result<(usize, Result<(f64, f64), InversionError>), InversionError> {
+) -> Result<(usize, Result<Worst, InversionError>), InversionError> {
     let nz = if NZ > 0 { NZ } else { grid.f.nz };
     let w = 2 * nz;
     let f = grid.f;
@@ -84,7 +87,7 @@ fn fused<const NZ: usize, const CAP: usize, M: MechanicalModel + ?Sized>(
         )?;
     }
     let mut done = ahead + 1;
-    let mut worst = (-1.0f64, f64::NAN);
+    let mut worst = Worst::NONE;
     let (mut node_failure, mut check_failure) = (None, None);
     let mut buf = Vec::new();
     // `(xi, v)` of the midpoint, as a node record holds them (k <= 32).
@@ -108,8 +111,7 @@ fn fused<const NZ: usize, const CAP: usize, M: MechanicalModel + ?Sized>(
                 let (left, right) = zs[w * i..w * (i + 2)].split_at(w);
                 let args = (model, trajectory, layout, vf, iteration);
                 match interval::<NZ, CAP, M>(args, seg, si, s_end, i, y, left, right, &mut xv) {
-                    Ok((r, t)) if is_worse(r, worst.0) => worst = (r, t),
-                    Ok(_) => {}
+                    Ok(found) => worst.keep(found),
                     Err(e) => {
                         check_failure = Some(e);
                         return;
@@ -127,12 +129,12 @@ fn fused<const NZ: usize, const CAP: usize, M: MechanicalModel + ?Sized>(
     Ok((done, Ok(worst)))
 }
 
-/// [`evaluate_and_check`] on `threads` threads, also in one pass: block by block
+/// [`evaluate_and_check`] on more than one thread, also in one pass: block by block
 /// ([`for_chunks`]), the block's nodes are evaluated, then the intervals between them checked.
 /// The last interval of a block ends at the next block's first node, whose `s` another thread
 /// writes: the block keeps that interval's trajectory sample, and it is checked once every
 /// node is evaluated. Same values and same failure as on one thread.
-pub(crate) fn evaluate_and_check_par<M: MechanicalModel + ?Sized>(
+fn evaluate_and_check_par<M: MechanicalModel + ?Sized>(
     model: &M,
     grid: &mut Grid,
     trajectory: &Trajectory,
@@ -143,7 +145,7 @@ pub(crate) fn evaluate_and_check_par<M: MechanicalModel + ?Sized>(
 ) -> Result<(f64, f64), InversionError> {
     // The segment ends' left limits first (the last interval of each segment needs them);
     // their failure is reported after the nodes'.
-    let ends = evaluate_ends(model, grid, vf, iteration);
+    let ends = grid.evaluate_ends(model, vf, iteration);
     let args = (model, trajectory, layout, vf, iteration);
     let blocks = match grid.f.nz {
         2 => evaluate_blocks::<2, 2, M>(args, grid, threads),
@@ -157,28 +159,22 @@ pub(crate) fn evaluate_and_check_par<M: MechanicalModel + ?Sized>(
     }
     ends?;
     // In interval order: each block's own intervals, then the one it left.
-    let mut worst = (-1.0f64, f64::NAN);
+    let mut worst = Worst::NONE;
     let mut xv = [0.0; 96];
     let g = &*grid;
     for (own, left) in checks {
-        let (r, t) = own?;
-        if is_worse(r, worst.0) {
-            worst = (r, t);
-        }
+        worst.keep(own?.into_pair());
         let Some((si, i, y)) = left else { continue };
         let (seg, w) = (&g.segments[si], 2 * g.f.nz);
         let (left, right) = g.nodes.zs()[w * i..w * (i + 2)].split_at(w);
-        let (r, t) = match g.f.nz {
+        worst.keep(match g.f.nz {
             2 => interval::<2, 2, M>(args, seg, si, &g.s_end, i, &y, left, right, &mut xv),
             4 => interval::<4, 4, M>(args, seg, si, &g.s_end, i, &y, left, right, &mut xv),
             6 => interval::<6, 6, M>(args, seg, si, &g.s_end, i, &y, left, right, &mut xv),
             _ => interval::<0, MAX_STATE, M>(args, seg, si, &g.s_end, i, &y, left, right, &mut xv),
-        }?;
-        if is_worse(r, worst.0) {
-            worst = (r, t);
-        }
+        }?);
     }
-    Ok(worst)
+    Ok(worst.into_pair())
 }
 
 /// The model, the trajectory, the layout, `vf` and the iteration number, for the blocks.
@@ -189,7 +185,7 @@ type Args<'a, M> = (&'a M, &'a Trajectory, &'a Layout, &'a [f64], usize);
 /// (segment, interval, trajectory sample).
 type Block = Result<
     (
-        Result<(f64, f64), InversionError>,
+        Result<Worst, InversionError>,
         Option<(usize, usize, Vec<f64>)>,
     ),
     InversionError,
@@ -217,7 +213,7 @@ fn evaluate_blocks<const NZ: usize, const CAP: usize, M: MechanicalModel + ?Size
         // The intervals starting at the block's nodes (the last node starts none).
         let intervals = range.start..range.end.min(total);
         let stride = 3 * trajectory.dim();
-        let mut worst = (-1.0f64, f64::NAN);
+        let mut worst = Worst::NONE;
         let (mut failure, mut left) = (None, None);
         let mut buf = Vec::new();
         // `(xi, v)` of a midpoint, as a node record holds them (k <= 32).
@@ -237,8 +233,7 @@ fn evaluate_blocks<const NZ: usize, const CAP: usize, M: MechanicalModel + ?Size
                         let b = w * (i - range.start);
                         let (l, r) = chunk[b..b + 2 * w].split_at(w);
                         match interval::<NZ, CAP, M>(args, seg, si, s_end, i, y, l, r, &mut xv) {
-                            Ok((r, t)) if is_worse(r, worst.0) => worst = (r, t),
-                            Ok(_) => {}
+                            Ok(found) => worst.keep(found),
                             Err(e) => failure = Some(e),
                         }
                     }
@@ -333,20 +328,51 @@ fn hermite_midpoint([y0, y1, d0, d1]: [&[f64]; 4], h: f64, z: &mut [f64], zd: &m
     }
 }
 
-/// Whether the residual `r` replaces `worst` as the worst so far: a NaN is the worst of all and,
-/// once recorded, stays (a plain `!(r <= worst)` would let the next interval replace it).
-fn is_worse(r: f64, worst: f64) -> bool {
-    !worst.is_nan() && !(r <= worst)
+/// The largest midpoint residual so far and its time.
+#[derive(Clone, Copy, Debug)]
+struct Worst {
+    r: f64,
+    t: f64,
+}
+
+impl Worst {
+    /// Before any interval: below every residual.
+    const NONE: Worst = Worst {
+        r: -1.0,
+        t: f64::NAN,
+    };
+
+    /// Keeps the residual `r` at `t` if it is worse: a NaN is the worst of all and, once
+    /// recorded, stays (a plain `!(r <= worst)` would let the next interval replace it).
+    fn keep(&mut self, (r, t): (f64, f64)) {
+        if !self.r.is_nan() && !(r <= self.r) {
+            *self = Worst { r, t };
+        }
+    }
+
+    fn into_pair(self) -> (f64, f64) {
+        (self.r, self.t)
+    }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::is_worse;
+    use super::Worst;
+
+    fn after(residuals: &[f64]) -> (f64, f64) {
+        let mut worst = Worst::NONE;
+        for (i, &r) in residuals.iter().enumerate() {
+            worst.keep((r, i as f64));
+        }
+        worst.into_pair()
+    }
 
     #[test]
     fn a_nan_residual_is_the_worst_and_stays() {
-        assert!(is_worse(2.0, 1.0) && !is_worse(0.5, 1.0));
-        assert!(is_worse(f64::NAN, 1.0));
-        assert!(!is_worse(5.0, f64::NAN) && !is_worse(f64::NAN, f64::NAN));
+        assert_eq!(after(&[1.0, 2.0, 0.5]), (2.0, 1.0));
+        let (r, t) = after(&[1.0, f64::NAN, 5.0, f64::NAN]);
+        assert!(r.is_nan() && t == 1.0);
+        assert_eq!(after(&[0.0]), (0.0, 0.0));
+        assert!(after(&[]).1.is_nan());
     }
 }
