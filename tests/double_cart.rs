@@ -16,7 +16,7 @@
 
 mod common;
 
-use common::Rng;
+use common::{Rng, rel_err};
 use generated::double_cart as dc;
 use nalgebra::{Matrix3, Vector3};
 use runtime::inversion::InversionSettings;
@@ -94,7 +94,7 @@ fn accelerations_match_the_equations_of_motion() {
         let scale = want.iter().fold(1.0f64, |m, w| m.max(w.abs()));
         for i in 0..3 {
             assert!(
-                (got[i] - want[i]).abs() <= 1e-11 * scale,
+                rel_err(got[i], want[i], scale) <= 1e-11,
                 "trial {trial}: q''[{i}] = {} vs {}",
                 got[i],
                 want[i]

@@ -20,7 +20,7 @@
 
 mod common;
 
-use common::Rng;
+use common::{Rng, rel_err};
 use generated::pvtol as pv;
 use runtime::control::Law;
 use runtime::inversion::InversionSettings;
@@ -85,7 +85,7 @@ fn random_point(rng: &mut Rng, trial: usize) -> (pv::Params, [f64; 3], [f64; 3],
 
 fn close(got: f64, want: f64, scale: f64, what: &str) {
     assert!(
-        (got - want).abs() <= 1e-12 * scale.max(want.abs()),
+        rel_err(got, want, scale) <= 1e-12,
         "{what}: {got} vs {want}"
     );
 }
