@@ -219,8 +219,13 @@ mod tests {
         Ok(Err(model_dsl::ModelError::plain(message).into()))
     }
 
+    /// Held by the tests that use the process's one [`STANDBY`]: one of them waits for it to be
+    /// filled, which another's calls could keep emptying.
+    static STANDBY_TESTS: Mutex<()> = Mutex::new(());
+
     #[test]
     fn every_helper_leaves_a_successor_standing_by_and_the_bytes_do_not_change() {
+        let _alone = STANDBY_TESTS.lock().unwrap_or_else(PoisonError::into_inner);
         let one = generate_from_source(CART_POLE, "cart_pole.model", 1).unwrap();
         for threads in [2, 2, 3, 2] {
             let many = generate_from_source(CART_POLE, "cart_pole.model", threads).unwrap();
@@ -236,6 +241,7 @@ mod tests {
 
     #[test]
     fn concurrent_calls_share_the_standby_and_give_the_same_bytes() {
+        let _alone = STANDBY_TESTS.lock().unwrap_or_else(PoisonError::into_inner);
         let one = generate_from_source(CART_POLE, "cart_pole.model", 1).unwrap();
         std::thread::scope(|scope| {
             for threads in [2, 2, 3, 2] {
