@@ -139,10 +139,10 @@ pub(crate) fn emit_piece(eq: &Equations, source: &str, piece: Piece) -> PieceTex
         .iter()
         .enumerate()
         .map(|(i, spec)| {
-            let (f, stats) = function(spec, "EvalError");
+            let (text, stats) = function(spec, "EvalError");
             let stats = (spec.name != "check_domain").then_some(stats);
             let position = (piece.module_rank(), i);
-            (position, f.into_text(|item| module_body(vec![item])), stats)
+            (position, text, stats)
         })
         .collect();
     PieceText {

@@ -1,6 +1,8 @@
-//! Builders of Rust syntax trees: the functions around their statements and the module's
-//! scaffolding are `syn` nodes made directly, so that the formatter gets its tree without a round
-//! trip through tokens and a parse (most of emission's time otherwise).
+//! Builders of Rust syntax trees: the module's scaffolding, and the statements the emitter's
+//! printer has not been taught, are `syn` nodes made directly, so that the formatter gets its tree
+//! without a round trip through tokens and a parse (most of emission's time otherwise).
+
+use std::borrow::Cow;
 
 use proc_macro2::{Ident, Literal, TokenStream};
 use syn::{BinOp, Expr, UnOp};
@@ -180,14 +182,6 @@ fn ident_pat(name: Ident) -> syn::Pat {
     })
 }
 
-fn deref(name: Ident) -> Expr {
-    Expr::Unary(syn::ExprUnary {
-        attrs: Vec::new(),
-        op: UnOp::Deref(Default::default()),
-        expr: Box::new(var(name)),
-    })
-}
-
 fn let_pattern(pat: syn::Pat, init: Expr) -> syn::Stmt {
     syn::Stmt::Local(syn::Local {
         attrs: Vec::new(),
@@ -201,51 +195,6 @@ fn let_pattern(pat: syn::Pat, init: Expr) -> syn::Stmt {
         }),
         semi_token: Default::default(),
     })
-}
-
-/// `let {ty} { a, b, .. } = *{from};`
-pub fn unpack_struct(ty: &str, fields: Vec<Ident>, from: &str) -> syn::Stmt {
-    let mut punctuated: syn::punctuated::Punctuated<syn::FieldPat, syn::Token![,]> = fields
-        .into_iter()
-        .map(|f| syn::FieldPat {
-            attrs: Vec::new(),
-            member: syn::Member::Named(f.clone()),
-            colon_token: None,
-            pat: Box::new(ident_pat(f)),
-        })
-        .collect();
-    punctuated.push_punct(Default::default());
-    let pat = syn::Pat::Struct(syn::PatStruct {
-        attrs: Vec::new(),
-        qself: None,
-        path: path(&[ty]),
-        brace_token: braces(),
-        fields: punctuated,
-        rest: Some(syn::PatRest {
-            attrs: Vec::new(),
-            dot2_token: Default::default(),
-        }),
-    });
-    let_pattern(pat, deref(super::ident(from)))
-}
-
-/// `let [a, _, b] = *{from};` (`None` for an element not used).
-pub fn unpack_array(names: Vec<Option<Ident>>, from: Ident) -> syn::Stmt {
-    let pat = syn::Pat::Slice(syn::PatSlice {
-        attrs: Vec::new(),
-        bracket_token: brackets(),
-        elems: names
-            .into_iter()
-            .map(|n| match n {
-                Some(n) => ident_pat(n),
-                None => syn::Pat::Wild(syn::PatWild {
-                    attrs: Vec::new(),
-                    underscore_token: Default::default(),
-                }),
-            })
-            .collect(),
-    });
-    let_pattern(pat, deref(from))
 }
 
 /// The type `name` or `name<args>`.
@@ -267,26 +216,6 @@ pub fn path_type(name: Ident, args: Vec<syn::Type>) -> syn::Type {
     })
 }
 
-/// `[elem; n]`.
-pub fn array_type(elem: syn::Type, n: usize) -> syn::Type {
-    syn::Type::Array(syn::TypeArray {
-        attrs: Vec::new(),
-        bracket_token: brackets(),
-        elem: Box::new(elem),
-        semi_token: Default::default(),
-        len: number(Literal::usize_unsuffixed(n)),
-    })
-}
-
-/// `(a, b, ..)`.
-pub fn tuple_type(elems: Vec<syn::Type>) -> syn::Type {
-    syn::Type::Tuple(syn::TypeTuple {
-        attrs: Vec::new(),
-        paren_token: parens(),
-        elems: elems.into_iter().collect(),
-    })
-}
-
 /// `&elem`.
 pub fn reference(elem: syn::Type) -> syn::Type {
     syn::Type::Reference(syn::TypeReference {
@@ -298,25 +227,30 @@ pub fn reference(elem: syn::Type) -> syn::Type {
     })
 }
 
-/// `#[doc = " line"]` for each line of `text` (a leading space added where there is none).
+/// The lines of a doc comment as its attributes hold them: a leading space added where there is
+/// none, so that the comment reads `/// line`.
+pub fn doc_lines(text: &str) -> impl Iterator<Item = Cow<'_, str>> {
+    text.lines().map(|l| {
+        if l.starts_with(' ') || l.is_empty() {
+            Cow::Borrowed(l)
+        } else {
+            Cow::Owned(format!(" {l}"))
+        }
+    })
+}
+
+/// `#[doc = " line"]` for each line of `text` (see [`doc_lines`]).
 pub fn doc(text: &str) -> Vec<syn::Attribute> {
-    text.lines()
-        .map(|l| {
-            let line = if l.starts_with(' ') || l.is_empty() {
-                l.to_string()
-            } else {
-                format!(" {l}")
-            };
-            syn::Attribute {
-                pound_token: Default::default(),
-                style: syn::AttrStyle::Outer,
-                bracket_token: brackets(),
-                meta: syn::Meta::NameValue(syn::MetaNameValue {
-                    path: Ident::new("doc", proc_macro2::Span::call_site()).into(),
-                    eq_token: Default::default(),
-                    value: string(&line),
-                }),
-            }
+    doc_lines(text)
+        .map(|line| syn::Attribute {
+            pound_token: Default::default(),
+            style: syn::AttrStyle::Outer,
+            bracket_token: brackets(),
+            meta: syn::Meta::NameValue(syn::MetaNameValue {
+                path: Ident::new("doc", proc_macro2::Span::call_site()).into(),
+                eq_token: Default::default(),
+                value: string(&line),
+            }),
         })
         .collect()
 }
@@ -682,16 +616,4 @@ pub fn struct_expr(segments: &[&str], fields: Vec<(Ident, Expr)>) -> Expr {
 
 pub fn let_stmt(name: Ident, value: Expr) -> syn::Stmt {
     let_pattern(ident_pat(name), value)
-}
-
-/// The statement [`super::code::MARKER`].
-pub fn marker() -> syn::Stmt {
-    syn::Stmt::Local(syn::Local {
-        attrs: Vec::new(),
-        let_token: Default::default(),
-        modifiers: Default::default(),
-        pat: ident_pat(super::ident("__printed")),
-        init: None,
-        semi_token: Default::default(),
-    })
 }

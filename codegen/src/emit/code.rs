@@ -1,5 +1,6 @@
-//! The emitted code's expressions, a small type of their own, and the statements of a function's
-//! body made of them, printed as the formatter prints them.
+//! The emitted code's expressions and types, small types of their own, and the functions made of
+//! them (doc comment, signature, the statements of the body), printed as the formatter prints
+//! them.
 
 use std::rc::Rc;
 
@@ -224,9 +225,10 @@ impl Code {
 /// is; [`layout`] breaks a longer one.
 const STATEMENT_WIDTH: usize = super::layout::MARGIN as usize - super::layout::BODY_INDENT;
 
-/// The statement that stands, in the tree given to the formatter, for one the emitter printed: a
-/// `let` without a value, which the emitter never writes otherwise.
-pub(super) const MARKER: &str = "let __printed;";
+/// The room a function's signature has on its line, up to the brace that opens its body: the
+/// margin less the indentation of an item in the module. The formatter breaks nothing in a
+/// signature that fits.
+const SIGNATURE_WIDTH: usize = super::layout::MARGIN as usize - super::layout::ITEM_INDENT;
 
 /// One statement of a function's body.
 pub(super) enum Line {
@@ -236,38 +238,114 @@ pub(super) enum Line {
     Tree(Box<syn::Stmt>),
 }
 
-/// An emitted function: the tree for the formatter, with a [`MARKER`] for each statement the
-/// emitter printed, and those statements in order.
-pub(crate) struct Function {
-    pub(super) item: syn::ItemFn,
-    pub(super) printed: Vec<String>,
+/// A type in a generated function's signature.
+#[derive(Clone, Debug, PartialEq)]
+pub(super) enum Type {
+    /// `name` or `name<args>`.
+    Named(&'static str, Vec<Type>),
+    /// `[elem; n]`.
+    Array(Box<Type>, usize),
+    /// `(a, b, ..)`, `(a,)` for one.
+    Tuple(Vec<Type>),
+    /// `&elem`.
+    Ref(Box<Type>),
 }
 
-impl Function {
-    /// The function's text: `format` formats its item in the module, and the statements the
-    /// emitter printed take the place of their markers.
-    pub(crate) fn into_text(self, format: impl FnOnce(syn::Item) -> String) -> String {
-        let formatted = format(syn::Item::Fn(self.item));
-        let mut printed = self.printed.into_iter();
-        let mut text = String::with_capacity(formatted.len() + 48 * printed.len());
-        for line in formatted.split_inclusive('\n') {
-            let code = line.trim_start_matches(' ');
-            if code.trim_end() == MARKER {
-                let indent = &line[..line.len() - code.len()];
-                debug_assert_eq!(
-                    indent.len(),
-                    super::layout::BODY_INDENT,
-                    "a function's body in the module"
-                );
-                text.push_str(indent);
-                text.push_str(&printed.next().unwrap_or_default());
-                text.push('\n');
-            } else {
-                text.push_str(line);
+impl Type {
+    /// Appends the type on one line, as the formatter prints it.
+    pub(super) fn write_flat(&self, out: &mut String) {
+        let list = |xs: &[Type], out: &mut String| {
+            for (i, x) in xs.iter().enumerate() {
+                if i > 0 {
+                    out.push_str(", ");
+                }
+                x.write_flat(out);
+            }
+        };
+        match self {
+            Type::Named(name, args) => {
+                out.push_str(name);
+                if !args.is_empty() {
+                    out.push('<');
+                    list(args, out);
+                    out.push('>');
+                }
+            }
+            Type::Array(elem, n) => {
+                out.push('[');
+                elem.write_flat(out);
+                out.push_str("; ");
+                out.push_str(&n.to_string());
+                out.push(']');
+            }
+            Type::Tuple(xs) => {
+                out.push('(');
+                list(xs, out);
+                if xs.len() == 1 {
+                    out.push(',');
+                }
+                out.push(')');
+            }
+            Type::Ref(elem) => {
+                out.push('&');
+                elem.write_flat(out);
             }
         }
-        text
     }
+}
+
+/// An emitted function's text in the module, as the formatter prints it: its doc comment, its
+/// signature `pub fn name(inputs..) -> output`, broken as the formatter breaks a long one, and
+/// its body. The statements of a body are laid out each on its own (a hard break comes before
+/// and after every one), so that the function is printed without a `syn` tree of its own.
+pub(super) fn function(
+    doc: &str,
+    name: &str,
+    inputs: &[(Rc<str>, Type)],
+    output: &Type,
+    body: Body,
+) -> String {
+    let lines = body.finish();
+    let mut text =
+        String::with_capacity(doc.len() + 128 + lines.iter().map(|l| l.len() + 9).sum::<usize>());
+    let item_indent = " ".repeat(layout::ITEM_INDENT);
+    for line in ast::doc_lines(doc) {
+        // The formatter writes a doc attribute as `///` and the line, trailing spaces trimmed.
+        text.push_str(&item_indent);
+        text.push_str("///");
+        text.push_str(line.trim_end_matches(' '));
+        text.push('\n');
+    }
+    let mut signature = String::with_capacity(128);
+    signature.push_str("pub fn ");
+    signature.push_str(name);
+    signature.push('(');
+    for (i, (name, ty)) in inputs.iter().enumerate() {
+        if i > 0 {
+            signature.push_str(", ");
+        }
+        signature.push_str(name);
+        signature.push_str(": ");
+        ty.write_flat(&mut signature);
+    }
+    signature.push_str(") -> ");
+    output.write_flat(&mut signature);
+    signature.push_str(" {");
+    if signature.len() > SIGNATURE_WIDTH {
+        signature = layout::signature(name, inputs, output);
+    }
+    text.push_str(&item_indent);
+    text.push_str(&signature);
+    text.push('\n');
+    let body_indent = " ".repeat(layout::BODY_INDENT);
+    for line in &lines {
+        text.push_str(&body_indent);
+        text.push_str(line);
+        text.push('\n');
+    }
+    text.push_str(&item_indent);
+    text.push_str("}\n");
+    text
 }
 
 /// The statements of a function's body as they are made, with the counts `OpStats` reports.
@@ -321,20 +399,77 @@ impl Body {
         }
     }
 
-    /// The statements as a function's block, with markers, and the statements printed.
-    pub(super) fn finish(self) -> (Vec<syn::Stmt>, Vec<String>) {
-        let mut printed = Vec::new();
-        let stmts = self
-            .lines
+    /// `let {ty} { fields.., .. } = *{from};`, broken as the formatter breaks it where it does not
+    /// fit on its line.
+    pub(super) fn unpack_struct(&mut self, ty: &str, fields: &[String], from: &str) {
+        let mut line = String::with_capacity(STATEMENT_WIDTH);
+        line.push_str("let ");
+        line.push_str(ty);
+        line.push_str(" { ");
+        for field in fields {
+            line.push_str(field);
+            line.push_str(", ");
+        }
+        line.push_str(".. } = *");
+        line.push_str(from);
+        line.push(';');
+        if line.len() > STATEMENT_WIDTH {
+            line = layout::unpack_struct(ty, fields, from);
+        }
+        self.lines.push(Line::Printed(line));
+    }
+
+    /// `let [a, _, b] = *{from};` (`None` for an element not used), broken as the formatter breaks
+    /// it where it does not fit on its line.
+    pub(super) fn unpack_array(&mut self, names: &[Option<Rc<str>>], from: &str) {
+        let mut line = String::with_capacity(STATEMENT_WIDTH);
+        line.push_str("let [");
+        for (i, name) in names.iter().enumerate() {
+            if i > 0 {
+                line.push_str(", ");
+            }
+            line.push_str(name.as_deref().unwrap_or("_"));
+        }
+        line.push_str("] = *");
+        line.push_str(from);
+        line.push(';');
+        if line.len() > STATEMENT_WIDTH {
+            line = layout::unpack_array(names, from);
+        }
+        self.lines.push(Line::Printed(line));
+    }
+
+    /// The statements' text, each statement left to the formatter printed by it.
+    fn finish(self) -> Vec<String> {
+        self.lines
             .into_iter()
             .map(|line| match line {
-                Line::Tree(stmt) => *stmt,
-                Line::Printed(text) => {
-                    printed.push(text);
-                    ast::marker()
-                }
+                Line::Printed(text) => text,
+                Line::Tree(stmt) => formatted(*stmt),
             })
-            .collect();
-        (stmts, printed)
+            .collect()
     }
+}
+
+/// A statement as the formatter prints it in a function's body of the module, its first line
+/// without the indentation: where it stands in the body changes nothing, since a hard break comes
+/// before and after it, so it is formatted as the only statement of a function.
+pub(super) fn formatted(stmt: syn::Stmt) -> String {
+    let f = ast::function(
+        Vec::new(),
+        ident("f"),
+        Vec::new(),
+        ast::path_type(ident("f64"), Vec::new()),
+        vec![stmt],
+    );
+    let text = prettyplease::unparse(&syn::File {
+        shebang: None,
+        frontmatter: None,
+        attrs: Vec::new(),
+        items: vec![ast::item_mod(Vec::new(), "m", vec![syn::Item::Fn(f)])],
+    });
+    // The module's and the function's first and last lines around the statement.
+    let lines: Vec<&str> = text.lines().collect();
+    let stmt = lines[2..lines.len() - 2].join("\n");
+    stmt[layout::BODY_INDENT..].to_string()
 }

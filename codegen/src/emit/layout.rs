@@ -1,24 +1,29 @@
-//! Line breaking of the statements too long for their line, exactly as prettyplease breaks them,
-//! without building `syn` trees for it. The printing algorithm is ported from prettyplease 0.3's
+//! Line breaking of the statements and function signatures too long for their line, exactly as
+//! prettyplease breaks them, without building `syn` trees for it. The printing algorithm is ported from prettyplease 0.3's
 //! `algorithm.rs` (by David Tolnay, MIT OR Apache-2.0; Oppen's algorithm, as prettyplease adapted
 //! it from rustc's pretty printer), fed with the boxes and breaks prettyplease's printing of each
 //! construct the emitter writes opens, in the same order. Its widths, margin and rules are the
-//! formatter's; the tests compare the two on many generated statements.
+//! formatter's; the tests compare the two on many generated statements and function shells.
 //!
 //! The ported part is David Tolnay's, used under the MIT license; its text, prettyplease's
 //! `LICENSE-MIT`, is `LICENSE-prettyplease-MIT` beside this file.
 
 use std::collections::VecDeque;
 
-use super::code::{Binding, Code};
+use std::rc::Rc;
+
+use super::code::{Binding, Code, Type};
 
 pub(super) const MARGIN: isize = 89;
 const INDENT: isize = 4;
 const MIN_SPACE: isize = 60;
 const SIZE_INFINITY: isize = 0xffff;
 
+/// An item of the module.
+pub(super) const ITEM_INDENT: usize = 4;
+
 /// A function's body in the module.
-pub(super) const BODY_INDENT: usize = 8;
+pub(super) const BODY_INDENT: usize = ITEM_INDENT + INDENT as usize;
 
 #[derive(Clone, Copy, PartialEq)]
 enum Breaks {
@@ -80,10 +85,7 @@ pub(super) fn let_statement(name: &str, value: &Code) -> Option<String> {
     p.word("let ");
     p.word(name);
     p.word(" = ");
-    p.scan_break(Break {
-        never_break: true,
-        ..Break::default()
-    });
+    p.neverbreak();
     p.expr(value)?;
     p.end();
     p.word(";");
@@ -177,20 +179,107 @@ pub(super) fn check(value: &Code, variant: &str, field: &str, text: &str) -> Opt
     Some(p.finish())
 }
 
+/// A generated function's signature and the brace that opens its body, `pub fn {name}({inputs..})
+/// -> {output} {`, as prettyplease prints it in the module (`item_fn`, `signature`), its first
+/// line without the indentation.
+pub(super) fn signature(name: &str, inputs: &[(Rc<str>, Type)], output: &Type) -> String {
+    let mut p = Printer::at(ITEM_INDENT);
+    p.cbox(INDENT);
+    p.word("pub ");
+    p.word("fn ");
+    p.word(name);
+    p.word("(");
+    p.neverbreak();
+    p.cbox(0);
+    p.zerobreak();
+    for (i, (name, ty)) in inputs.iter().enumerate() {
+        p.word(name);
+        p.word(": ");
+        p.ty(ty);
+        p.trailing_comma(i + 1 == inputs.len());
+    }
+    p.offset(-INDENT);
+    p.end();
+    p.word(")");
+    p.cbox(-INDENT);
+    p.word(" -> ");
+    p.ty(output);
+    p.end();
+    p.word(" ");
+    p.word("{");
+    // The box of the whole function stays open: the hard break before the first statement, and
+    // the flush of the stream that statement's first word causes, settle every break before it.
+    p.hardbreak();
+    p.check_stream();
+    p.out.truncate(p.out.trim_end_matches('\n').len());
+    p.out
+}
+
+/// `let {ty} { fields.., .. } = *{from};` (`stmt.rs`, `pat_struct`).
+pub(super) fn unpack_struct(ty: &str, fields: &[String], from: &str) -> String {
+    let mut p = Printer::new();
+    p.ibox(0);
+    p.word("let ");
+    p.cbox(INDENT);
+    p.word(ty);
+    p.word(" {");
+    p.scan_break(Break {
+        blank_space: 1,
+        if_nonempty: true,
+        ..Break::default()
+    });
+    for field in fields {
+        p.word(field);
+        p.word(",");
+        p.space();
+    }
+    p.word("..");
+    p.space();
+    p.offset(-INDENT);
+    p.end();
+    p.word("}");
+    p.deref(from);
+    p.end();
+    p.word(";");
+    p.finish()
+}
+
+/// `let [a, _, b] = *{from};` (`None` for an element not used; `pat_slice`, whose breaks are
+/// the statement's).
+pub(super) fn unpack_array(names: &[Option<Rc<str>>], from: &str) -> String {
+    let mut p = Printer::new();
+    p.ibox(0);
+    p.word("let ");
+    p.word("[");
+    for (i, name) in names.iter().enumerate() {
+        p.word(name.as_deref().unwrap_or("_"));
+        p.trailing_comma(i + 1 == names.len());
+    }
+    p.word("]");
+    p.deref(from);
+    p.end();
+    p.word(";");
+    p.finish()
+}
+
 impl Printer {
     fn new() -> Printer {
+        Printer::at(BODY_INDENT)
+    }
+
+    /// A printer at the start of a line indented by `indent`, after a hard break.
+    fn at(indent: usize) -> Printer {
         Printer {
             out: String::with_capacity(128),
             words: String::with_capacity(128),
-            // The statement starts a line of the body, after a hard break.
-            space: MARGIN - BODY_INDENT as isize,
+            space: MARGIN - indent as isize,
             buf: VecDeque::with_capacity(64),
             offset: 0,
             left_total: 0,
             right_total: 0,
             scan_stack: VecDeque::with_capacity(32),
             print_stack: Vec::with_capacity(16),
-            indent: BODY_INDENT,
+            indent,
             pending_indentation: 0,
         }
     }
@@ -369,6 +458,64 @@ impl Printer {
         Some(())
     }
 
+    /// The initializer ` = *{from}` of an unpacking `let`.
+    fn deref(&mut self, from: &str) {
+        self.word(" = ");
+        self.neverbreak();
+        self.word("*");
+        self.word(from);
+    }
+
+    // The types of a signature, as prettyplease prints them (`ty.rs`, `path.rs`).
+
+    fn ty(&mut self, ty: &Type) {
+        match ty {
+            Type::Named(name, args) => {
+                self.word(name);
+                if !args.is_empty() {
+                    self.word("<");
+                    self.cbox(INDENT);
+                    self.zerobreak();
+                    for (i, arg) in args.iter().enumerate() {
+                        self.ty(arg);
+                        self.trailing_comma(i + 1 == args.len());
+                    }
+                    self.offset(-INDENT);
+                    self.end();
+                    self.word(">");
+                }
+            }
+            Type::Array(elem, n) => {
+                self.word("[");
+                self.ty(elem);
+                self.word("; ");
+                self.word(&n.to_string());
+                self.word("]");
+            }
+            Type::Tuple(elems) => {
+                self.word("(");
+                self.cbox(INDENT);
+                self.zerobreak();
+                for (i, elem) in elems.iter().enumerate() {
+                    self.ty(elem);
+                    if elems.len() == 1 {
+                        self.word(",");
+                        self.zerobreak();
+                    } else {
+                        self.trailing_comma(i + 1 == elems.len());
+                    }
+                }
+                self.offset(-INDENT);
+                self.end();
+                self.word(")");
+            }
+            Type::Ref(elem) => {
+                self.word("&");
+                self.ty(elem);
+            }
+        }
+    }
+
     // prettyplease's `convenience.rs`.
 
     fn ibox(&mut self, indent: isize) {
@@ -397,6 +544,13 @@ impl Printer {
 
     fn zerobreak(&mut self) {
         self.scan_break(Break::default());
+    }
+
+    fn neverbreak(&mut self) {
+        self.scan_break(Break {
+            never_break: true,
+            ..Break::default()
+        });
     }
 
     fn hardbreak(&mut self) {
@@ -682,7 +836,7 @@ impl Printer {
 mod tests {
     use std::rc::Rc;
 
-    use super::super::code::{Body, Code};
+    use super::super::code::{Body, Code, Line, Type, formatted, function};
     use super::super::{ast, ident};
 
     /// A linear congruential generator, for reproducible test cases.
@@ -776,27 +930,11 @@ mod tests {
     }
 
     /// The statement as prettyplease prints it in a function's body in a module, and as the
-    /// emitter does (the marker's indentation before its first line).
+    /// emitter does (the indentation before its first line).
     fn both_ways(stmt: syn::Stmt, body: Body) -> (String, String) {
-        let f = ast::function(
-            Vec::new(),
-            ident("f"),
-            Vec::new(),
-            ast::path_type(ident("f64"), Vec::new()),
-            vec![stmt],
-        );
-        let file = syn::File {
-            shebang: None,
-            frontmatter: None,
-            attrs: Vec::new(),
-            items: vec![ast::item_mod(Vec::new(), "m", vec![syn::Item::Fn(f)])],
-        };
-        let text = prettyplease::unparse(&file);
-        let lines: Vec<&str> = text.lines().collect();
-        let formatter = lines[2..lines.len() - 2].join("\n");
-        let (stmts, printed) = body.finish();
-        let ours = match stmts.as_slice() {
-            [syn::Stmt::Local(l)] if l.init.is_none() => format!("        {}", printed.join("")),
+        let formatter = format!("        {}", formatted(stmt));
+        let ours = match body.lines.as_slice() {
+            [Line::Printed(text)] => format!("        {text}"),
             _ => String::from("(left to the formatter)"),
         };
         (formatter, ours)
@@ -849,10 +987,171 @@ mod tests {
     fn a_string_that_needs_escapes_is_left_to_the_formatter() {
         let mut body = Body::default();
         body.check(Code::Var(Rc::from("x")), "Singular", "pivot", "a \"b\"");
-        let (_, ours) = both_ways(
-            ast::check(ast::var(ident("x")), "Singular", "pivot", ""),
+        assert!(matches!(body.lines.as_slice(), [Line::Tree(_)]));
+        // Its text is the formatter's, where it stands in the function.
+        body.tail(Code::Var(Rc::from("x")));
+        let f64_ty = Type::Named("f64", Vec::new());
+        let ours = function(
+            " A check.",
+            "f",
+            &[(Rc::from("x"), f64_ty.clone())],
+            &f64_ty,
             body,
         );
-        assert_eq!(ours, "(left to the formatter)");
+        let file = syn::parse_file(
+            r#"mod m {
+                /// A check.
+                pub fn f(x: f64) -> f64 {
+                    if !(x > 0.0) { return Err(EvalError::Singular { pivot: "a \"b\"" }); }
+                    Ok(x)
+                }
+            }"#,
+        )
+        .expect("a function");
+        let text = prettyplease::unparse(&file);
+        let formatter = text
+            .strip_prefix("mod m {\n")
+            .and_then(|t| t.strip_suffix("}\n"));
+        assert_eq!(Some(ours.as_str()), formatter);
+    }
+
+    /// A pseudo-random type of a function's output: numbers, arrays, matrices, tuples of them.
+    fn random_type(rng: &mut Rng, depth: u32) -> Type {
+        let f64_ty = || Type::Named("f64", Vec::new());
+        let array = |elem, n| Type::Array(Box::new(elem), n);
+        match rng.next() % if depth == 0 { 3 } else { 4 } {
+            0 => f64_ty(),
+            1 => array(f64_ty(), rng.next() as usize % 12),
+            2 => array(
+                array(f64_ty(), 1 + rng.next() as usize % 4),
+                1 + rng.next() as usize % 4,
+            ),
+            _ => Type::Tuple(
+                (0..rng.next() % 5)
+                    .map(|_| random_type(rng, depth - 1))
+                    .collect(),
+            ),
+        }
+    }
+
+    /// A doc comment of a few lines: short and long, empty, with spaces before and after, and
+    /// lines that the doc attribute gives a space of their own (`/x`, `word`).
+    fn random_doc(rng: &mut Rng) -> String {
+        let words = [
+            "The",
+            "Jacobians",
+            "`(ds/dzeta, ds/dxi)`",
+            "(eq. 19)",
+            "/slash",
+            "é",
+            "",
+            "  ",
+        ];
+        (0..rng.next() % 4)
+            .map(|_| {
+                let n = rng.next() % 16;
+                let line: Vec<&str> = (0..n).map(|_| rng.pick(&words)).collect();
+                let line = line.join(" ");
+                if rng.next().is_multiple_of(2) {
+                    format!(" {line}")
+                } else {
+                    line
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("\n")
+    }
+
+    /// Functions with pseudo-random shells (doc comment, name, arguments, output type, unpacking
+    /// of the parameters and the arguments), printed by the emitter and, parsed from their text on
+    /// one line, by prettyplease.
+    #[test]
+    fn function_shells_print_as_the_formatter_prints_them() {
+        // Names of every length up to 28, so that lines of every width are met.
+        let name = |rng: &mut Rng| -> Rc<str> {
+            Rc::from(&"u_y1_1_dX_a_rather_long_name"[..1 + rng.next() as usize % 28])
+        };
+        let mut rng = Rng(5);
+        let (mut broken_signatures, mut broken_unpackings) = (0, 0);
+        for _ in 0..2000 {
+            let doc = random_doc(&mut rng);
+            let function_name = name(&mut rng);
+            let mut body = Body::default();
+            let mut source = String::new();
+            let fields: Vec<String> = (0..rng.next() % 16)
+                .map(|_| name(&mut rng).to_string())
+                .collect();
+            if !fields.is_empty() {
+                body.unpack_struct("Params", &fields, "p");
+                source = format!("let Params {{ {}, .. }} = *p;", fields.join(", "));
+            }
+            let mut inputs = vec![(
+                Rc::from("p"),
+                Type::Ref(Box::new(Type::Named("Params", Vec::new()))),
+            )];
+            for _ in 0..rng.next() % 6 {
+                let arg = name(&mut rng);
+                let elems: Vec<Option<Rc<str>>> = (0..1 + rng.next() % 14)
+                    .map(|_| (!rng.next().is_multiple_of(3)).then(|| name(&mut rng)))
+                    .collect();
+                let ty = Type::Array(Box::new(Type::Named("f64", Vec::new())), elems.len());
+                inputs.push((arg.clone(), Type::Ref(Box::new(ty))));
+                if !rng.next().is_multiple_of(4) {
+                    body.unpack_array(&elems, &arg);
+                    let elems: Vec<&str> =
+                        elems.iter().map(|e| e.as_deref().unwrap_or("_")).collect();
+                    source.push_str(&format!(" let [{}] = *{arg};", elems.join(", ")));
+                }
+            }
+            body.tail(Code::Var(Rc::from("x")));
+            let output = Type::Named(
+                "Result",
+                vec![
+                    random_type(&mut rng, 2),
+                    Type::Named("EvalError", Vec::new()),
+                ],
+            );
+            let ours = function(&doc, &function_name, &inputs, &output, body);
+
+            let flat = |ty: &Type| {
+                let mut text = String::new();
+                ty.write_flat(&mut text);
+                text
+            };
+            let args: Vec<String> = inputs
+                .iter()
+                .map(|(name, ty)| format!("{name}: {}", flat(ty)))
+                .collect();
+            let docs: String = ast::doc_lines(&doc).map(|l| format!("///{l}\n")).collect();
+            let item = format!(
+                "mod m {{ {docs}pub fn {function_name}({}) -> {} {{ {source} Ok(x) }} }}",
+                args.join(", "),
+                flat(&output),
+            );
+            let file = syn::parse_file(&item).expect("a function");
+            let text = prettyplease::unparse(&file);
+            let formatter = text
+                .strip_prefix("mod m {\n")
+                .and_then(|t| t.strip_suffix("}\n"))
+                .expect("a module");
+            assert_eq!(ours, formatter, "{item}");
+            let signature = ours
+                .lines()
+                .find(|l| l.contains("pub fn"))
+                .unwrap_or_default();
+            broken_signatures += usize::from(!signature.ends_with('{'));
+            broken_unpackings += usize::from(
+                ours.lines()
+                    .any(|l| l.starts_with("        let ") && !l.ends_with(';')),
+            );
+        }
+        assert!(
+            broken_signatures > 300,
+            "{broken_signatures} signatures broken"
+        );
+        assert!(
+            broken_unpackings > 300,
+            "{broken_unpackings} unpackings broken"
+        );
     }
 }

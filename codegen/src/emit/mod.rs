@@ -1,12 +1,14 @@
 //! Rust emission: expressions and straight-line programs to Rust functions, every
 //! subexpression used more than once bound once with `let` (the hash-consed graph makes common
-//! subexpressions plain to see: a node with two parents is one). The statements are printed here,
-//! as prettyplease prints them; the formatter gets the function around them (its doc comment,
-//! signature and unpacking) as a `syn` tree.
+//! subexpressions plain to see: a node with two parents is one). A function is printed here whole,
+//! as prettyplease prints it (doc comment, signature, unpacking, statements), with no `syn` tree:
+//! the formatter only gets a statement the printer has not been taught, and the module's
+//! scaffolding (`generate.rs`).
 //!
 //! [`walk`] finds the nodes a function shares and [`pairs`] the pairs of factors its products
-//! share; the [`emitter`] writes each node as [`code`], which prints its statements, broken by
-//! [`layout`] where they are too long; [`ast`] builds the `syn` trees.
+//! share; the [`emitter`] writes each node as [`code`], which prints the function, broken by
+//! [`layout`] where a signature or a statement is too long; [`ast`] builds the `syn` trees of
+//! what the formatter gets.
 
 mod code;
 mod emitter;
@@ -16,14 +18,15 @@ mod walk;
 
 pub(crate) mod ast;
 
+use std::rc::Rc;
+
 use proc_macro2::{Ident, Span};
 use rustc_hash::FxHashSet;
 use symbolic::{Expr, Node, Rational, Symbol, SymbolKind, post_order};
 
 use crate::program::Program;
 
-pub(crate) use code::Function;
-use code::{Body, Code};
+use code::{Body, Code, Type};
 use emitter::{Emitter, SUM};
 use pairs::shared_pairs;
 use walk::{NodeMap, NodeSet, Walk};
@@ -65,16 +68,13 @@ impl Output {
         }
     }
 
-    fn ty(&self) -> syn::Type {
-        let f64_ty = || ast::path_type(ident("f64"), Vec::new());
+    fn ty(&self) -> Type {
+        let array = |elem, n| Type::Array(Box::new(elem), n);
         match self {
-            Output::Scalar(_) => f64_ty(),
-            Output::Vector(v) => ast::array_type(f64_ty(), v.len()),
-            Output::Matrix(m) => ast::array_type(
-                ast::array_type(f64_ty(), m.first().map_or(0, Vec::len)),
-                m.len(),
-            ),
-            Output::Tuple(t) => ast::tuple_type(t.iter().map(Output::ty).collect()),
+            Output::Scalar(_) => F64,
+            Output::Vector(v) => array(F64, v.len()),
+            Output::Matrix(m) => array(array(F64, m.first().map_or(0, Vec::len)), m.len()),
+            Output::Tuple(t) => Type::Tuple(t.iter().map(Output::ty).collect()),
         }
     }
 
@@ -171,9 +171,12 @@ fn worth_binding(e: Expr) -> bool {
     })
 }
 
-/// Emits one function as a syntax tree, returning `Result<_, error_type>` (a type's name); returns
-/// it and its operation counts.
-pub(crate) fn function(spec: &FunctionSpec, error_type: &str) -> (Function, OpStats) {
+/// The type of every number the generated functions take and return.
+const F64: Type = Type::Named("f64", Vec::new());
+
+/// Emits one function, returning `Result<_, error_type>` (a type's name): its text at the
+/// module's indentation, formatted, and its operation counts.
+pub(crate) fn function(spec: &FunctionSpec, error_type: &'static str) -> (String, OpStats) {
     let output = spec.output.map(&mut crate::simplify::for_emission);
     let mut outputs = Vec::new();
     output.flatten(&mut outputs);
@@ -217,34 +220,31 @@ pub(crate) fn function(spec: &FunctionSpec, error_type: &str) -> (Function, OpSt
         .filter(|s| s.kind() == SymbolKind::Parameter)
         .collect();
     params.sort_by_key(|s| s.name());
-    let p_ident = ident(if params.is_empty() { "_p" } else { "p" });
+    let p_name: Rc<str> = Rc::from(if params.is_empty() { "_p" } else { "p" });
     if !params.is_empty() {
-        let names = params.iter().map(|s| ident(&s.name())).collect();
-        body.tree(ast::unpack_struct("Params", names, "p"));
+        let names: Vec<String> = params.iter().map(|s| s.name()).collect();
+        body.unpack_struct("Params", &names, "p");
     }
     let mut inputs = vec![(
-        p_ident,
-        ast::reference(ast::path_type(ident("Params"), Vec::new())),
+        p_name,
+        Type::Ref(Box::new(Type::Named("Params", Vec::new()))),
     )];
     for a in &spec.args {
         let used_any = a.symbols.iter().any(|s| used.contains(s));
-        let an = ident(&if used_any {
-            a.name.to_string()
+        let an: Rc<str> = if used_any {
+            Rc::from(a.name)
         } else {
-            format!("_{}", a.name)
-        });
-        let f64_ty = ast::path_type(ident("f64"), Vec::new());
-        inputs.push((
-            an.clone(),
-            ast::reference(ast::array_type(f64_ty, a.symbols.len())),
-        ));
+            Rc::from(format!("_{}", a.name).as_str())
+        };
+        let ty = Type::Array(Box::new(F64), a.symbols.len());
+        inputs.push((an.clone(), Type::Ref(Box::new(ty))));
         if used_any {
-            let names = a
+            let names: Vec<Option<Rc<str>>> = a
                 .symbols
                 .iter()
-                .map(|s| used.contains(s).then(|| ident(&em.symbol(*s))))
+                .map(|s| used.contains(s).then(|| em.symbol(*s)))
                 .collect();
-            body.tree(ast::unpack_array(names, an.clone()));
+            body.unpack_array(&names, &an);
         }
     }
     let mut stats = OpStats {
@@ -338,11 +338,12 @@ pub(crate) fn function(spec: &FunctionSpec, error_type: &str) -> (Function, OpSt
     body.tail(value);
     stats.ops_emitted = body.ops;
 
-    let error_type = ast::path_type(ident(error_type), Vec::new());
-    let result = ast::path_type(ident("Result"), vec![output.ty(), error_type]);
-    let (stmts, printed) = body.finish();
-    let item = ast::function(ast::doc(&spec.doc), ident(spec.name), inputs, result, stmts);
-    (Function { item, printed }, stats)
+    let result = Type::Named(
+        "Result",
+        vec![output.ty(), Type::Named(error_type, Vec::new())],
+    );
+    let text = code::function(&spec.doc, spec.name, &inputs, &result, body);
+    (text, stats)
 }
 
 /// What the emitted code compares with zero to check `e > 0`: the radicand for a square root,
@@ -477,16 +478,7 @@ mod tests {
             output: Output::Vector(outputs),
             domain,
         };
-        let (f, stats) = function(&spec, "EvalError");
-        let text = f.into_text(|item| {
-            prettyplease::unparse(&syn::File {
-                shebang: None,
-                frontmatter: None,
-                attrs: Vec::new(),
-                items: vec![ast::item_mod(Vec::new(), "m", vec![item])],
-            })
-        });
-        (text, stats)
+        function(&spec, "EvalError")
     }
 
     #[test]
