@@ -131,36 +131,52 @@ struct SymbolData {
     kind: SymbolKind,
     /// The start of the symbol's place in the canonical order ([`crate::order::symbol_key`]).
     key: u64,
+    /// The position of the symbol's node, interned with the symbol so that [`Symbol::expr`] needs
+    /// no look-up.
+    node: u32,
 }
+
+/// The integers at the first positions of every arena, in order: zero and one, where
+/// [`Expr::ZERO`] and [`Expr::ONE`] point, then the other constants made most often.
+const FIXED_INTEGERS: [i128; 5] = [0, 1, -1, 2, -2];
 
 /// Nodes are reference-counted so that [`Expr::with_node`] can hand one out without holding the
 /// arena's borrow: a caller's closure may then build expressions (which interns) without panicking.
 #[derive(Default)]
 struct Arena {
     nodes: Vec<Rc<Node>>,
+    /// The start of each node's place in the canonical order ([`crate::order::node_key`]), by
+    /// position: most comparisons of operands are then one comparison of integers.
+    keys: Vec<u64>,
     /// The position of every node, found by the node's hash: a table of positions rather than a
     /// map from nodes, so that a node is hashed once whether it is found or inserted, and is not
     /// stored twice.
     index: HashTable<u32>,
     symbols: Vec<SymbolData>,
-    // Keyed by kind first so that a lookup by `&str` needs no allocation.
-    symbol_index: FxHashMap<SymbolKind, FxHashMap<String, u32>>,
+    /// The position of every symbol, found by the hash of its kind and name: as for nodes, a table
+    /// of positions, so that a look-up by `&str` allocates nothing and the name is stored once.
+    symbol_index: HashTable<u32>,
 }
 
 impl Arena {
-    /// Room for the nodes of a model's whole derivation (about two thousand for the pendulum), so
-    /// that the index is not rehashed on the way there.
+    /// Room for the nodes and symbols of a model's whole derivation (about two thousand nodes and
+    /// a hundred symbols for the pendulum), so that the indexes are not rehashed on the way there.
     fn with_capacity() -> Arena {
         const NODES: usize = 1 << 12;
+        const SYMBOLS: usize = 1 << 8;
         let mut a = Arena {
             nodes: Vec::with_capacity(NODES),
+            keys: Vec::with_capacity(NODES),
             index: HashTable::with_capacity(NODES),
-            ..Arena::default()
+            symbols: Vec::with_capacity(SYMBOLS),
+            symbol_index: HashTable::with_capacity(SYMBOLS),
         };
-        // Zero and one first, where `Expr::ZERO` and `Expr::ONE` find them without a look-up:
-        // nearly every pass asks whether a node is one of them, and makes them.
-        a.intern(Node::Num(Rational::ZERO));
-        a.intern(Node::Num(Rational::ONE));
+        // The fixed integers first, where `Expr::ZERO`, `Expr::ONE` and `Expr::fixed_integer`
+        // find them without a look-up: nearly every pass asks whether a node is zero or one, and
+        // most constants made are -1 (every negation) or 2.
+        for n in FIXED_INTEGERS {
+            a.intern(Node::Num(Rational::int(n)));
+        }
         a
     }
 
@@ -177,6 +193,12 @@ impl Arena {
                 let id =
                     u32::try_from(self.nodes.len()).expect("expression arena exceeds 2^32 nodes");
                 entry.insert(id);
+                let key = crate::order::node_key(
+                    &node,
+                    |e| self.keys[e.id as usize],
+                    |s| self.symbols[s.id as usize].key,
+                );
+                self.keys.push(key);
                 self.nodes.push(Rc::new(node));
                 id
             }
@@ -184,21 +206,36 @@ impl Arena {
     }
 
     fn symbol(&mut self, name: &str, kind: SymbolKind) -> u32 {
-        if let Some(&id) = self.symbol_index.get(&kind).and_then(|m| m.get(name)) {
-            return id;
-        }
+        let symbols = &self.symbols;
+        let found = self.symbol_index.entry(
+            symbol_hash(kind, name),
+            |&id| symbols[id as usize].kind == kind && symbols[id as usize].name == name,
+            |&id| symbol_hash(symbols[id as usize].kind, &symbols[id as usize].name),
+        );
+        let entry = match found {
+            Entry::Occupied(entry) => return *entry.get(),
+            Entry::Vacant(entry) => entry,
+        };
         let id = u32::try_from(self.symbols.len()).expect("more than 2^32 symbols");
+        entry.insert(id);
         self.symbols.push(SymbolData {
             name: name.to_string(),
             kind,
             key: crate::order::symbol_key(name, kind),
+            node: 0,
         });
-        self.symbol_index
-            .entry(kind)
-            .or_default()
-            .insert(name.to_string(), id);
+        // After the symbol's data, which the node's order key is made from.
+        let node = self.intern(Node::Sym(Symbol {
+            id,
+            _not_send: PhantomData,
+        }));
+        self.symbols[id as usize].node = node;
         id
     }
+}
+
+fn symbol_hash(kind: SymbolKind, name: &str) -> u64 {
+    FxBuildHasher.hash_one((kind, name))
 }
 
 /// Room for the entries of a thread-local memo over one model's derivation (at most one per node
@@ -220,6 +257,11 @@ impl View<'_> {
     /// The node behind `e`.
     pub(crate) fn node(&self, e: Expr) -> &Node {
         &self.0.nodes[e.id as usize]
+    }
+
+    /// The order key of `e` ([`crate::order::node_key`]).
+    pub(crate) fn key(&self, e: Expr) -> u64 {
+        self.0.keys[e.id as usize]
     }
 
     /// How many nodes the arena holds: every handle's [`Expr::index`] is below it.
@@ -256,6 +298,13 @@ impl Expr {
 
     /// The constant one: the second node of every arena.
     pub(crate) const ONE: Expr = Expr::from_id(1);
+
+    /// The integer `n`, if it is one of those every arena holds at a fixed position.
+    #[inline]
+    pub(crate) fn fixed_integer(n: i128) -> Option<Expr> {
+        let id = FIXED_INTEGERS.iter().position(|&m| m == n)?;
+        Some(Expr::from_id(id as u32))
+    }
 
     const fn from_id(id: u32) -> Expr {
         Expr {
@@ -432,7 +481,7 @@ impl Symbol {
 
     /// The symbol as an expression.
     pub fn expr(self) -> Expr {
-        Expr::intern(Node::Sym(self))
+        Expr::from_id(ARENA.with(|a| a.borrow().symbols[self.id as usize].node))
     }
 }
 

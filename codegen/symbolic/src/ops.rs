@@ -14,13 +14,9 @@ use crate::rational::{Headroom, Rational};
 
 /// The constant `r`.
 pub fn num(r: Rational) -> Expr {
-    if r.is_zero() {
-        Expr::ZERO
-    } else if r.is_one() {
-        Expr::ONE
-    } else {
-        Expr::intern(Node::Num(r))
-    }
+    r.as_integer()
+        .and_then(Expr::fixed_integer)
+        .unwrap_or_else(|| Expr::intern(Node::Num(r)))
 }
 
 /// The integer constant `n`.
@@ -938,7 +934,7 @@ pub(crate) mod tests {
             (self.0 >> 33) % n
         }
 
-        fn rational(&mut self) -> Rational {
+        pub(crate) fn rational(&mut self) -> Rational {
             let big = i128::MAX / 3;
             let n = [1, -1, 2, 3, -4, big, -big][self.below(7) as usize];
             let d = [1, 1, 2, 3, big][self.below(5) as usize];
@@ -975,6 +971,20 @@ pub(crate) mod tests {
             }
             product(fs)
         }
+    }
+
+    #[test]
+    fn constants_at_fixed_positions_are_the_nodes_of_their_values() {
+        for n in -4..=4 {
+            let r = Rational::int(n);
+            let looked_up = Expr::intern(Node::Num(r));
+            assert_eq!(num(r), looked_up, "{n}");
+            assert_eq!(looked_up.as_num(), Some(r), "{n}");
+        }
+        assert_eq!(zero(), Expr::intern(Node::Num(Rational::ZERO)));
+        assert_eq!(one(), Expr::intern(Node::Num(Rational::ONE)));
+        let x = Symbol::coordinate("x");
+        assert_eq!(x.expr(), Expr::intern(Node::Sym(x)));
     }
 
     #[test]

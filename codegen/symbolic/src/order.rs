@@ -5,6 +5,7 @@
 use std::cmp::Ordering;
 
 use crate::graph::{Expr, Node, Symbol, SymbolKind, View, with_view};
+use crate::rational::Rational;
 
 fn kind_rank(k: SymbolKind) -> (u8, u8) {
     match k {
@@ -105,13 +106,13 @@ pub(crate) fn cmp_factor_lists(v: &View<'_>, a: &[Expr], b: &[Expr]) -> Ordering
         // A single factor is never itself a product.
         ([x], _) => node_rank(v.node(*x)).cmp(&MUL_RANK),
         (_, [y]) => MUL_RANK.cmp(&node_rank(v.node(*y))),
-        _ => cmp_lists(v, a, b),
+        _ => cmp_lists::<true>(v, a, b),
     }
 }
 
-fn cmp_lists(v: &View<'_>, x: &[Expr], y: &[Expr]) -> Ordering {
+fn cmp_lists<const KEYS: bool>(v: &View<'_>, x: &[Expr], y: &[Expr]) -> Ordering {
     for (p, q) in x.iter().zip(y.iter()) {
-        let c = cmp_in(v, *p, *q);
+        let c = walk::<KEYS>(v, *p, *q);
         if c != Ordering::Equal {
             return c;
         }
@@ -120,9 +121,30 @@ fn cmp_lists(v: &View<'_>, x: &[Expr], y: &[Expr]) -> Ordering {
 }
 
 fn cmp_in(v: &View<'_>, a: Expr, b: Expr) -> Ordering {
+    walk::<true>(v, a, b)
+}
+
+/// The canonical order, decided by the nodes' keys ([`node_key`]) wherever they differ (`KEYS`),
+/// or always by walking the structures: the walk is the definition, the keys what every
+/// comparison uses, and the tests hold one to the other.
+#[inline]
+fn walk<const KEYS: bool>(v: &View<'_>, a: Expr, b: Expr) -> Ordering {
     if a == b {
         return Ordering::Equal;
     }
+    if KEYS {
+        let (ka, kb) = (v.key(a), v.key(b));
+        if ka != kb {
+            return ka.cmp(&kb);
+        }
+    }
+    walk_nodes::<KEYS>(v, a, b)
+}
+
+/// [`walk`] past the handles and keys: apart, so that the comparisons the keys decide do not pay
+/// for this one's registers.
+#[inline(never)]
+fn walk_nodes<const KEYS: bool>(v: &View<'_>, a: Expr, b: Expr) -> Ordering {
     let (na, nb) = (v.node(a), v.node(b));
     let r = node_rank(na).cmp(&node_rank(nb));
     if r != Ordering::Equal {
@@ -132,20 +154,86 @@ fn cmp_in(v: &View<'_>, a: Expr, b: Expr) -> Ordering {
         (Node::Num(x), Node::Num(y)) => x.cmp(y),
         (Node::Sym(x), Node::Sym(y)) => cmp_symbols_in(v, *x, *y),
         (Node::Pow(b1, e1), Node::Pow(b2, e2)) => {
-            cmp_in(v, *b1, *b2).then_with(|| cmp_in(v, *e1, *e2))
+            walk::<KEYS>(v, *b1, *b2).then_with(|| walk::<KEYS>(v, *e1, *e2))
         }
-        (Node::Mul(x), Node::Mul(y)) | (Node::Add(x), Node::Add(y)) => cmp_lists(v, x, y),
-        (Node::Call(f, x), Node::Call(g, y)) => f.cmp(g).then_with(|| cmp_in(v, *x, *y)),
+        (Node::Mul(x), Node::Mul(y)) | (Node::Add(x), Node::Add(y)) => cmp_lists::<KEYS>(v, x, y),
+        (Node::Call(f, x), Node::Call(g, y)) => f.cmp(g).then_with(|| walk::<KEYS>(v, *x, *y)),
         (Node::Atan2(y1, x1), Node::Atan2(y2, x2)) => {
-            cmp_in(v, *y1, *y2).then_with(|| cmp_in(v, *x1, *x2))
+            walk::<KEYS>(v, *y1, *y2).then_with(|| walk::<KEYS>(v, *x1, *x2))
         }
         _ => unreachable!("nodes of equal rank have the same variant"),
     }
 }
 
+/// How many bits at the top of a [`node_key`] hold the rank of the node's kind.
+const RANK_BITS: u32 = 3;
+
+/// The start of a node's place in the canonical order, made once, when the node is interned, from
+/// the keys of its children: the rank of its kind, then the key of what the order compares first
+/// (the symbol, the base, the first operand, the function and its argument), shifted down to make
+/// room. Shifting keeps the order of keys (it may only make two of them equal), so where two
+/// nodes' keys differ they are ordered as the nodes are; equal keys decide nothing.
+pub(crate) fn node_key(
+    node: &Node,
+    key: impl Fn(Expr) -> u64,
+    symbol_key: impl Fn(Symbol) -> u64,
+) -> u64 {
+    let below = |k: u64| k >> RANK_BITS;
+    let first = match node {
+        Node::Num(r) => number_key(*r),
+        Node::Sym(s) => below(symbol_key(*s)),
+        Node::Pow(base, _) => below(key(*base)),
+        Node::Mul(operands) | Node::Add(operands) => below(key(operands[0])),
+        Node::Call(f, x) => (*f as u64) << (64 - 2 * RANK_BITS) | below(below(key(*x))),
+        Node::Atan2(y, _) => below(key(*y)),
+    };
+    u64::from(node_rank(node)) << (64 - RANK_BITS) | first
+}
+
+/// The integer part of `r` (rounded down, which never reverses an order), clamped and offset
+/// into the bits below a rank.
+fn number_key(r: Rational) -> u64 {
+    const HALF: i128 = 1 << (63 - RANK_BITS);
+    let floor = r.numer().div_euclid(r.denom());
+    u64::try_from(floor.clamp(-HALF, HALF - 1) + HALF).expect("clamped to be non-negative")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ops::tests::Lcg;
+    use crate::ops::{atan2, num, sum};
+
+    #[test]
+    fn keys_order_nodes_as_the_walk_does() {
+        // Terms, factors and sums of them, numbers from -big to big (whose keys clamp) and
+        // fractions that share an integer part, so that keys both decide and tie.
+        let mut rng = Lcg(31);
+        let (x, y) = (Symbol::coordinate("x").expr(), Symbol::free("y").expr());
+        let mut exprs: Vec<Expr> = vec![atan2(x, y), atan2(x, x.sin()), atan2(y, x)];
+        for _ in 0..300 {
+            let e = match rng.below(4) {
+                0 => rng.term(),
+                1 => sum([rng.term(), rng.term()]),
+                _ => num(rng.rational()),
+            };
+            exprs.push(e);
+        }
+        let mut decided = 0;
+        with_view(|v| {
+            for &a in &exprs {
+                for &b in &exprs {
+                    let by_walk = walk::<false>(v, a, b);
+                    assert_eq!(walk::<true>(v, a, b), by_walk, "{a:?} {b:?}");
+                    if v.key(a) != v.key(b) {
+                        decided += 1;
+                        assert_eq!(v.key(a).cmp(&v.key(b)), by_walk, "{a:?} {b:?}");
+                    }
+                }
+            }
+        });
+        assert!(decided > exprs.len() * exprs.len() / 2, "{decided}");
+    }
 
     #[test]
     fn symbol_keys_order_symbols_as_their_names_do() {
