@@ -4,7 +4,7 @@
 use symbolic::{Expr, Node, Rational, num, pow, product, sum};
 
 use super::identities::{binomial_square, pythagorean};
-use super::monomial;
+use super::{Monomial, monomial};
 
 /// The gcd of `|a|` and `|b|` ([`symbolic::gcd`]), 1 where it does not fit an `i128` (only for
 /// `|i128::MIN|`), which leaves a coefficient where it is.
@@ -226,10 +226,11 @@ fn first_step(terms: &[Term]) -> Step {
     }
 }
 
-/// Pulls common factors out of one sum, if that changes anything.
-pub(super) fn factor_sum(terms: &[Expr]) -> Option<Expr> {
+/// Pulls common factors out of the sum of `terms`, whose [`monomial`]s are `monomials`, if that
+/// changes anything.
+pub(super) fn factor_sum(terms: &[Expr], monomials: Vec<Monomial>) -> Option<Expr> {
     let len = terms.len();
-    let terms: Vec<Term> = symbolic::monomials(terms)
+    let terms: Vec<Term> = monomials
         .into_iter()
         .zip(terms)
         .map(|((coefficient, factors), &t)| Term {

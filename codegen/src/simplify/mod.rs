@@ -9,7 +9,7 @@ mod identities;
 mod together;
 
 use rustc_hash::FxHashMap;
-use symbolic::{Expr, Node, expand, pow, product, sum};
+use symbolic::{Expr, Node, Rational, expand, pow, product, sum};
 
 pub(crate) use horner::coefficient_gcd;
 use horner::factor_sum;
@@ -27,9 +27,26 @@ pub fn for_emission(e: Expr) -> Expr {
     if let Some(r) = CACHE.with(|c| c.borrow().get(&e).copied()) {
         return r;
     }
-    let expanded = expand(e);
-    let plain = factor(expanded);
-    let r = match together(expanded, false) {
+    let r = factored(expand(e));
+    CACHE.with(|c| c.borrow_mut().insert(e, r));
+    r
+}
+
+/// The expanded `e` factored, or brought over a common denominator and factored where that
+/// costs fewer operations.
+fn factored(e: Expr) -> Expr {
+    let terms = e.with_node(|n| match n {
+        Node::Add(ts) => Some(ts.to_vec()),
+        _ => None,
+    });
+    let Some(terms) = terms else {
+        return factor(e);
+    };
+    // The common denominator and Horner's rule take the same terms apart.
+    let monomials = symbolic::monomials(&terms);
+    let combined = together::together_terms(&terms, &monomials, false);
+    let plain = with_memo(|memo| factor_in(e, Some(monomials), memo));
+    match combined {
         Some(t) => {
             let t = factor(t);
             if op_count(t) < op_count(plain) {
@@ -39,9 +56,7 @@ pub fn for_emission(e: Expr) -> Expr {
             }
         }
         None => plain,
-    };
-    CACHE.with(|c| c.borrow_mut().insert(e, r));
-    r
+    }
 }
 
 /// Arithmetic operations of `e` with sharing (what the emitted code costs).
@@ -62,47 +77,61 @@ fn op_count(e: Expr) -> usize {
 /// A term as its coefficient and its factors' exponents.
 pub(crate) use symbolic::monomial;
 
+/// What [`monomial`] makes of a term.
+type Monomial = (Rational, Vec<(Expr, Rational)>);
+
 /// Factors every sum in `e`, innermost first.
 pub fn factor(e: Expr) -> Expr {
-    // Like `for_emission`'s cache: the functions of a model share subexpressions, so the memo
-    // lives with the thread's arena.
+    with_memo(|memo| factor_in(e, None, memo))
+}
+
+/// Runs `f` with the thread's memo of [`factor`]: like `for_emission`'s cache, since the
+/// functions of a model share subexpressions, the memo lives with the thread's arena.
+fn with_memo<R>(f: impl FnOnce(&mut FxHashMap<Expr, Expr>) -> R) -> R {
     thread_local! {
         static MEMO: std::cell::RefCell<FxHashMap<Expr, Expr>> = std::cell::RefCell::new(FxHashMap::default());
     }
     let mut memo = MEMO.with(|m| std::mem::take(&mut *m.borrow_mut()));
-    let r = factor_in(e, &mut memo);
+    let r = f(&mut memo);
     MEMO.with(|m| *m.borrow_mut() = memo);
     r
 }
 
-fn factor_in(e: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
+/// [`factor`] on `memo`; `monomials` are those of the terms of `e`, a sum, if the caller has
+/// them at hand.
+fn factor_in(e: Expr, monomials: Option<Vec<Monomial>>, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
     if let Some(&r) = memo.get(&e) {
         return r;
     }
     let r = e.with_node(|n| match n {
         Node::Num(_) | Node::Sym(_) => e,
         Node::Add(ts) => {
-            let parts: Vec<Expr> = ts.iter().map(|&t| factor_in(t, memo)).collect();
+            let parts: Vec<Expr> = ts.iter().map(|&t| factor_in(t, None, memo)).collect();
             // Canonical terms that factoring leaves as they are make the same sum again.
-            let rebuilt = if parts[..] == ts[..] { e } else { sum(parts) };
-            rebuilt
-                .with_node(|n| match n {
-                    Node::Add(rs) => factor_sum(rs),
-                    _ => None,
-                })
-                .unwrap_or(rebuilt)
+            if parts[..] == ts[..] {
+                let monomials = monomials.unwrap_or_else(|| symbolic::monomials(ts));
+                factor_sum(ts, monomials).unwrap_or(e)
+            } else {
+                let rebuilt = sum(parts);
+                rebuilt
+                    .with_node(|n| match n {
+                        Node::Add(rs) => factor_sum(rs, symbolic::monomials(rs)),
+                        _ => None,
+                    })
+                    .unwrap_or(rebuilt)
+            }
         }
         Node::Mul(fs) => {
-            let parts: Vec<Expr> = fs.iter().map(|&f| factor_in(f, memo)).collect();
+            let parts: Vec<Expr> = fs.iter().map(|&f| factor_in(f, None, memo)).collect();
             if parts[..] == fs[..] {
                 e
             } else {
                 product(parts)
             }
         }
-        Node::Pow(b, x) => pow(factor_in(*b, memo), factor_in(*x, memo)),
-        Node::Call(f, x) => symbolic::call(*f, factor_in(*x, memo)),
-        Node::Atan2(y, x) => symbolic::atan2(factor_in(*y, memo), factor_in(*x, memo)),
+        Node::Pow(b, x) => pow(factor_in(*b, None, memo), factor_in(*x, None, memo)),
+        Node::Call(f, x) => symbolic::call(*f, factor_in(*x, None, memo)),
+        Node::Atan2(y, x) => symbolic::atan2(factor_in(*y, None, memo), factor_in(*x, None, memo)),
     });
     memo.insert(e, r);
     r

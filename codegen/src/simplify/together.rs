@@ -4,7 +4,7 @@
 use symbolic::{Expr, LinearMap, Node, Rational, num, pow, product};
 
 use super::horner::gcd;
-use super::monomial;
+use super::{Monomial, monomial};
 
 /// The expanded sum brought over a common denominator in each sum-valued base that appears with
 /// negative integer powers: `a / h^2 + b / h^4 = (a h^2 + b) / h^4` with `h^2` multiplied out, so
@@ -17,11 +17,15 @@ pub(crate) fn together(e: Expr, whole: bool) -> Option<Expr> {
         Node::Add(ts) => Some(ts.to_vec()),
         _ => None,
     })?;
+    together_terms(&terms, &symbolic::monomials(&terms), whole)
+}
+
+/// [`together`] of the sum of `terms`, whose [`monomial`]s are `monomials`.
+pub(super) fn together_terms(terms: &[Expr], monomials: &[Monomial], whole: bool) -> Option<Expr> {
     // Per sum-valued base: the smallest and largest negative power among the terms, and how
     // many terms carry it. A list: a sum has few distinct denominators.
     let mut denominators: Vec<(Expr, (i128, i128, usize))> = Vec::new();
-    let monomials = symbolic::monomials(&terms);
-    for (_, powers) in &monomials {
+    for (_, powers) in monomials {
         for &(b, x) in powers {
             // The exponent first: it is at hand, the base is looked up in the arena.
             if let Some(k) = x.as_integer()
@@ -55,7 +59,7 @@ pub(crate) fn together(e: Expr, whole: bool) -> Option<Expr> {
     bases.sort_by(|a, b| symbolic::order::cmp_exprs(a.0, b.0));
     // Most sums do not cancel over the denominator: counted on exponent lists, they are turned
     // down before a product is built or a term interned.
-    if numerator_terms(&monomials, &bases).is_some_and(|n| n >= terms.len()) {
+    if numerator_terms(monomials, &bases).is_some_and(|n| n >= terms.len()) {
         return None;
     }
     let scale: Vec<Expr> = bases
@@ -233,10 +237,7 @@ struct Plan {
 /// out, roots other than square roots, or numbers large enough for an overflow to leave constants
 /// unfolded. Under that bound the coefficients are integers over one common denominator, added
 /// exactly in `i128`.
-fn numerator_terms(
-    monomials: &[(Rational, Vec<(Expr, Rational)>)],
-    scale: &[(Expr, i128)],
-) -> Option<usize> {
+fn numerator_terms(monomials: &[Monomial], scale: &[(Expr, i128)]) -> Option<usize> {
     let mut lanes = Lanes::default();
     let mut magnitudes = Magnitudes {
         numerator: 0,
