@@ -2,10 +2,13 @@
 //! blocks of (21), the input that realizes a commanded actuated acceleration (23), and the internal
 //! dynamics (7), (24)-(26) with their Jacobians.
 
+use std::cell::{OnceCell, RefCell};
+use std::rc::Rc;
+
 use model_dsl::{Model, ModelError};
 use symbolic::{Expr, Symbol, SymbolKind, depends_on, free_symbols, partial, sum, zero};
 
-use crate::program::Program;
+use crate::program::{Ldl, Program};
 
 /// Why a model's equations could not be derived.
 #[derive(Debug, thiserror::Error)]
@@ -56,6 +59,35 @@ pub struct Equations {
     /// thrust that turns with the body, an output that is not the driven coordinate) the
     /// internal dynamics and the input come from the blocks of (21) and `u = H11^-1 (v - H12)`.
     pub collocated: bool,
+    /// The programs that several functions start from, made once.
+    shared: Shared,
+}
+
+/// The programs that several of a module's functions start from, made the first time one asks:
+/// the pieces of a module made on one thread share one `Equations`, and building a program again
+/// costs nearly what building it did the first time (the canonical constructors run in full
+/// before the arena finds their nodes).
+#[derive(Clone, Debug, Default)]
+struct Shared {
+    /// The mass matrix factored: the accelerations and the blocks of (21) solve with it.
+    mass: OnceCell<(Program, Ldl)>,
+    /// The internal dynamics for the last `v` asked about: the internal dynamics, their
+    /// Jacobian and the input of (23) are made from the same program.
+    internal: RefCell<Option<Rc<Internal>>>,
+}
+
+/// The internal dynamics of [`Equations::unactuated_accelerations`] for one `v`.
+#[derive(Debug)]
+struct Internal {
+    /// The commanded actuated accelerations they were made for.
+    v: Vec<Expr>,
+    /// The temporaries.
+    program: Program,
+    /// `q''_u`.
+    accelerations: Vec<Expr>,
+    /// Where the inputs are not collocated, the input of (23), `u = H11^-1 (v - H12)`, which
+    /// `q''_u` is made from.
+    input: Option<Vec<Expr>>,
 }
 
 impl Equations {
@@ -192,6 +224,7 @@ impl Equations {
             actuated,
             unactuated,
             collocated,
+            shared: Shared::default(),
         })
     }
 
@@ -216,27 +249,33 @@ impl Equations {
 
     /// The explicit accelerations q'' = D^-1 (Q - b) of (19), as a program and its outputs.
     pub fn accelerations(&self) -> (Program, Vec<Expr>) {
-        let mut p = Program::new("");
+        let (mut p, ldl) = self.mass_factored();
         let rhs: Vec<Expr> = self
             .forces()
             .iter()
             .zip(self.bias())
             .map(|(&f, b)| f - b)
             .collect();
-        let x = p.ldl_solve("m", &self.mass_matrix, &[rhs]);
+        let x = p.ldl_apply(&ldl, &[rhs]);
         (p, x.into_iter().next().unwrap_or_default())
     }
 
-    /// The blocks of (21): `q''_a = H11 u + H12`, `q''_u = H21 u + H22`, as a program and the
-    /// outputs `(H11, H12, H21, H22)`.
-    pub fn h_blocks(&self) -> (Program, HBlocks) {
-        let mut p = Program::new("");
-        let h = self.h_blocks_in(&mut p);
-        (p, h)
+    /// A program that holds the factored mass matrix, and its factors.
+    fn mass_factored(&self) -> (Program, Ldl) {
+        self.shared
+            .mass
+            .get_or_init(|| {
+                let mut p = Program::new("");
+                let ldl = p.ldl_factor("m", &self.mass_matrix);
+                (p, ldl)
+            })
+            .clone()
     }
 
-    /// The blocks of (21), bound in `p`: D^-1 applied to B's columns and to `Q0 - b`.
-    fn h_blocks_in(&self, p: &mut Program) -> HBlocks {
+    /// The blocks of (21): `q''_a = H11 u + H12`, `q''_u = H21 u + H22`, as a program and the
+    /// outputs `(H11, H12, H21, H22)`: D^-1 applied to B's columns and to `Q0 - b`.
+    pub fn h_blocks(&self) -> (Program, HBlocks) {
+        let (mut p, ldl) = self.mass_factored();
         let k = self.actuated.len();
         let mut rhs: Vec<Vec<Expr>> = (0..k)
             .map(|j| self.input_matrix.iter().map(|row| row[j]).collect())
@@ -248,7 +287,7 @@ impl Equations {
                 .map(|(&f, b)| f - b)
                 .collect(),
         );
-        let cols = p.ldl_solve("m", &self.mass_matrix, &rhs);
+        let cols = p.ldl_apply(&ldl, &rhs);
         let pick = |rows: &[usize], col: &[Expr]| rows.iter().map(|&i| col[i]).collect::<Vec<_>>();
         let h11 = self
             .actuated
@@ -262,31 +301,29 @@ impl Equations {
             .collect();
         let h12 = pick(&self.actuated, &cols[k]);
         let h22 = pick(&self.unactuated, &cols[k]);
-        HBlocks { h11, h12, h21, h22 }
+        (p, HBlocks { h11, h12, h21, h22 })
     }
 
-    /// The blocks of (21) and the input of (23) that realizes `q''_a = v`, `u = H11^-1 (v -
-    /// H12)`, bound in `p`: the general form, for inputs that are not collocated.
-    fn linearizing_input(&self, p: &mut Program, v: &[Expr]) -> (HBlocks, Vec<Expr>) {
-        let h = self.h_blocks_in(p);
-        let rhs: Vec<Expr> = v.iter().zip(&h.h12).map(|(&v, &h12)| v - h12).collect();
-        let u = p.adjugate_solve("h", &h.h11, &rhs);
-        (h, u)
-    }
-
-    /// The internal dynamics with `q''_a = v` imposed, bound in `p`: for collocated inputs
-    /// `q''_u = -D_uu^-1 (D_ua v + b_u - Q_u)` (`Q_u` holds no input), otherwise `q''_u = H21 u +
-    /// H22` with `u = H11^-1 (v - H12)` of (23). Returns `q''_u`.
-    fn unactuated_accelerations(&self, p: &mut Program, v: &[Expr]) -> Vec<Expr> {
-        if !self.collocated {
-            let (h, u) = self.linearizing_input(p, v);
-            return h
-                .h21
-                .iter()
-                .zip(&h.h22)
-                .map(|(row, &h22)| sum(row.iter().zip(&u).map(|(&a, &uj)| a * uj).chain([h22])))
-                .collect();
+    /// The internal dynamics with `q''_a = v` imposed: for collocated inputs `q''_u = -D_uu^-1
+    /// (D_ua v + b_u - Q_u)` (`Q_u` holds no input), otherwise `q''_u = H21 u + H22` with `u =
+    /// H11^-1 (v - H12)` of (23). Made once for a `v`, however many functions ask.
+    fn unactuated_accelerations(&self, v: &[Expr]) -> Rc<Internal> {
+        if let Some(internal) = &*self.shared.internal.borrow()
+            && internal.v == v
+        {
+            return Rc::clone(internal);
         }
+        let internal = Rc::new(if self.collocated {
+            self.collocated_accelerations(v)
+        } else {
+            self.linearized_accelerations(v)
+        });
+        *self.shared.internal.borrow_mut() = Some(Rc::clone(&internal));
+        internal
+    }
+
+    /// [`Equations::unactuated_accelerations`] for collocated inputs, from `D_uu` alone.
+    fn collocated_accelerations(&self, v: &[Expr]) -> Internal {
         let (a, u) = (&self.actuated, &self.unactuated);
         let d = &self.mass_matrix;
         let duu: Vec<Vec<Expr>> = u
@@ -301,38 +338,64 @@ impl Equations {
                 self.other_forces[i] - bias[i] - sum(dua_v)
             })
             .collect();
-        p.ldl_solve("u", &duu, &[rhs])
+        let mut program = Program::new("");
+        let accelerations = program
+            .ldl_solve("u", &duu, &[rhs])
             .into_iter()
             .next()
-            .unwrap_or_default()
+            .unwrap_or_default();
+        Internal {
+            v: v.to_vec(),
+            program,
+            accelerations,
+            input: None,
+        }
+    }
+
+    /// [`Equations::unactuated_accelerations`] for inputs that are not collocated, through the
+    /// blocks of (21) and the input of (23) that realizes `q''_a = v`, `u = H11^-1 (v - H12)`.
+    fn linearized_accelerations(&self, v: &[Expr]) -> Internal {
+        let (mut program, h) = self.h_blocks();
+        let rhs: Vec<Expr> = v.iter().zip(&h.h12).map(|(&v, &h12)| v - h12).collect();
+        let u = program.adjugate_solve("h", &h.h11, &rhs);
+        let accelerations = h
+            .h21
+            .iter()
+            .zip(&h.h22)
+            .map(|(row, &h22)| sum(row.iter().zip(&u).map(|(&a, &uj)| a * uj).chain([h22])))
+            .collect();
+        Internal {
+            v: v.to_vec(),
+            program,
+            accelerations,
+            input: Some(u),
+        }
     }
 
     /// The internal dynamics `zeta' = s(zeta, xi, v)` of (7)/(26), with `zeta` the unactuated
     /// coordinates interleaved with their velocities (`X, X', Y, Y'`) and `xi` the actuated ones
     /// likewise. Returns the program and `s`.
     pub fn internal_dynamics(&self, v: &[Expr]) -> (Program, Vec<Expr>) {
-        let mut p = Program::new("");
-        let qu_dd = self.unactuated_accelerations(&mut p, v);
+        let internal = self.unactuated_accelerations(v);
         let qd = self.model.qd();
         let s = self
             .unactuated
             .iter()
-            .zip(qu_dd)
-            .flat_map(|(&i, acc)| [qd[i].expr(), acc])
+            .zip(&internal.accelerations)
+            .flat_map(|(&i, &acc)| [qd[i].expr(), acc])
             .collect();
-        (p, s)
+        (internal.program.clone(), s)
     }
 
     /// The input that realizes `q''_a = v` (23): for collocated inputs `u = B_a^-1 (D_aa v +
     /// D_au q''_u + b_a - Q0_a)`, with `q''_u` from the internal dynamics; otherwise `u = H11^-1
     /// (v - H12)`. Returns the program and `u`.
     pub fn input_for(&self, v: &[Expr]) -> (Program, Vec<Expr>) {
-        let mut p = Program::new("");
-        if !self.collocated {
-            let (_, u) = self.linearizing_input(&mut p, v);
-            return (p, u);
+        let internal = self.unactuated_accelerations(v);
+        let p = internal.program.clone();
+        if let Some(u) = &internal.input {
+            return (p, u.clone());
         }
-        let qu_dd = self.unactuated_accelerations(&mut p, v);
         let d = &self.mass_matrix;
         let bias = self.bias();
         let u = self
@@ -349,7 +412,7 @@ impl Equations {
                 t.extend(
                     self.unactuated
                         .iter()
-                        .zip(&qu_dd)
+                        .zip(&internal.accelerations)
                         .map(|(&c, &acc)| d[i][c] * acc),
                 );
                 t.push(bias[i]);

@@ -53,6 +53,21 @@ pub struct Program {
     prefix: String,
 }
 
+/// A matrix factored in a program by [`Program::ldl_factor`]: the multipliers and pivots of the
+/// eliminated columns and the inverse of the trailing block, each a temporary or simple enough to
+/// stay inline, to solve with ([`Program::ldl_apply`]) for any right-hand sides.
+#[derive(Clone, Debug)]
+pub struct Ldl {
+    /// Names the temporaries of the solves.
+    tag: String,
+    /// The unit lower triangular factor, below the diagonal of the eliminated columns.
+    l: Vec<Vec<Expr>>,
+    /// The pivots of the eliminated columns.
+    d: Vec<Expr>,
+    /// The inverse of the trailing block (1x1 or 2x2; empty for an empty matrix).
+    block: Vec<Vec<Expr>>,
+}
+
 /// Whether `e` is a parameter of the model.
 fn is_parameter(e: Expr) -> bool {
     e.as_symbol()
@@ -79,9 +94,14 @@ impl Program {
         }
     }
 
-    /// Binds `value` to a temporary named `{prefix}{name}` unless it is simple, and returns what to
-    /// use in its place.
-    pub fn bind(&mut self, name: &str, value: Expr, must_be_positive: bool) -> Expr {
+    /// Binds `value` to a temporary named `{prefix}{name()}` unless it is simple, and returns what
+    /// to use in its place. The name is only spelled for a temporary that is made.
+    pub fn bind(
+        &mut self,
+        name: impl FnOnce() -> String,
+        value: Expr,
+        must_be_positive: bool,
+    ) -> Expr {
         if is_simple(value) {
             // Kept inline so that it folds (a pivot `m` makes the multiplier `m / m` exactly 1);
             // its positivity is still checked, up front.
@@ -93,7 +113,7 @@ impl Program {
             }
             return value;
         }
-        self.push(name, value, must_be_positive, false)
+        self.push(&name(), value, must_be_positive, false)
     }
 
     /// Binds `value` to a temporary named `{prefix}{name}` that the emitted code checks nonzero.
@@ -126,7 +146,7 @@ impl Program {
             2 => {
                 let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
                 let det = self.bind_nonzero(&format!("{tag}_det"), det);
-                let inv = self.bind(&format!("{tag}_inv_det"), det.recip(), false);
+                let inv = self.bind(|| format!("{tag}_inv_det"), det.recip(), false);
                 vec![
                     inv * (a[1][1] * b[0] - a[0][1] * b[1]),
                     inv * (a[0][0] * b[1] - a[1][0] * b[0]),
@@ -143,13 +163,21 @@ impl Program {
         self.index.contains_key(&s)
     }
 
-    /// Solves `A x = b` for each right-hand side in `rhs`, `A` symmetric positive definite, by
-    /// LDL^T elimination without pivoting (a mass matrix needs none) down to the trailing 2x2
-    /// block, which is solved by its adjugate: one reciprocal of its determinant instead of two
-    /// chained pivot divisions, which shortens the critical path of the emitted code. Pivots, and
-    /// the trailing block's leading entry and determinant, are checked positive. `tag` names the
+    /// Solves `A x = b` for each right-hand side in `rhs`, `A` symmetric positive definite: the
+    /// factorization of [`Program::ldl_factor`], then [`Program::ldl_apply`]. `tag` names the
     /// temporaries (`{prefix}{tag}_d1`, `{prefix}{tag}_l21`, ...).
     pub fn ldl_solve(&mut self, tag: &str, a: &[Vec<Expr>], rhs: &[Vec<Expr>]) -> Vec<Vec<Expr>> {
+        let ldl = self.ldl_factor(tag, a);
+        self.ldl_apply(&ldl, rhs)
+    }
+
+    /// Factors `A`, symmetric positive definite, by LDL^T elimination without pivoting (a mass
+    /// matrix needs none) down to the trailing 2x2 block, which is inverted by its adjugate: one
+    /// reciprocal of its determinant instead of two chained pivot divisions, which shortens the
+    /// critical path of the emitted code. Pivots, and the trailing block's leading entry and
+    /// determinant, are checked positive. `tag` names the temporaries, as in
+    /// [`Program::ldl_solve`].
+    pub fn ldl_factor(&mut self, tag: &str, a: &[Vec<Expr>]) -> Ldl {
         let n = a.len();
         let m = n.saturating_sub(2);
         let mut l = vec![vec![zero(); n]; n];
@@ -159,7 +187,7 @@ impl Program {
             for k in 0..j {
                 dj.push(-(l[j][k].powi(2) * d[k]));
             }
-            d[j] = self.bind(&format!("{tag}_d{}", j + 1), sum(dj), true);
+            d[j] = self.bind(|| format!("{tag}_d{}", j + 1), sum(dj), true);
             for i in j + 1..n {
                 let mut lij = vec![a[i][j]];
                 for k in 0..j {
@@ -169,12 +197,11 @@ impl Program {
                 l[i][j] = if lij.is_zero() {
                     lij
                 } else {
-                    self.bind(&format!("{tag}_l{}{}", i + 1, j + 1), lij / d[j], false)
+                    self.bind(|| format!("{tag}_l{}{}", i + 1, j + 1), lij / d[j], false)
                 };
             }
         }
         // The Schur complement of the eliminated part: the trailing block, 1x1 or 2x2.
-        let tail: Vec<usize> = (m..n).collect();
         let schur = |i: usize, j: usize| {
             let mut t = vec![a[i][j]];
             for k in 0..m {
@@ -182,16 +209,16 @@ impl Program {
             }
             sum(t)
         };
-        let block: Vec<Vec<Expr>> = match tail.len() {
+        let block: Vec<Vec<Expr>> = match n - m {
             1 => {
-                let s11 = self.bind(&format!("{tag}_d{n}"), schur(m, m), true);
+                let s11 = self.bind(|| format!("{tag}_d{n}"), schur(m, m), true);
                 vec![vec![s11.recip()]]
             }
             2 if schur(m + 1, m).is_zero() => {
                 // A diagonal block (point masses, decoupled coordinates) needs no determinant:
                 // two pivots.
-                let s11 = self.bind(&format!("{tag}_d{}", m + 1), schur(m, m), true);
-                let s22 = self.bind(&format!("{tag}_d{}", m + 2), schur(m + 1, m + 1), true);
+                let s11 = self.bind(|| format!("{tag}_d{}", m + 1), schur(m, m), true);
+                let s22 = self.bind(|| format!("{tag}_d{}", m + 2), schur(m + 1, m + 1), true);
                 vec![vec![s11.recip(), zero()], vec![zero(), s22.recip()]]
             }
             2 => {
@@ -201,22 +228,38 @@ impl Program {
                 // every entry.
                 let c = self.common_positive_factor(&entries);
                 let [e11, e21, e22] = entries.map(|e| expand(e / c));
-                let s11 = self.bind(&format!("{tag}_s{}{}", m + 1, m + 1), e11, true);
-                let s21 = self.bind(&format!("{tag}_s{}{}", m + 2, m + 1), e21, false);
-                let s22 = self.bind(&format!("{tag}_s{}{}", m + 2, m + 2), e22, false);
+                let s11 = self.bind(|| format!("{tag}_s{}{}", m + 1, m + 1), e11, true);
+                let s21 = self.bind(|| format!("{tag}_s{}{}", m + 2, m + 1), e21, false);
+                let s22 = self.bind(|| format!("{tag}_s{}{}", m + 2, m + 2), e22, false);
                 // Where the determinant collapses to one term over a common denominator (a
                 // beam's block: `L^2 / h2`), that term is cheaper than the entries' products.
                 let det = match together(expand(e11 * e22 - e21.powi(2)), true) {
                     Some(t) if !t.with_node(|n| matches!(n, Node::Add(_))) => t,
                     _ => s11 * s22 - s21.powi(2),
                 };
-                let det = self.bind(&format!("{tag}_det"), det, true);
-                let inv = self.bind(&format!("{tag}_inv_det"), (c * det).recip(), false);
+                let det = self.bind(|| format!("{tag}_det"), det, true);
+                let inv = self.bind(|| format!("{tag}_inv_det"), (c * det).recip(), false);
                 // The inverse of the block, by its adjugate.
                 vec![vec![s22 * inv, -(s21 * inv)], vec![-(s21 * inv), s11 * inv]]
             }
             _ => Vec::new(),
         };
+        Ldl {
+            tag: tag.to_string(),
+            l,
+            d,
+            block,
+        }
+    }
+
+    /// Solves `A x = b` for each right-hand side in `rhs`, with `A` factored by
+    /// [`Program::ldl_factor`] in this program: forward substitution, the trailing block's
+    /// inverse, back substitution, each step bound (`{prefix}{tag}_y1_1`, `{prefix}{tag}_x1_1`,
+    /// ...).
+    pub fn ldl_apply(&mut self, ldl: &Ldl, rhs: &[Vec<Expr>]) -> Vec<Vec<Expr>> {
+        let Ldl { tag, l, d, block } = ldl;
+        let n = l.len();
+        let m = n - block.len();
         rhs.iter()
             .enumerate()
             .map(|(r, b)| {
@@ -227,12 +270,13 @@ impl Program {
                     for k in 0..i.min(m) {
                         t.push(-(l[i][k] * y[k]));
                     }
-                    y[i] = self.bind(&format!("{tag}_y{}_{}", r + 1, i + 1), sum(t), false);
+                    y[i] = self.bind(|| format!("{tag}_y{}_{}", r + 1, i + 1), sum(t), false);
                 }
                 let mut x = vec![zero(); n];
-                for (bi, &i) in tail.iter().enumerate() {
-                    let t = tail.iter().enumerate().map(|(bj, &j)| block[bi][bj] * y[j]);
-                    x[i] = self.bind(&format!("{tag}_x{}_{}", r + 1, i + 1), sum(t), false);
+                for (bi, row) in block.iter().enumerate() {
+                    let t = row.iter().enumerate().map(|(bj, &inv)| inv * y[m + bj]);
+                    x[m + bi] =
+                        self.bind(|| format!("{tag}_x{}_{}", r + 1, m + bi + 1), sum(t), false);
                 }
                 // Back substitution L^T x = D^-1 y over the eliminated part.
                 for i in (0..m).rev() {
@@ -240,7 +284,7 @@ impl Program {
                     for k in i + 1..n {
                         t.push(-(l[k][i] * x[k]));
                     }
-                    x[i] = self.bind(&format!("{tag}_x{}_{}", r + 1, i + 1), sum(t), false);
+                    x[i] = self.bind(|| format!("{tag}_x{}_{}", r + 1, i + 1), sum(t), false);
                 }
                 x
             })
@@ -347,18 +391,10 @@ impl Program {
         }
         let value = self.temps[self.index[&temp]].value;
         let d = self.derivative(value, var);
-        // As `bind` would, but without spelling the name of a temporary that is not made: most
-        // derivatives by a variable are zero.
-        let d = if is_simple(d) {
-            d
-        } else {
-            let name = format!(
-                "{}_d{}",
-                temp.name().trim_start_matches(&self.prefix),
-                rust_name(var)
-            );
-            self.push(&name, d, false, false)
-        };
+        // Every temporary's name starts with the prefix, which the derivative's gets anew.
+        let prefix = self.prefix.len();
+        let name = move || format!("{}_d{}", &temp.name()[prefix..], rust_name(var));
+        let d = self.bind(name, d, false);
         self.derivatives.insert((temp, var), d);
         d
     }
