@@ -4,7 +4,7 @@
 //! syn's `Expr`, because in Rust `^` is XOR and binds more loosely than `+`, while in a model it is
 //! the power and binds tightest.
 
-use proc_macro2::{Span, TokenStream};
+use proc_macro2::Span;
 use syn::buffer::Cursor;
 use syn::parse::ParseStream;
 use syn::{Attribute, Ident, Lit, LitStr, Token, braced, bracketed, parenthesized};
@@ -347,12 +347,18 @@ fn error(input: ParseStream, expected: &str) -> syn::Error {
     input.error(format!("expected {expected}, found {}", found(input)))
 }
 
+/// The name at the head of `input`, if one is there (not a keyword). Parsing it straight away
+/// rather than peeking first: syn's `peek` and `parse` of `Ident` would each check it against the
+/// keywords, writing its text out to do so.
+fn name(input: ParseStream) -> Option<Name> {
+    input.parse::<Ident>().ok().map(|ident| Name::of(&ident))
+}
+
 fn parse_name(input: ParseStream, what: &str) -> syn::Result<Name> {
-    if input.peek(Ident) {
-        let ident: Ident = input.parse()?;
-        return Ok(Name::of(&ident));
+    if let Some(name) = name(input) {
+        return Ok(name);
     }
-    if let Ok(ident) = input.fork().call(<Ident as syn::ext::IdentExt>::parse_any) {
+    if let Some((ident, _)) = input.cursor().ident() {
         return Err(syn::Error::new(
             ident.span(),
             format!("`{ident}` is a Rust keyword and cannot be {what}"),
@@ -361,13 +367,12 @@ fn parse_name(input: ParseStream, what: &str) -> syn::Result<Name> {
     Err(error(input, what))
 }
 
-/// The word that starts an item or clause, keywords included (`let`, `in` are handled by callers).
-fn peek_word(input: ParseStream) -> Option<String> {
+/// The word at the head of `input`, keywords included (`let`, `in` are handled by callers), taken.
+fn word(input: ParseStream) -> Option<Name> {
     input
-        .fork()
         .call(<Ident as syn::ext::IdentExt>::parse_any)
         .ok()
-        .map(|i| i.to_string())
+        .map(|ident| Name::of(&ident))
 }
 
 fn expect_end(content: ParseStream, what: &str) -> syn::Result<()> {
@@ -378,7 +383,8 @@ fn expect_end(content: ParseStream, what: &str) -> syn::Result<()> {
     }
 }
 
-fn expect_semi(input: ParseStream, after: &str) -> syn::Result<()> {
+/// `after` is written out only for the message, when the `;` is missing.
+fn expect_semi(input: ParseStream, after: impl std::fmt::Display) -> syn::Result<()> {
     if input.peek(Token![;]) {
         input.parse::<Token![;]>()?;
         Ok(())
@@ -507,26 +513,64 @@ fn exponent(input: ParseStream, depth: usize) -> syn::Result<Ast> {
     power(input, depth + 1)
 }
 
+/// Whether a literal's text is a plain decimal number, digits that syn gives back unchanged, and
+/// if so whether it is an integer: `7`, `0.35`, `1e-3`, `2.5e7`. `None` for anything else (a
+/// suffix, `_`, a base prefix, an integer's leading zero, `E` or `+` in the exponent, `3.`), which
+/// syn reads.
+fn plain_number(text: &str) -> Option<bool> {
+    let bytes = text.as_bytes();
+    let digits_from = |i: usize| bytes[i..].iter().take_while(|b| b.is_ascii_digit()).count();
+    let mut end = digits_from(0);
+    if end == 0 {
+        return None;
+    }
+    let mut integer = true;
+    if bytes.get(end) == Some(&b'.') {
+        let fraction = digits_from(end + 1);
+        if fraction == 0 {
+            return None;
+        }
+        end += 1 + fraction;
+        integer = false;
+    }
+    if bytes.get(end) == Some(&b'e') {
+        let sign = usize::from(bytes.get(end + 1) == Some(&b'-'));
+        let exponent = digits_from(end + 1 + sign);
+        if exponent == 0 {
+            return None;
+        }
+        end += 1 + sign + exponent;
+        integer = false;
+    }
+    let leading_zero = integer && bytes.len() > 1 && bytes[0] == b'0';
+    (end == bytes.len() && !leading_zero).then_some(integer)
+}
+
 /// The number at the head of `input`, if one is there; a minus sign is not part of it (`unary`
 /// and `exponent` take it as an operator). The literal is read once: syn's `peek` and `parse` of
-/// `LitInt` and `LitFloat` would each read its text again.
+/// `LitInt` and `LitFloat` would each read its text again, and a plain decimal is taken as it is
+/// written (syn would work out an integer's digits through a big integer).
 fn number(input: ParseStream) -> syn::Result<Option<Ast>> {
     let Some((token, _)) = input.cursor().literal() else {
         return Ok(None);
     };
     let sp = Sp::of(token.span());
-    let (digits, integer, suffix) = match Lit::new(token) {
-        Lit::Int(lit) => (
-            lit.base10_digits().to_string(),
-            true,
-            lit.suffix().to_string(),
-        ),
-        Lit::Float(lit) => (
-            lit.base10_digits().to_string(),
-            false,
-            lit.suffix().to_string(),
-        ),
-        _ => return Ok(None),
+    let text = token.to_string();
+    let (digits, integer, suffix) = match plain_number(&text) {
+        Some(integer) => (text, integer, String::new()),
+        None => match Lit::new(token) {
+            Lit::Int(lit) => (
+                lit.base10_digits().to_string(),
+                true,
+                lit.suffix().to_string(),
+            ),
+            Lit::Float(lit) => (
+                lit.base10_digits().to_string(),
+                false,
+                lit.suffix().to_string(),
+            ),
+            _ => return Ok(None),
+        },
     };
     input.parse::<proc_macro2::Literal>()?;
     Ok(Some(Ast::Num {
@@ -544,8 +588,7 @@ fn atom(input: ParseStream, depth: usize) -> syn::Result<Ast> {
     if let Some(number) = number(input)? {
         return Ok(number);
     }
-    if input.peek(Ident) {
-        let name = Name::of(&input.parse::<Ident>()?);
+    if let Some(name) = name(input) {
         if !input.peek(syn::token::Paren) {
             return Ok(Ast::Name(name));
         }
@@ -581,7 +624,7 @@ fn atom(input: ParseStream, depth: usize) -> syn::Result<Ast> {
         }
         let inner = expr(&content, depth + 1)?;
         expect_end(&content, "an operator or `)`")?;
-        let sp = Sp::of(parens.span.open()).to(Sp::of(parens.span.close()));
+        let sp = Sp::of(parens.span.join());
         return Ok(Ast::Paren {
             inner: Box::new(inner),
             sp,
@@ -590,9 +633,9 @@ fn atom(input: ParseStream, depth: usize) -> syn::Result<Ast> {
     if input.peek(LitStr) {
         return Err(input.error("expected an expression, found a string"));
     }
-    if let Some(word) = peek_word(input) {
+    if let Some((keyword, _)) = input.cursor().ident() {
         return Err(input.error(format!(
-            "expected an expression, found the keyword `{word}`"
+            "expected an expression, found the keyword `{keyword}`"
         )));
     }
     Err(error(
@@ -652,17 +695,15 @@ fn coords(content: ParseStream) -> syn::Result<Vec<(Name, Option<Sp>)>> {
     })
 }
 
-/// An optional `[unit]`, as the span of its brackets.
+/// An optional `[unit]`, as the span of its brackets. Its tokens are stepped over, not parsed:
+/// the unit is read from the text.
 fn bracketed_unit(c: ParseStream) -> syn::Result<Option<Sp>> {
-    if !c.peek(syn::token::Bracket) {
-        return Ok(None);
-    }
-    let inner;
-    let brackets = bracketed!(inner in c);
-    inner.parse::<TokenStream>()?;
-    Ok(Some(
-        Sp::of(brackets.span.open()).to(Sp::of(brackets.span.close())),
-    ))
+    c.step(
+        |cursor| match cursor.group(proc_macro2::Delimiter::Bracket) {
+            Some((_, brackets, rest)) => Ok((Some(Sp::of(brackets.join())), rest)),
+            None => Ok((None, *cursor)),
+        },
+    )
 }
 
 fn names(content: ParseStream, what: &str) -> syn::Result<Vec<Name>> {
@@ -739,8 +780,7 @@ fn vector(input: ParseStream) -> syn::Result<(Vec<Ast>, Sp)> {
     let content;
     let brackets = bracketed!(content in input);
     let components = comma_list(&content, |c, _| expr(c, 0))?;
-    let sp = Sp::of(brackets.span.open()).to(Sp::of(brackets.span.close()));
-    Ok((components, sp))
+    Ok((components, Sp::of(brackets.span.join())))
 }
 
 fn body(input: ParseStream, kw: Name) -> syn::Result<BodyAst> {
@@ -755,14 +795,13 @@ fn body(input: ParseStream, kw: Name) -> syn::Result<BodyAst> {
     braced!(content in input);
     let mut clauses = Vec::new();
     while !content.is_empty() {
-        let Some(word) = peek_word(&content) else {
+        let Some(kw) = word(&content) else {
             return Err(error(
                 &content,
                 "a clause (`mass`, `line`, `density` or `at`)",
             ));
         };
-        let kw = Name::of(&content.call(<Ident as syn::ext::IdentExt>::parse_any)?);
-        let clause = match word.as_str() {
+        let clause = match kw.text.as_str() {
             "mass" => Clause::Mass {
                 kw,
                 value: expr(&content, 0)?,
@@ -834,16 +873,15 @@ fn item(input: ParseStream) -> syn::Result<Item> {
         }
         input.parse::<Token![=]>()?;
         let value = expr(input, 0)?;
-        expect_semi(input, &format!("the definition of `{}`", name.text))?;
+        expect_semi(input, format_args!("the definition of `{}`", name.text))?;
         return Ok(Item::Let { name, value });
     }
-    let Some(word) = peek_word(input) else {
+    let Some(kw) = word(input) else {
         return Err(error(
             input,
             "a section (`params`, `coords`, `inputs`, ...) or `let`",
         ));
     };
-    let kw = Name::of(&input.call(<Ident as syn::ext::IdentExt>::parse_any)?);
     let braced_section = |input: ParseStream, kw: &Name| -> syn::Result<()> {
         if input.peek(syn::token::Brace) {
             Ok(())
@@ -851,14 +889,14 @@ fn item(input: ParseStream) -> syn::Result<Item> {
             Err(error(input, &format!("`{{` after `{}`", kw.text)))
         }
     };
-    let item = match word.as_str() {
+    let item = match kw.text.as_str() {
         "params" | "coords" | "inputs" | "outputs" | "disturbances" | "domain" | "friction"
         | "forces" => {
             braced_section(input, &kw)?;
             let content;
             braced!(content in input);
             let c = &content;
-            match word.as_str() {
+            match kw.text.as_str() {
                 "params" => Item::Params(params(c)?),
                 "coords" => Item::Coords(coords(c)?),
                 "inputs" => Item::Inputs(inputs(c)?),
@@ -883,17 +921,17 @@ fn item(input: ParseStream) -> syn::Result<Item> {
             }
         }
         "kinetic" | "potential" | "rayleigh" => {
-            let which = match word.as_str() {
+            let which = match kw.text.as_str() {
                 "kinetic" => Function::Kinetic,
                 "potential" => Function::Potential,
                 _ => Function::Rayleigh,
             };
             if !input.peek(Token![=]) {
-                return Err(error(input, &format!("`=` after `{word}`")));
+                return Err(error(input, &format!("`=` after `{}`", kw.text)));
             }
             input.parse::<Token![=]>()?;
             let value = expr(input, 0)?;
-            expect_semi(input, &format!("the {word} expression"))?;
+            expect_semi(input, format_args!("the {} expression", kw.text))?;
             Item::Function { which, kw, value }
         }
         other => {
@@ -915,12 +953,10 @@ fn item(input: ParseStream) -> syn::Result<Item> {
 pub(crate) fn model(input: ParseStream) -> syn::Result<ModelAst> {
     let inner = input.call(Attribute::parse_inner)?;
     let doc = docs(input, &inner)?;
-    match peek_word(input) {
-        Some(w) if w == "model" => {
-            input.call(<Ident as syn::ext::IdentExt>::parse_any)?;
-        }
-        _ => return Err(error(input, "`model name { ... }`")),
+    if input.cursor().ident().is_none_or(|(w, _)| w != "model") {
+        return Err(error(input, "`model name { ... }`"));
     }
+    input.call(<Ident as syn::ext::IdentExt>::parse_any)?;
     let name = parse_name(input, "the model's name")?;
     if !input.peek(syn::token::Brace) {
         return Err(error(input, &format!("`{{` after `model {}`", name.text)));
@@ -955,6 +991,7 @@ pub(crate) fn whole_expr(input: ParseStream) -> syn::Result<Ast> {
 mod tests {
     use std::str::FromStr;
 
+    use proc_macro2::TokenStream;
     use syn::parse::Parser;
     use syn::{LitFloat, LitInt};
 
@@ -1021,6 +1058,19 @@ mod tests {
             "007",
             "1e",
             "340282366920938463463374607431768211456",
+            "10",
+            "00",
+            "00.5",
+            "0.0",
+            "0e1",
+            "1.5e-3",
+            "1.5e-",
+            "1.e3",
+            "1e+3",
+            "1e--3",
+            "1e-3.5",
+            "2.5.1",
+            ".5",
         ];
         let suffixes = ["", "f64", "f32", "u8", "i32", "kg", "e", "_"];
         let mut compared = 0;
