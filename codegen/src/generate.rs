@@ -125,13 +125,8 @@ pub(crate) fn assemble(name: &str, source: &str, pieces: Vec<PieceText>) -> Gene
 /// Emits and formats one piece of the module for `eq`.
 pub(crate) fn emit_piece(eq: &Equations, source: &str, piece: Piece) -> PieceText {
     if piece == Piece::Scaffold {
-        let (head, tail) = scaffold(eq, source);
-        // The functions go between the two halves: each is formatted as the body of a module so
-        // that its indentation, and so its line breaks, are those of the whole.
-        let head = prettyplease::unparse(&head);
-        let head = head.strip_suffix("}\n").unwrap_or(&head).to_string();
         return PieceText {
-            scaffold: Some((head, module_body(tail))),
+            scaffold: Some(scaffold(eq, source)),
             functions: Vec::new(),
         };
     }
@@ -372,44 +367,140 @@ fn piece_specs(eq: &Equations, piece: Piece) -> Vec<FunctionSpec> {
     }
 }
 
-/// The module around the functions: its head (doc, `use`s, constants, `Params`, `INFO`), as the
-/// module with those items, and its tail (`Model` and its `MechanicalModel` implementation). The
-/// items are built as syntax trees, not quoted and parsed back (most of the scaffold's time then).
-fn scaffold(eq: &Equations, source: &str) -> (syn::File, Vec<syn::Item>) {
+/// The module around the functions, as the formatter prints it at the module's indentation: its
+/// head (doc, `use`s, constants, `Params`, `INFO`, the module still open) and its tail (`Model`
+/// and its `MechanicalModel` implementation). Only `INFO`, whose arrays break as their contents
+/// make them, goes through the formatter (and `Params` where its lines might break); the rest is
+/// the same whatever the model, up to names and numbers on lines that do not break.
+fn scaffold(eq: &Equations, source: &str) -> (String, String) {
     let model = &eq.model;
     let (n, k, nu) = (model.coords.len(), eq.actuated.len(), eq.unactuated.len());
-    let mut attrs = ast::doc(&if model.doc.is_empty() {
+    let doc = if model.doc.is_empty() {
         format!("The `{}` model.", model.name)
     } else {
         model.doc.clone()
-    });
-    attrs.push(ast::attr_list(
-        "allow",
-        quote!(non_snake_case, unused_parens, clippy::all),
+    };
+    let mut head = prelude_text(&model.name, &doc, (n, k, nu));
+    match params_text(&model.params) {
+        Some(text) => head.push_str(&text),
+        None => head.push_str(&module_body(params_items(&model.params).into())),
+    }
+    head.push_str(&module_body(vec![info_item(eq, source)]));
+    (head, tail_text(n, k, nu))
+}
+
+/// The head of the module up to `Params`: its doc and attribute, the `use` and the constants.
+fn prelude_text(name: &str, doc: &str, (n, k, nu): (usize, usize, usize)) -> String {
+    let mut head = String::with_capacity(8192);
+    push_doc(&mut head, "", doc);
+    head.push_str("#[allow(non_snake_case, unused_parens, clippy::all)]\n");
+    head.push_str(&format!(
+        "pub mod {name} {{\n    use runtime::{{EvalError, ModelInfo, ParameterInfo}};\n"
     ));
-    let count = |doc: &str, name: &str, value: usize| {
-        ast::item_const(
-            ast::doc(doc),
-            name,
-            "usize",
-            ast::number(Literal::usize_unsuffixed(value)),
-        )
-    };
-    let mut items = vec![
-        ast::item_use("runtime", &["EvalError", "ModelInfo", "ParameterInfo"]),
-        count(" Number of generalized coordinates.", "N", n),
-        count(" Number of inputs (actuated coordinates).", "K", k),
-        count(" Number of unactuated coordinates.", "U", nu),
-    ];
-    items.extend(params_items(eq));
-    items.push(info_item(eq, source));
-    let head = syn::File {
-        shebang: None,
-        frontmatter: None,
-        attrs: Vec::new(),
-        items: vec![ast::item_mod(attrs, &model.name, items)],
-    };
-    (head, trait_items(n, k, nu))
+    for (doc, name, value) in [
+        (" Number of generalized coordinates.", "N", n),
+        (" Number of inputs (actuated coordinates).", "K", k),
+        (" Number of unactuated coordinates.", "U", nu),
+    ] {
+        head.push_str(&format!(
+            "    ///{doc}\n    pub const {name}: usize = {value};\n"
+        ));
+    }
+    head
+}
+
+/// `Model` and its `MechanicalModel` implementation, as [`trait_items`] formatted.
+fn tail_text(n: usize, k: usize, nu: usize) -> String {
+    format!(
+        "    /// The model with its parameters, as `runtime` sees it.\n    \
+         #[derive(Clone, Copy, Debug, Default, PartialEq)]\n    \
+         pub struct Model {{\n        \
+         /// The parameter values in use.\n        \
+         pub params: Params,\n    \
+         }}\n    \
+         runtime::mechanical_model!(n = {n}, k = {k}, zeta = {}, xi = {});\n",
+        2 * nu,
+        2 * k
+    )
+}
+
+/// Appends the doc comment `text` at `indent` as the formatter writes its attributes (see
+/// [`ast::doc`]): `///` and each line, trailing spaces trimmed.
+fn push_doc(out: &mut String, indent: &str, text: &str) {
+    for line in ast::doc_lines(text) {
+        out.push_str(indent);
+        out.push_str("///");
+        out.push_str(line.trim_end_matches(' '));
+        out.push('\n');
+    }
+}
+
+/// `Params`, its `Default` and its access by name as [`params_items`] formatted at the module's
+/// indentation; `None` where the formatter might print them otherwise than line by line as here:
+/// no parameters, a name that is not plain ASCII, a line near the margin, or a `Default` short
+/// enough to stay on one line.
+fn params_text(ps: &[model_dsl::Parameter]) -> Option<String> {
+    let plain = |name: &str| name.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_');
+    let defaults: Vec<String> = ps
+        .iter()
+        .map(|p| Literal::f64_unsuffixed(p.default.to_f64()).to_string())
+        .collect();
+    // The formatter breaks a struct literal longer than 34 columns whether or not it fits.
+    let flat_default: usize = ps
+        .iter()
+        .zip(&defaults)
+        .map(|(p, d)| p.name.len() + d.len() + 4)
+        .sum();
+    if ps.is_empty() || flat_default <= 40 || !ps.iter().all(|p| plain(&p.name)) {
+        return None;
+    }
+    let mut out = String::with_capacity(1024 + 256 * ps.len());
+    out.push_str(
+        "    /// The model's parameters; `Default` gives the values of the model file.\n    \
+         #[derive(Clone, Copy, Debug, PartialEq)]\n    \
+         pub struct Params {\n",
+    );
+    for p in ps {
+        push_doc(
+            &mut out,
+            "        ",
+            &format!(" {} [{}]", p.description, p.unit),
+        );
+        out.push_str(&format!("        pub {}: f64,\n", p.name));
+    }
+    out.push_str(
+        "    }\n    impl Default for Params {\n        fn default() -> Self {\n            Params {\n",
+    );
+    for (p, d) in ps.iter().zip(&defaults) {
+        out.push_str(&format!("                {}: {d},\n", p.name));
+    }
+    out.push_str(
+        "            }\n        }\n    }\n    impl Params {\n        \
+         /// The parameter called `name`, if there is one.\n        \
+         pub fn get(&self, name: &str) -> Option<f64> {\n            match name {\n",
+    );
+    for p in ps {
+        out.push_str(&format!(
+            "                \"{0}\" => Some(self.{0}),\n",
+            p.name
+        ));
+    }
+    out.push_str(
+        "                _ => None,\n            }\n        }\n        \
+         /// Sets the parameter called `name`; `false` if there is none.\n        \
+         pub fn set(&mut self, name: &str, value: f64) -> bool {\n            match name {\n",
+    );
+    for p in ps {
+        out.push_str(&format!(
+            "                \"{0}\" => self.{0} = value,\n",
+            p.name
+        ));
+    }
+    out.push_str(
+        "                _ => return false,\n            }\n            true\n        }\n    }\n",
+    );
+    // Well inside the margin, no line the formatter could break is long enough to be.
+    out.lines().all(|l| l.len() <= 80).then_some(out)
 }
 
 /// Appends `code` to `out` with a blank line between items, which the formatter does not put: a
@@ -463,8 +554,7 @@ fn disturbance_symbols(eq: &Equations) -> Vec<Symbol> {
 }
 
 /// `Params`, its `Default` (the model file's values) and its access by name.
-fn params_items(eq: &Equations) -> [syn::Item; 3] {
-    let ps = &eq.model.params;
+fn params_items(ps: &[model_dsl::Parameter]) -> [syn::Item; 3] {
     let f64_ty = || ast::path_type(ident("f64"), Vec::new());
     let fields = ps
         .iter()
@@ -620,7 +710,9 @@ fn info_item(eq: &Equations, source: &str) -> syn::Item {
     )
 }
 
-/// `Model` and its `MechanicalModel` implementation.
+/// `Model` and its `MechanicalModel` implementation as syntax trees: what [`scaffold`]'s tail
+/// prints, and the tests hold it to.
+#[cfg(test)]
 fn trait_items(n: usize, k: usize, nu: usize) -> Vec<syn::Item> {
     let lit = Literal::usize_unsuffixed;
     let (z, x) = (lit(2 * nu), lit(2 * k));
@@ -642,4 +734,110 @@ fn trait_items(n: usize, k: usize, nu: usize) -> Vec<syn::Item> {
             quote!(n = #n, k = #k, zeta = #z, xi = #x),
         ),
     ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The head before `Params` as syntax trees, formatted: what [`scaffold`] prints.
+    fn prelude_reference(name: &str, doc: &str, (n, k, nu): (usize, usize, usize)) -> String {
+        let mut attrs = ast::doc(doc);
+        attrs.push(ast::attr_list(
+            "allow",
+            quote!(non_snake_case, unused_parens, clippy::all),
+        ));
+        let count = |doc: &str, name: &str, value: usize| {
+            ast::item_const(
+                ast::doc(doc),
+                name,
+                "usize",
+                ast::number(Literal::usize_unsuffixed(value)),
+            )
+        };
+        let items = vec![
+            ast::item_use("runtime", &["EvalError", "ModelInfo", "ParameterInfo"]),
+            count(" Number of generalized coordinates.", "N", n),
+            count(" Number of inputs (actuated coordinates).", "K", k),
+            count(" Number of unactuated coordinates.", "U", nu),
+        ];
+        let text = prettyplease::unparse(&syn::File {
+            shebang: None,
+            frontmatter: None,
+            attrs: Vec::new(),
+            items: vec![ast::item_mod(attrs, name, items)],
+        });
+        text.strip_suffix("}\n").unwrap_or(&text).to_string()
+    }
+
+    /// A small deterministic generator (xorshift), so that failures reproduce.
+    struct Rng(u64);
+
+    impl Rng {
+        fn next(&mut self, n: u64) -> u64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            self.0 % n
+        }
+
+        fn word(&mut self, len: u64, alphabet: &[u8]) -> String {
+            let len = 1 + self.next(len);
+            (0..len)
+                .map(|_| alphabet[self.next(alphabet.len() as u64) as usize] as char)
+                .collect()
+        }
+    }
+
+    #[test]
+    fn params_printed_directly_are_as_the_formatter_prints_them() {
+        let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+        let mut direct = 0;
+        for case in 0..300 {
+            let count = rng.next(9) as usize;
+            let long = if case % 3 == 0 { 40 } else { 8 };
+            let ps: Vec<model_dsl::Parameter> = (0..count)
+                .map(|i| {
+                    let name = format!(
+                        "{}{i}",
+                        rng.word(long, b"abcdefghijklmnopqrstuvwxyzABCXYZ_")
+                    );
+                    let default = symbolic::Rational::new(
+                        rng.next(100_000) as i128 - 500,
+                        [1, 2, 4, 5, 8, 10, 1000, 3][rng.next(8) as usize],
+                    )
+                    .unwrap_or(symbolic::Rational::ONE);
+                    model_dsl::Parameter {
+                        symbol: Symbol::parameter(&name),
+                        name,
+                        default,
+                        unit: rng.word(6, b"kgms/ ^2N"),
+                        description: rng.word(3 * long, b"abc de  f(),.'`-"),
+                    }
+                })
+                .collect();
+            let reference = module_body(params_items(&ps).into());
+            if let Some(text) = params_text(&ps) {
+                direct += 1;
+                assert_eq!(text, reference, "{case}");
+            }
+        }
+        assert!(direct > 100, "{direct}");
+    }
+
+    #[test]
+    fn the_rest_of_the_scaffold_is_as_the_formatter_prints_it() {
+        for counts @ (n, k, nu) in [(4, 2, 2), (1, 1, 0), (12, 3, 9), (100, 40, 60)] {
+            assert_eq!(tail_text(n, k, nu), module_body(trait_items(n, k, nu)));
+            for doc in [
+                "The `m` model.",
+                "A model.\n\nIts  lines,   trailing spaces. \n x",
+            ] {
+                assert_eq!(
+                    prelude_text("some_model", doc, counts),
+                    prelude_reference("some_model", doc, counts)
+                );
+            }
+        }
+    }
 }

@@ -405,6 +405,7 @@ pub fn item_struct(
 }
 
 /// `pub const name: ty = value;` with `attrs`.
+#[cfg(test)]
 pub fn item_const(attrs: Vec<syn::Attribute>, name: &str, ty: &str, value: Expr) -> syn::Item {
     syn::Item::Const(syn::ItemConst {
         attrs,
@@ -438,6 +439,7 @@ pub fn item_static(attrs: Vec<syn::Attribute>, name: &str, ty: &str, value: Expr
 }
 
 /// `use {root}::{names..};`.
+#[cfg(test)]
 pub fn item_use(root: &str, names: &[&str]) -> syn::Item {
     let group = syn::UseTree::Group(syn::UseGroup {
         brace_token: braces(),
@@ -478,6 +480,7 @@ pub fn item_mod(attrs: Vec<syn::Attribute>, name: &str, items: Vec<syn::Item>) -
 }
 
 /// The macro call `{path}!(tokens);` as an item.
+#[cfg(test)]
 pub fn item_macro(path_segments: &[&str], tokens: TokenStream) -> syn::Item {
     syn::Item::Macro(syn::ItemMacro {
         attrs: Vec::new(),
