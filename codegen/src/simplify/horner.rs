@@ -105,12 +105,45 @@ enum Step {
     Keep,
 }
 
+/// Which of the two identities the terms of a sum may still hold. Each step of Horner's rule
+/// leaves terms in which it can tell that one cannot appear, so that it is not looked for again.
+#[derive(Clone, Copy)]
+struct Identities {
+    pythagorean: bool,
+    binomial: bool,
+}
+
+impl Identities {
+    /// Terms nothing is known of.
+    const ANY: Identities = Identities {
+        pythagorean: true,
+        binomial: true,
+    };
+    /// Terms that hold neither identity: some of the terms, or all of them scaled by one number,
+    /// in which neither was found.
+    const NONE: Identities = Identities {
+        pythagorean: false,
+        binomial: false,
+    };
+
+    /// Terms that held neither identity, all divided by `base^exponent`: `t_i / sin^2 = t_j /
+    /// cos^2` holds after the division only if it held before, and so do the squares and their
+    /// cross term when `exponent` is even. A square can appear under an odd power (`x^3 + 2 x^2 y
+    /// + x y^2` divided by `x`).
+    fn divided(exponent: Rational) -> Identities {
+        Identities {
+            pythagorean: false,
+            binomial: exponent.numer() % 2 != 0,
+        }
+    }
+}
+
 /// Greedy multivariate Horner form of a sum: pull out the factor shared by the most terms, recurse
 /// on the terms that had it and on the others. Only integer powers are pulled out (a fractional
 /// one would assume its base non-negative), and only powers of one sign, so that nothing is divided
 /// by what was a numerator.
-fn horner_terms(terms: Vec<Term>) -> Expr {
-    let step = first_step(&terms);
+fn horner_terms(terms: Vec<Term>, identities: Identities) -> Expr {
+    let step = first_step(&terms, identities);
     horner_from(terms, step)
 }
 
@@ -118,8 +151,10 @@ fn horner_terms(terms: Vec<Term>) -> Expr {
 fn horner_from(mut terms: Vec<Term>, step: Step) -> Expr {
     let (base, exponent) = match step {
         Step::Keep => return sum(terms.iter().map(Term::expr)),
-        Step::Fewer(fewer) => return horner_terms(fewer),
-        Step::Scale(g, scaled) => return product([num(g), horner_terms(scaled)]),
+        Step::Fewer(fewer) => return horner_terms(fewer, Identities::ANY),
+        Step::Scale(g, scaled) => {
+            return product([num(g), horner_terms(scaled, Identities::NONE)]);
+        }
         Step::Factor(base, exponent) => (base, exponent),
     };
     let has = |t: &Term| {
@@ -133,20 +168,33 @@ fn horner_from(mut terms: Vec<Term>, step: Step) -> Expr {
         .into_iter()
         .filter_map(|t| t.times(base, divide))
         .collect();
-    let factored = product([pow(base, num(exponent)), horner_terms(inner)]);
+    let factored = product([
+        pow(base, num(exponent)),
+        horner_terms(inner, Identities::divided(exponent)),
+    ]);
     if rest.is_empty() {
         factored
     } else {
-        sum([factored, horner_terms(rest)])
+        sum([factored, horner_terms(rest, Identities::NONE)])
     }
 }
 
-/// What [`horner_terms`] does first with `terms`.
-fn first_step(terms: &[Term]) -> Step {
+/// What [`horner_terms`] does first with `terms`, which may hold `identities`.
+fn first_step(terms: &[Term], identities: Identities) -> Step {
     if terms.len() < 2 {
         return Step::Keep;
     }
-    if let Some(fewer) = pythagorean(terms).or_else(|| binomial_square(terms)) {
+    let fewer = identities
+        .pythagorean
+        .then(|| pythagorean(terms))
+        .flatten()
+        .or_else(|| {
+            identities
+                .binomial
+                .then(|| binomial_square(terms))
+                .flatten()
+        });
+    if let Some(fewer) = fewer {
         return Step::Fewer(fewer);
     }
     // A coefficient the terms share comes out first when that leaves fewer multiplications by
@@ -240,7 +288,7 @@ pub(super) fn factor_sum(terms: &[Expr], monomials: Vec<Monomial>) -> Option<Exp
         })
         .collect();
     // Nothing to pull out of the whole sum: it stays, without being rebuilt to find that out.
-    let step = match first_step(&terms) {
+    let step = match first_step(&terms, Identities::ANY) {
         Step::Keep => return None,
         step => step,
     };

@@ -59,51 +59,52 @@ pub(super) fn pythagorean(terms: &[Term]) -> Option<Vec<Term>> {
 /// one square, which no choice of common factors finds (the Coriolis terms of Appendix A hold
 /// `(X X' + Y Y')^2 / h^4`). `None` if there is no such triple.
 pub(super) fn binomial_square(terms: &[Term]) -> Option<Vec<Term>> {
-    // Counted before any root is built: most sums hold fewer than two squares.
-    let square = |t: &&Term| {
-        t.factors
-            .iter()
-            .all(|&(_, e)| e.as_integer().is_some_and(|k| k % 2 == 0))
-    };
-    if terms.iter().filter(square).count() < 2 {
-        return None;
-    }
-    // The square roots of the terms that are squares: every exponent an even integer.
-    let roots: Vec<(usize, Term)> = terms
-        .iter()
-        .enumerate()
-        .filter_map(|(i, t)| {
-            let factors = t
+    // The terms that are squares: every exponent an even integer. Their roots are built only for
+    // a pair that the coefficients admit: most pairs of squares have no cross term.
+    let squares: Vec<usize> = (0..terms.len())
+        .filter(|&i| {
+            terms[i]
                 .factors
                 .iter()
-                .map(|&(b, e)| {
-                    // Half of a fraction is never an integer.
-                    let k = e.as_integer().filter(|k| k % 2 == 0)?;
-                    Some((b, Rational::int(k / 2)))
-                })
-                .collect::<Option<Vec<_>>>()?;
-            Some((i, Term::new(Rational::ONE, factors)))
+                .all(|&(_, e)| e.as_integer().is_some_and(|k| k % 2 == 0))
         })
         .collect();
-    for (n, (i, a)) in roots.iter().enumerate() {
-        for (j, b) in &roots[n + 1..] {
-            let c = terms[*i].coefficient;
-            if terms[*j].coefficient != c {
+    let root = |t: &Term| {
+        let factors = t
+            .factors
+            .iter()
+            // `t` is a square: each exponent is an integer, its numerator.
+            .map(|&(b, e)| (b, Rational::int(e.numer() / 2)))
+            .collect();
+        Term::new(Rational::ONE, factors)
+    };
+    for (n, &i) in squares.iter().enumerate() {
+        for &j in &squares[n + 1..] {
+            let c = terms[i].coefficient;
+            if terms[j].coefficient != c {
                 continue;
             }
+            let twice = c.checked_mul(Rational::int(2))?;
+            let minus_twice = twice.checked_neg();
+            if !terms
+                .iter()
+                .any(|t| t.coefficient == twice || Some(t.coefficient) == minus_twice)
+            {
+                continue;
+            }
+            let (a, b) = (&root(&terms[i]), &root(&terms[j]));
             let cross = b
                 .factors
                 .iter()
                 .try_fold(a.clone(), |acc, &(base, e)| acc.times(base, e))?;
-            let twice = c.checked_mul(Rational::int(2))?;
             let Some((k, sign)) = (0..terms.len()).find_map(|k| {
-                if k == *i || k == *j || !terms[k].same_monomial(&cross) {
+                if k == i || k == j || !terms[k].same_monomial(&cross) {
                     return None;
                 }
                 let ck = terms[k].coefficient;
                 if ck == twice {
                     Some((k, Rational::ONE))
-                } else if twice.checked_neg() == Some(ck) {
+                } else if minus_twice == Some(ck) {
                     Some((k, Rational::MINUS_ONE))
                 } else {
                     None
@@ -138,7 +139,7 @@ pub(super) fn binomial_square(terms: &[Term]) -> Option<Vec<Term>> {
             let mut fewer: Vec<Term> = terms
                 .iter()
                 .enumerate()
-                .filter(|&(t, _)| t != *i && t != *j && t != k)
+                .filter(|&(t, _)| t != i && t != j && t != k)
                 .map(|(_, t)| t.clone())
                 .collect();
             fewer.push(Term::of(square));
