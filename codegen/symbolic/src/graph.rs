@@ -181,11 +181,45 @@ impl Arena {
     }
 
     fn intern(&mut self, node: Node) -> u32 {
+        self.find_or_insert(node_hash(&node), node, |node, n| n == node, |node| node)
+    }
+
+    /// [`Arena::intern`] of a sum (`sum`) or a product of `operands`, which are copied into a
+    /// list of the arena's only when the node is new.
+    fn intern_list(&mut self, sum: bool, operands: &[Expr]) -> u32 {
+        self.find_or_insert(
+            list_hash(sum, operands),
+            operands,
+            |operands, n| match n {
+                Node::Add(ts) => sum && **ts == **operands,
+                Node::Mul(fs) => !sum && **fs == **operands,
+                _ => false,
+            },
+            |operands| {
+                let list = Box::from(operands);
+                if sum {
+                    Node::Add(list)
+                } else {
+                    Node::Mul(list)
+                }
+            },
+        )
+    }
+
+    /// The position of the node that `hash` and `is` find for `probe`, or of the one `make`
+    /// builds from it.
+    fn find_or_insert<P>(
+        &mut self,
+        hash: u64,
+        probe: P,
+        is: impl Fn(&P, &Node) -> bool,
+        make: impl FnOnce(P) -> Node,
+    ) -> u32 {
         let nodes = &self.nodes;
         let found = self.index.entry(
-            FxBuildHasher.hash_one(&node),
-            |&id| *nodes[id as usize] == node,
-            |&id| FxBuildHasher.hash_one(&*nodes[id as usize]),
+            hash,
+            |&id| is(&probe, &nodes[id as usize]),
+            |&id| node_hash(&nodes[id as usize]),
         );
         match found {
             Entry::Occupied(entry) => *entry.get(),
@@ -193,6 +227,7 @@ impl Arena {
                 let id =
                     u32::try_from(self.nodes.len()).expect("expression arena exceeds 2^32 nodes");
                 entry.insert(id);
+                let node = make(probe);
                 let key = crate::order::node_key(
                     &node,
                     |e| self.keys[e.id as usize],
@@ -232,6 +267,20 @@ impl Arena {
         self.symbols[id as usize].node = node;
         id
     }
+}
+
+/// The hash that finds `node` in the arena's index. A list is hashed as [`list_hash`] does, so that
+/// [`Arena::intern_list`] finds a node from a borrowed list without building one.
+fn node_hash(node: &Node) -> u64 {
+    match node {
+        Node::Add(ts) => list_hash(true, ts),
+        Node::Mul(fs) => list_hash(false, fs),
+        _ => FxBuildHasher.hash_one(node),
+    }
+}
+
+fn list_hash(sum: bool, operands: &[Expr]) -> u64 {
+    FxBuildHasher.hash_one((sum, operands))
 }
 
 fn symbol_hash(kind: SymbolKind, name: &str) -> u64 {
@@ -291,6 +340,16 @@ impl Expr {
     /// Interns a node that is already canonical. Only the constructors in [`crate::ops`] call this.
     pub(crate) fn intern(node: Node) -> Expr {
         Expr::from_id(ARENA.with(|a| a.borrow_mut().intern(node)))
+    }
+
+    /// The sum of `terms`, which must already be canonical (see [`Expr::intern`]).
+    pub(crate) fn intern_sum(terms: &[Expr]) -> Expr {
+        Expr::from_id(ARENA.with(|a| a.borrow_mut().intern_list(true, terms)))
+    }
+
+    /// The product of `factors`, which must already be canonical (see [`Expr::intern`]).
+    pub(crate) fn intern_product(factors: &[Expr]) -> Expr {
+        Expr::from_id(ARENA.with(|a| a.borrow_mut().intern_list(false, factors)))
     }
 
     /// The constant zero: the first node of every arena.

@@ -41,28 +41,15 @@ pub fn one() -> Expr {
 
 /// Splits a term into its numeric coefficient and the rest: `3 x y -> (3, x y)`.
 pub(crate) fn split_coefficient(t: Expr) -> (Rational, Expr) {
-    enum Split {
-        Whole,
-        Num(Rational),
-        Two(Rational, Expr),
-        Many(Rational, Box<[Expr]>),
-    }
-    // The parts are copied out first: building the rest interns a node, which needs the arena
-    // mutably.
-    let split = t.peek(|n| match n {
+    // Shared, not peeked: building the rest interns a node, which needs the arena mutably.
+    match &*t.shared() {
         Node::Mul(fs) => match fs[0].as_num() {
-            Some(c) if fs.len() == 2 => Split::Two(c, fs[1]),
-            Some(c) => Split::Many(c, fs[1..].into()),
-            None => Split::Whole,
+            Some(c) if fs.len() == 2 => (c, fs[1]),
+            Some(c) => (c, Expr::intern_product(&fs[1..])),
+            None => (Rational::ONE, t),
         },
-        Node::Num(r) => Split::Num(*r),
-        _ => Split::Whole,
-    });
-    match split {
-        Split::Whole => (Rational::ONE, t),
-        Split::Num(r) => (r, one()),
-        Split::Two(c, rest) => (c, rest),
-        Split::Many(c, rest) => (c, Expr::intern(Node::Mul(rest))),
+        &Node::Num(r) => (r, one()),
+        _ => (Rational::ONE, t),
     }
 }
 
@@ -129,27 +116,51 @@ fn plain_monomial(c: Rational, powers: &[(Expr, Rational)]) -> Option<Expr> {
     if !plain {
         return None;
     }
-    let mut factors: Vec<Expr> = powers
-        .iter()
-        .filter(|p| !p.1.is_zero())
-        .map(|&(b, e)| {
+    Some(collected(false, |list| {
+        if !c.is_one() {
+            list.push(num(c));
+        }
+        let first = list.len();
+        list.extend(powers.iter().filter(|p| !p.1.is_zero()).map(|&(b, e)| {
             if e.is_one() {
                 b
             } else {
                 Expr::intern(Node::Pow(b, num(e)))
             }
-        })
-        .collect();
-    sort_canonical_by_key(&mut factors, |&f| f);
-    let mut list = Vec::with_capacity(factors.len() + usize::from(!c.is_one()));
-    if !c.is_one() {
-        list.push(num(c));
+        }));
+        sort_canonical_by_key(&mut list[first..], |&f| f);
+    }))
+}
+
+/// The sum (`sum`) or the product of the operands `fill` puts on a list, which must be canonical
+/// already: zero (one) for none, the operand itself for one. The list keeps its room from call to
+/// call, and the node copies it only when it is new.
+fn collected(sum: bool, fill: impl FnOnce(&mut Vec<Expr>)) -> Expr {
+    thread_local! {
+        static SCRATCH: RefCell<Vec<Expr>> = const { RefCell::new(Vec::new()) };
     }
-    list.extend(factors);
-    Some(match list.len() {
-        0 => one(),
-        1 => list[0],
-        _ => Expr::intern(Node::Mul(list.into())),
+    with_scratch(&SCRATCH, |list| {
+        fill(list);
+        match (list.len(), sum) {
+            (0, true) => zero(),
+            (0, false) => one(),
+            (1, _) => list[0],
+            (_, true) => Expr::intern_sum(list),
+            (_, false) => Expr::intern_product(list),
+        }
+    })
+}
+
+/// The product of the number `c` and the factors `rest`, canonical already, put together on a
+/// list that keeps its room ([`collected`] may be the caller, so this list is another).
+fn intern_scaled(c: Expr, rest: &[Expr]) -> Expr {
+    thread_local! {
+        static SCRATCH: RefCell<Vec<Expr>> = const { RefCell::new(Vec::new()) };
+    }
+    with_scratch(&SCRATCH, |list| {
+        list.push(c);
+        list.extend_from_slice(rest);
+        Expr::intern_product(list)
     })
 }
 
@@ -178,11 +189,10 @@ pub(crate) fn scaled(c: Rational, rest: Expr) -> Expr {
         return num(c);
     }
     let c = num(c);
-    let fs: Box<[Expr]> = rest.peek(|n| match n {
-        Node::Mul(inner) => std::iter::once(c).chain(inner.iter().copied()).collect(),
-        _ => Box::from([c, rest]),
-    });
-    Expr::intern(Node::Mul(fs))
+    match &*rest.shared() {
+        Node::Mul(inner) => intern_scaled(c, inner),
+        _ => Expr::intern_product(&[c, rest]),
+    }
 }
 
 /// A term of a [`plain_sum`]: as it came, its coefficient so far, whether its rest is its factors
@@ -198,7 +208,12 @@ struct PlainTerm {
 impl PlainTerm {
     /// The rest's factors (one: the rest itself).
     fn rest<'a>(&'a self, v: &'a View<'_>) -> &'a [Expr] {
-        match v.node(self.term) {
+        self.rest_of(v.node(self.term))
+    }
+
+    /// The rest's factors, out of the term's `node`.
+    fn rest_of<'a>(&'a self, node: &'a Node) -> &'a [Expr] {
+        match node {
             Node::Mul(fs) if self.tail => &fs[1..],
             Node::Mul(fs) => fs,
             _ => std::slice::from_ref(&self.term),
@@ -290,50 +305,40 @@ fn plain_sum_in(terms: &[Expr], collected: &mut Vec<PlainTerm>) -> Option<Expr> 
         collected.sort_by(|a, b| crate::order::cmp_factor_lists(v, a.rest(v), b.rest(v)));
         Some(())
     })?;
-    // Exactly the operands, so that the node's list is not copied to shrink it.
-    let mut list: Vec<Expr> =
-        Vec::with_capacity(collected.len() + usize::from(!constant.is_zero()));
-    if !constant.is_zero() {
-        list.push(num(constant));
-    }
-    list.extend(
-        collected
-            .iter()
-            .map(|p| if p.joined { p.rebuilt() } else { p.term }),
-    );
-    Some(match list.len() {
-        0 => zero(),
-        1 => list[0],
-        _ => Expr::intern(Node::Add(list.into())),
-    })
+    Some(self::collected(true, |list| {
+        if !constant.is_zero() {
+            list.push(num(constant));
+        }
+        list.extend(
+            collected
+                .iter()
+                .map(|p| if p.joined { p.rebuilt() } else { p.term }),
+        );
+    }))
 }
 
 impl PlainTerm {
     /// The term with its collected coefficient, as [`scaled`] builds it from the rest.
     fn rebuilt(&self) -> Expr {
-        let c = self.coefficient;
-        let rest: Box<[Expr]> = self.term.peek(|n| match n {
-            Node::Mul(fs) if self.tail => fs[1..].into(),
-            Node::Mul(fs) => fs.clone(),
-            _ => Box::from([self.term]),
-        });
-        match (c.is_one(), &*rest) {
+        let node = self.term.shared();
+        let rest = self.rest_of(&node);
+        match (self.coefficient.is_one(), rest) {
             (true, [r]) => *r,
-            (true, _) => Expr::intern(Node::Mul(rest)),
-            (false, _) => {
-                let c = num(c);
-                Expr::intern(Node::Mul(
-                    std::iter::once(c).chain(rest.iter().copied()).collect(),
-                ))
-            }
+            (true, _) => Expr::intern_product(rest),
+            (false, _) => intern_scaled(num(self.coefficient), rest),
         }
     }
 }
 
 /// The canonical sum of `terms`.
 pub fn sum(terms: impl IntoIterator<Item = Expr>) -> Expr {
-    let terms: Vec<Expr> = terms.into_iter().collect();
-    plain_sum(&terms).unwrap_or_else(|| sum_by_rules(terms))
+    thread_local! {
+        static SCRATCH: RefCell<Vec<Expr>> = const { RefCell::new(Vec::new()) };
+    }
+    with_scratch(&SCRATCH, |list| {
+        list.extend(terms);
+        plain_sum(list).unwrap_or_else(|| sum_by_rules(list.clone()))
+    })
 }
 
 /// [`sum`] by the general rules, for what [`plain_sum`] hands back.
@@ -395,26 +400,25 @@ fn sum_by_rules(mut stack: Vec<Expr>) -> Expr {
         return sum(terms);
     }
     out.sort_by(|a, b| cmp_exprs(a.0, b.0).then(a.1.cmp(&b.1)));
-    // Exactly the operands, so that the node's list is not copied to shrink it.
-    let mut list: Vec<Expr> =
-        Vec::with_capacity(out.len() + unfolded.len() + usize::from(!constant.is_zero()));
-    if !constant.is_zero() {
-        list.push(num(constant));
-    }
     unfolded.sort_by(|a, b| cmp_exprs(*a, *b));
-    list.extend(unfolded);
-    list.extend(out.into_iter().map(term));
-    match list.len() {
-        0 => zero(),
-        1 => list[0],
-        _ => Expr::intern(Node::Add(list.into())),
-    }
+    collected(true, |list| {
+        if !constant.is_zero() {
+            list.push(num(constant));
+        }
+        list.extend(unfolded);
+        list.extend(out.into_iter().map(term));
+    })
 }
 
 /// The canonical product of `factors`.
 pub fn product(factors: impl IntoIterator<Item = Expr>) -> Expr {
-    let factors: Vec<Expr> = factors.into_iter().collect();
-    plain_product(&factors).unwrap_or_else(|| product_by_rules(factors))
+    thread_local! {
+        static SCRATCH: RefCell<Vec<Expr>> = const { RefCell::new(Vec::new()) };
+    }
+    with_scratch(&SCRATCH, |list| {
+        list.extend(factors);
+        plain_product(list).unwrap_or_else(|| product_by_rules(list.clone()))
+    })
 }
 
 /// [`product`] by the general rules, for what [`plain_product`] hands back.
@@ -517,18 +521,13 @@ fn product_by_rules(mut stack: Vec<Expr>) -> Expr {
     }
     out.sort_by(|a, b| cmp_exprs(*a, *b));
     unfolded.sort_by(|a, b| cmp_exprs(*a, *b));
-    let mut list: Vec<Expr> =
-        Vec::with_capacity(out.len() + unfolded.len() + usize::from(!coeff.is_one()));
-    if !coeff.is_one() {
-        list.push(num(coeff));
-    }
-    list.extend(unfolded);
-    list.extend(out);
-    match list.len() {
-        0 => one(),
-        1 => list[0],
-        _ => Expr::intern(Node::Mul(list.into())),
-    }
+    collected(false, |list| {
+        if !coeff.is_one() {
+            list.push(num(coeff));
+        }
+        list.extend(unfolded);
+        list.extend(out);
+    })
 }
 
 /// A factor of a [`plain_product`]: a base, its exponent so far, the factor as it came while its
@@ -606,31 +605,25 @@ fn plain_product_in(factors: &[Expr], powers: &mut Vec<PlainPower>) -> Option<Ex
     if is_zero {
         return Some(zero());
     }
-    // Exactly the operands, as in `plain_sum`.
-    let factors = powers.iter().filter(|p| !p.1.is_zero()).count();
-    let mut out: Vec<Expr> = Vec::with_capacity(factors + usize::from(!coeff.is_one()));
-    if !coeff.is_one() {
-        out.push(num(coeff));
-    }
-    let first = out.len();
-    for &(base, exponent, original, _) in powers.iter() {
-        if exponent.is_zero() {
-            continue;
+    Some(collected(false, |out| {
+        if !coeff.is_one() {
+            out.push(num(coeff));
         }
-        out.push(match original {
-            Some(f) => f,
-            None if exponent.is_one() => base,
-            None => Expr::intern(Node::Pow(base, num(exponent))),
-        });
-    }
-    // Met from the back: reversed, the factors of products already sorted need no moving.
-    out[first..].reverse();
-    sort_canonical_by_key(&mut out[first..], |&f| f);
-    Some(match out.len() {
-        0 => one(),
-        1 => out[0],
-        _ => Expr::intern(Node::Mul(out.into())),
-    })
+        let first = out.len();
+        for &(base, exponent, original, _) in powers.iter() {
+            if exponent.is_zero() {
+                continue;
+            }
+            out.push(match original {
+                Some(f) => f,
+                None if exponent.is_one() => base,
+                None => Expr::intern(Node::Pow(base, num(exponent))),
+            });
+        }
+        // Met from the back: reversed, the factors of products already sorted need no moving.
+        out[first..].reverse();
+        sort_canonical_by_key(&mut out[first..], |&f| f);
+    }))
 }
 
 /// `base ^ exponent`, canonical.

@@ -222,7 +222,7 @@ impl Collected {
         match list.len() {
             0 => zero(),
             1 => list[0],
-            _ => Expr::intern(Node::Add(list.into())),
+            _ => Expr::intern_sum(&list),
         }
     }
 }
@@ -365,6 +365,6 @@ fn multiply_powers(a: Expr, b: Expr, merged: &mut Vec<Power>) -> RestProduct {
     Some(Some(match factors.len() {
         0 => one(),
         1 => factors[0],
-        _ => Expr::intern(Node::Mul(factors.into())),
+        _ => Expr::intern_product(&factors),
     }))
 }
