@@ -1055,26 +1055,36 @@ pub(crate) mod tests {
     }
 
     #[test]
-    fn the_terms_of_a_sum_are_taken_apart_as_one_by_one() {
-        // `monomials` reads every term in one borrow; each must come apart as `monomial` takes
-        // it, and rebuild to the very term, which is what lets factoring keep untouched terms
-        // (all but those with a number an overflow left unfolded, which the product puts first).
+    fn the_terms_of_a_sum_come_apart_into_coefficients_and_powers_that_make_them() {
+        // `monomials` reads every term in one borrow; each term must be the product, by the
+        // general rules, of its coefficient and powers, and `from_monomial` must rebuild the very
+        // term, which is what lets factoring keep untouched terms (all but those with a number an
+        // overflow left unfolded, which the product puts first).
         let mut rng = Lcg(29);
+        let mut checked = 0;
         for _ in 0..500 {
             let e = sum((0..1 + rng.below(6)).map(|_| rng.term()));
             let terms = match e.node() {
                 Node::Add(ts) => ts.to_vec(),
                 _ => vec![e],
             };
-            let together = monomials(&terms);
-            assert_eq!(together.len(), terms.len());
-            for (&t, (c, powers)) in terms.iter().zip(&together) {
-                assert_eq!(monomial(t), (*c, powers.clone()), "{t}");
-                if powers.iter().all(|p| p.0.as_num().is_none()) {
-                    assert_eq!(from_monomial(*c, powers), t, "{t}");
+            let parts = monomials(&terms);
+            assert_eq!(parts.len(), terms.len());
+            for (&t, (c, powers)) in terms.iter().zip(&parts) {
+                if powers.iter().any(|p| p.0.as_num().is_some()) {
+                    continue;
                 }
+                let by_rules = product_by_rules(
+                    std::iter::once(num(*c))
+                        .chain(powers.iter().map(|&(b, e)| pow(b, num(e))))
+                        .collect(),
+                );
+                assert_eq!(by_rules, t, "{t}");
+                assert_eq!(from_monomial(*c, powers), t, "{t}");
+                checked += 1;
             }
         }
+        assert!(checked > 1000, "{checked} terms checked");
     }
 
     #[test]
