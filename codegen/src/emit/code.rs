@@ -111,6 +111,14 @@ impl Code {
         };
         match self {
             Code::Var(name) => out.push_str(name),
+            // Almost every number is a small integer, written without the float formatter.
+            Code::Float(x) if is_small_integer(*x) => {
+                if x.is_sign_negative() {
+                    out.push('-');
+                }
+                write_digits(x.abs() as u64, out);
+                out.push_str(".0");
+            }
             Code::Float(x) => {
                 let start = out.len();
                 let _ = write!(out, "{x}");
@@ -122,7 +130,10 @@ impl Code {
                 let _ = write!(out, "{x}f64");
             }
             Code::Int(n) => {
-                let _ = write!(out, "{n}");
+                if *n < 0 {
+                    out.push('-');
+                }
+                write_digits(u64::from(n.unsigned_abs()), out);
             }
             Code::Binary(operands, op) => {
                 let (left, right) = &**operands;
@@ -217,6 +228,27 @@ impl Code {
             Code::Array(xs) | Code::Tuple(xs) | Code::Call(_, xs) => all(xs),
         }
     }
+}
+
+/// Whether `x` is an integer whose digits `Display` writes exactly, as [`write_digits`] does.
+fn is_small_integer(x: f64) -> bool {
+    x.fract() == 0.0 && x.abs() < 1e15
+}
+
+/// Appends the decimal digits of `n`, without the formatting machinery (numbers and names
+/// `s{n}` are written for most nodes).
+pub(super) fn write_digits(mut n: u64, out: &mut String) {
+    let mut digits = [0u8; 20];
+    let mut i = digits.len();
+    loop {
+        i -= 1;
+        digits[i] = b'0' + (n % 10) as u8;
+        n /= 10;
+        if n == 0 {
+            break;
+        }
+    }
+    out.extend(digits[i..].iter().map(|&d| char::from(d)));
 }
 
 /// The room a statement has on its line: prettyplease's margin (89 columns) less the indentation
@@ -348,6 +380,36 @@ pub(super) fn function(
     text
 }
 
+/// `Ok(value)` too long for its line, as the formatter breaks it where each part of the value
+/// (an array's or a tuple's element, or the value itself), with its comma, fits on a line of its
+/// own: its box and the array's or tuple's are broken, the parts' are not. `None` otherwise,
+/// and for the lists the formatter breaks otherwise (of integers, of one element).
+fn tail_one_part_a_line(value: &Code) -> Option<String> {
+    let (open, parts, close) = match value {
+        Code::Array(xs) if !xs.iter().all(|x| matches!(x, Code::Int(_))) => ("Ok([", &xs[..], "])"),
+        Code::Tuple(xs) if xs.len() > 1 => ("Ok((", &xs[..], "))"),
+        Code::Array(_) | Code::Tuple(_) => return None,
+        scalar => ("Ok(", std::slice::from_ref(scalar), ")"),
+    };
+    let part_indent = layout::BODY_INDENT + layout::INDENT as usize;
+    let mut text = String::with_capacity(parts.len() * STATEMENT_WIDTH);
+    text.push_str(open);
+    for part in parts {
+        text.push('\n');
+        let start = text.len();
+        text.extend(std::iter::repeat_n(' ', part_indent));
+        part.write_flat(&mut text);
+        text.push(',');
+        if text.len() - start > layout::MARGIN as usize {
+            return None;
+        }
+    }
+    text.push('\n');
+    text.extend(std::iter::repeat_n(' ', layout::BODY_INDENT));
+    text.push_str(close);
+    Some(text)
+}
+
 /// The statements of a function's body as they are made, with the counts `OpStats` reports.
 #[derive(Default)]
 pub(super) struct Body {
@@ -380,9 +442,20 @@ impl Body {
         self.lines.push(Line::Printed(line));
     }
 
-    /// The function's value, `Ok(value)`.
+    /// The function's value, `Ok(value)`, broken as the formatter breaks it where it does not fit
+    /// on its line.
     pub(super) fn tail(&mut self, value: Code) {
         self.ops += value.ops();
+        let mut line = String::with_capacity(STATEMENT_WIDTH);
+        line.push_str("Ok(");
+        value.write_flat(&mut line);
+        line.push(')');
+        if line.len() <= STATEMENT_WIDTH {
+            return self.lines.push(Line::Printed(line));
+        }
+        if let Some(text) = tail_one_part_a_line(&value) {
+            return self.lines.push(Line::Printed(text));
+        }
         let value = Code::Call("Ok", vec![value]);
         match layout::tail(&value) {
             Some(text) => self.lines.push(Line::Printed(text)),
@@ -390,9 +463,45 @@ impl Body {
         }
     }
 
-    /// `if !(value > 0.0) { return Err(..) }`; the comparison is not counted.
+    /// `if !(value > 0.0) { return Err(..) }`; the comparison is not counted. Where the condition
+    /// fits on its line (almost always), the formatter breaks nothing in it, and the error's
+    /// struct only if it is wider than its limit, whatever the room.
     pub(super) fn check(&mut self, value: Code, variant: &str, field: &str, text: &str) {
         self.ops += value.ops();
+        let mut line = String::with_capacity(2 * STATEMENT_WIDTH);
+        line.push_str("if !(");
+        value.write_flat(&mut line);
+        line.push_str(" > 0.0) {");
+        if line.len() <= STATEMENT_WIDTH && layout::is_plain_literal(text) {
+            let step = layout::INDENT as usize;
+            let pad = |line: &mut String, n: usize| line.extend(std::iter::repeat_n(' ', n));
+            line.push('\n');
+            pad(&mut line, layout::BODY_INDENT + step);
+            line.push_str("return Err(EvalError::");
+            line.push_str(variant);
+            // The struct's width as the formatter measures it, up to its closing brace.
+            let width = "EvalError:: { : \"\" ".len() + variant.len() + field.len() + text.len();
+            if width <= layout::STRUCT_WIDTH {
+                line.push_str(" { ");
+                line.push_str(field);
+                line.push_str(": \"");
+                line.push_str(text);
+                line.push_str("\" }");
+            } else {
+                line.push_str(" {\n");
+                pad(&mut line, layout::BODY_INDENT + 2 * step);
+                line.push_str(field);
+                line.push_str(": \"");
+                line.push_str(text);
+                line.push_str("\",\n");
+                pad(&mut line, layout::BODY_INDENT + step);
+                line.push('}');
+            }
+            line.push_str(");\n");
+            pad(&mut line, layout::BODY_INDENT);
+            line.push('}');
+            return self.lines.push(Line::Printed(line));
+        }
         match layout::check(&value, variant, field, text) {
             Some(text) => self.lines.push(Line::Printed(text)),
             None => self.tree(ast::check(value.to_syn(), variant, field, text)),

@@ -20,7 +20,7 @@ pub(super) struct Emitter {
     /// The identifier of every symbol the function mentions.
     pub(super) symbols: FxHashMap<Symbol, Rc<str>>,
     /// Every identifier in use, so that generated names never shadow the model's.
-    taken: RefCell<FxHashSet<String>>,
+    taken: RefCell<FxHashSet<Rc<str>>>,
     /// Every node of the function, to know which powers are computed anyway.
     present: NodeSet,
     /// Products of two factors that several products share, in the order they were chosen:
@@ -53,8 +53,8 @@ impl Emitter {
             symbols.iter().partition(|s| s.kind() == SymbolKind::Free);
         for s in model {
             if let std::collections::hash_map::Entry::Vacant(slot) = em.symbols.entry(s) {
-                let name = rust_name(s);
-                slot.insert(Rc::from(name.as_str()));
+                let name: Rc<str> = Rc::from(rust_name(s));
+                slot.insert(name.clone());
                 em.taken.borrow_mut().insert(name);
             }
         }
@@ -70,12 +70,16 @@ impl Emitter {
     /// `base`, or `base` with underscores appended until it is free; then marks it taken.
     fn fresh(&self, base: &str) -> Rc<str> {
         let mut taken = self.taken.borrow_mut();
-        let mut name = base.to_string();
-        while taken.contains(&name) {
-            name.push('_');
-        }
-        let id = Rc::from(name.as_str());
-        taken.insert(name);
+        let id: Rc<str> = if taken.contains(base) {
+            let mut name = base.to_string();
+            while taken.contains(name.as_str()) {
+                name.push('_');
+            }
+            Rc::from(name)
+        } else {
+            Rc::from(base)
+        };
+        taken.insert(id.clone());
         id
     }
 
@@ -83,7 +87,9 @@ impl Emitter {
     pub(super) fn fresh_shared(&self) -> Rc<str> {
         let n = self.next.get();
         self.next.set(n + 1);
-        self.fresh(&format!("s{n}"))
+        let mut base = String::from("s");
+        super::code::write_digits(n as u64, &mut base);
+        self.fresh(&base)
     }
 
     /// Statements the last expressions built need before them (the `let`s of new pairs).

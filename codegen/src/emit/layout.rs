@@ -15,9 +15,14 @@ use std::rc::Rc;
 use super::code::{Binding, Code, Type};
 
 pub(super) const MARGIN: isize = 89;
-const INDENT: isize = 4;
+/// The indentation of a block, or of a broken line's continuation.
+pub(super) const INDENT: isize = 4;
 const MIN_SPACE: isize = 60;
 const SIZE_INFINITY: isize = 0xffff;
+
+/// The widest an error's struct in a check may be printed on one line, up to its closing brace
+/// (prettyplease's limit for a struct literal).
+pub(super) const STRUCT_WIDTH: usize = 34;
 
 /// An item of the module.
 pub(super) const ITEM_INDENT: usize = 4;
@@ -104,11 +109,7 @@ pub(super) fn tail(value: &Code) -> Option<String> {
 /// The check `if !({value} > 0.0) { return Err(EvalError::{variant} { {field}: "{text}" }); }`;
 /// `None` for a text whose literal needs escapes.
 pub(super) fn check(value: &Code, variant: &str, field: &str, text: &str) -> Option<String> {
-    // Printable ASCII but quotes and backslashes is its own string literal.
-    if !text
-        .bytes()
-        .all(|b| (b' '..=b'~').contains(&b) && b != b'"' && b != b'\\')
-    {
+    if !is_plain_literal(text) {
         return None;
     }
     let mut p = Printer::new();
@@ -166,7 +167,7 @@ pub(super) fn check(value: &Code, variant: &str, field: &str, text: &str) -> Opt
         ..Break::default()
     });
     p.offset(-INDENT);
-    p.end_with_max_width(34);
+    p.end_with_max_width(STRUCT_WIDTH as isize);
     p.word("}");
     p.word(")");
     p.word(";");
@@ -177,6 +178,12 @@ pub(super) fn check(value: &Code, variant: &str, field: &str, text: &str) -> Opt
     p.end();
     p.end();
     Some(p.finish())
+}
+
+/// Whether `text` is its own string literal: printable ASCII but quotes and backslashes.
+pub(super) fn is_plain_literal(text: &str) -> bool {
+    text.bytes()
+        .all(|b| (b' '..=b'~').contains(&b) && b != b'"' && b != b'\\')
 }
 
 /// A generated function's signature and the brace that opens its body, `pub fn {name}({inputs..})

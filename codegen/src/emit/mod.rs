@@ -199,8 +199,15 @@ pub(crate) fn function(spec: &FunctionSpec, error_type: &'static str) -> (String
     let counts = walk.use_counts(&roots, &present);
     let used: FxHashSet<Symbol> = order.iter().filter_map(|e| e.as_symbol()).collect();
     let mut mentioned: Vec<Symbol> = used.iter().copied().collect();
-    mentioned.extend(spec.args.iter().flat_map(|a| a.symbols.iter().copied()));
-    mentioned.extend(temps.iter().map(|t| t.symbol));
+    // Those used are in already: fewer repeats for the emitter to sort.
+    let unused = |s: &Symbol| !used.contains(s);
+    mentioned.extend(
+        spec.args
+            .iter()
+            .flat_map(|a| a.symbols.iter().copied())
+            .chain(temps.iter().map(|t| t.symbol))
+            .filter(unused),
+    );
     let mut em = Emitter::new(&mentioned, present);
     em.pairs = shared_pairs(&order, &counts);
     // At most: the unpacking, a `let` per shared node and pair, a `let` and a check per
@@ -214,16 +221,15 @@ pub(crate) fn function(spec: &FunctionSpec, error_type: &'static str) -> (String
         ..Body::default()
     };
     // Unpack exactly the arguments and parameters the body uses.
-    let mut params: Vec<Symbol> = used
+    let mut params: Vec<String> = used
         .iter()
-        .copied()
         .filter(|s| s.kind() == SymbolKind::Parameter)
+        .map(|s| s.name())
         .collect();
-    params.sort_by_key(|s| s.name());
+    params.sort_unstable();
     let p_name: Rc<str> = Rc::from(if params.is_empty() { "_p" } else { "p" });
     if !params.is_empty() {
-        let names: Vec<String> = params.iter().map(|s| s.name()).collect();
-        body.unpack_struct("Params", &names, "p");
+        body.unpack_struct("Params", &params, "p");
     }
     let mut inputs = vec![(
         p_name,

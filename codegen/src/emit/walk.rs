@@ -43,21 +43,26 @@ impl NodeSet {
 /// `b^(k/2)` is computed from the node `sqrt(b)`, so that all powers of one square root share it.
 /// (A callback, not a list: this runs several times per node of every function.)
 fn for_each_emit_child(e: Expr, present: &NodeSet, mut f: impl FnMut(Expr)) {
-    let half_power = e.with_node(|n| match n {
-        Node::Pow(b, x) => x
-            .as_num()
-            .filter(|r| r.denom() == 2 && *r != Rational::HALF)
-            .map(|r| (*b, r)),
-        _ => None,
-    });
-    match half_power {
-        Some((b, r)) => {
-            f(symbolic::sqrt(b));
-            if let Some(rec) = reciprocal_partner(b, r, present) {
-                f(rec);
-            }
+    // The operands are visited under the node's borrow, the square root (which may be a node to
+    // make) after it.
+    let half_power = e.with_node(|n| {
+        let half = match n {
+            Node::Pow(b, x) => x
+                .as_num()
+                .filter(|r| r.denom() == 2 && *r != Rational::HALF)
+                .map(|r| (*b, r)),
+            _ => None,
+        };
+        if half.is_none() {
+            symbolic::for_each_child(n, &mut f);
         }
-        None => e.with_node(|n| symbolic::for_each_child(n, f)),
+        half
+    });
+    if let Some((b, r)) = half_power {
+        f(symbolic::sqrt(b));
+        if let Some(rec) = reciprocal_partner(b, r, present) {
+            f(rec);
+        }
     }
 }
 
@@ -72,10 +77,16 @@ pub(super) fn reciprocal_partner(b: Expr, r: Rational, present: &NodeSet) -> Opt
     present.get(rec).then_some(rec)
 }
 
-/// The nodes below `root` (and `root`) not yet in `visited`, children first; marks them visited.
-fn unvisited_post_order(root: Expr, visited: &mut NodeSet, present: &NodeSet) -> Vec<Expr> {
-    let mut out = Vec::new();
-    let mut stack = vec![(root, false)];
+/// Appends to `out` the nodes below `root` (and `root`) not yet in `visited`, children first;
+/// marks them visited. `stack` is scratch space, empty between calls.
+fn unvisited_post_order(
+    root: Expr,
+    visited: &mut NodeSet,
+    present: &NodeSet,
+    stack: &mut Vec<(Expr, bool)>,
+    out: &mut Vec<Expr>,
+) {
+    stack.push((root, false));
     while let Some((e, expanded)) = stack.pop() {
         if expanded {
             out.push(e);
@@ -91,7 +102,6 @@ fn unvisited_post_order(root: Expr, visited: &mut NodeSet, present: &NodeSet) ->
             stack[first..].reverse();
         }
     }
-    out
 }
 
 /// Every node of a function in the order emission meets them: children first, each once, root by
@@ -105,10 +115,11 @@ impl Walk {
     pub(super) fn new(roots: &[Expr], present: &NodeSet, size: usize) -> Walk {
         let mut visited = NodeSet::new();
         let mut nodes = Vec::with_capacity(size);
+        let mut stack = Vec::new();
         let ends = roots
             .iter()
             .map(|&r| {
-                nodes.extend(unvisited_post_order(r, &mut visited, present));
+                unvisited_post_order(r, &mut visited, present, &mut stack, &mut nodes);
                 nodes.len()
             })
             .collect();
