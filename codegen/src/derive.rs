@@ -125,13 +125,18 @@ impl Equations {
             }
         }
         let gravity: Vec<Expr> = q.iter().map(|&s| partial(potential, s)).collect();
-        // d/dt (dT/dq'_i) - dT/dq_i with q'' = 0: sum_j dp_i/dq_j q'_j - dT/dq_i.
+        // d/dt (dT/dq'_i) - dT/dq_i with q'' = 0: sum_j dp_i/dq_j q'_j - dT/dq_i. Expanded, the
+        // terms of different j collect and cancel (`q'_j (...)` would otherwise stay a product of
+        // a velocity and a sum): the internal dynamics' Jacobians differentiate it, and a
+        // derivative that is zero (the double cart's by `x'`) is then exactly zero.
         let coriolis: Vec<Expr> = (0..n)
             .map(|i| {
                 let mut terms: Vec<Expr> =
                     (0..n).map(|j| partial(momenta[i], q[j]) * qd[j]).collect();
                 terms.push(-partial(kinetic, q[i]));
-                sum(terms)
+                // Multiplied out on term lists: cheaper than expanding the sum once built.
+                symbolic::expanded_sum_below(&terms, usize::MAX)
+                    .expect("no sum has usize::MAX terms")
             })
             .collect();
 
@@ -335,7 +340,9 @@ impl Equations {
             .iter()
             .map(|&i| {
                 let dua_v = a.iter().zip(v).map(|(&j, &vj)| d[i][j] * vj);
-                self.other_forces[i] - bias[i] - sum(dua_v)
+                // Expanded, so that the bias is no negated sum and the terms it shares with the
+                // forces collect: the Jacobians differentiate this.
+                symbolic::expand(self.other_forces[i] - bias[i] - sum(dua_v))
             })
             .collect();
         let mut program = Program::new("");

@@ -15,8 +15,8 @@ use std::rc::Rc;
 
 use rustc_hash::FxHashMap;
 use symbolic::{
-    Expr, Node, Rational, Symbol, SymbolKind, expand, free_symbols, num, partial, pow, product,
-    sum, zero,
+    Expr, Node, Rational, Symbol, SymbolKind, depends_on, expand, free_symbols, num, partial, pow,
+    product, sum, zero,
 };
 
 use crate::names::rust_name;
@@ -375,14 +375,23 @@ impl Program {
                 chain
             }
         };
-        let mut terms = vec![partial(e, var)];
+        // Most of a Jacobian's entries are zero, and most of the rest one term: the remembered
+        // symbol set says which without the differentiator's own setup, and no sum is built.
+        let mut terms = Vec::new();
+        if depends_on(e, var) {
+            terms.push(partial(e, var));
+        }
         for &(s, de_ds) in chain.iter() {
             let dt = self.temp_derivative(s, var);
             if !dt.is_zero() {
                 terms.push(product([de_ds, dt]));
             }
         }
-        sum(terms)
+        match terms[..] {
+            [] => zero(),
+            [t] => t,
+            _ => sum(terms),
+        }
     }
 
     fn temp_derivative(&mut self, temp: Symbol, var: Symbol) -> Expr {

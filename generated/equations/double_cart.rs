@@ -586,8 +586,7 @@ pub mod double_cart {
             * (u_s22 * u_y1_1_db - s11 * u_y1_2_db - u_s21_db * u_y1_2)
             + u_inv_det_db * s27;
         let u_y1_1_db_dot = bb + s29 * b_dot * s17;
-        let u_y1_2_db_dot = -(bb);
-        let u_x1_1_db_dot = u_inv_det * (u_s22 * u_y1_1_db_dot - s11 * u_y1_2_db_dot);
+        let u_x1_1_db_dot = u_inv_det * (bb * s11 + u_s22 * u_y1_1_db_dot);
         let s30 = u_s11 * u_y1_2 - s11 * u_y1_1;
         let u_x1_2_da = u_inv_det
             * (u_s11 * u_y1_2_da - s11 * u_y1_1_da - u_s21_da * u_y1_1)
@@ -596,11 +595,7 @@ pub mod double_cart {
         let u_x1_2_db = u_inv_det
             * (u_s11 * u_y1_2_db - s11 * u_y1_1_db - u_s21_db * u_y1_1)
             + u_inv_det_db * s30;
-        let u_x1_2_db_dot = u_inv_det * (u_s11 * u_y1_2_db_dot - s11 * u_y1_1_db_dot);
-        let u_y1_1_dx_dot = 0.0;
-        let s31 = u_inv_det * u_y1_1_dx_dot;
-        let u_x1_1_dx_dot = s31 * u_s22;
-        let u_x1_2_dx_dot = -(s31 * s11);
+        let u_x1_2_db_dot = u_inv_det * (-(bb * u_s11) - s11 * u_y1_1_db_dot);
         let u_y1_1_dv_x = l1 * (-(m1) - s18) * s3;
         let u_y1_2_dv_x = -(s8 * s4);
         let u_x1_1_dv_x = u_inv_det * (u_s22 * u_y1_1_dv_x - s11 * u_y1_2_dv_x);
@@ -612,7 +607,7 @@ pub mod double_cart {
                 [0.0, 0.0, 0.0, 1.0],
                 [u_x1_2_da, u_x1_2_da_dot, u_x1_2_db, u_x1_2_db_dot],
             ],
-            [[0.0, 0.0], [0.0, u_x1_1_dx_dot], [0.0, 0.0], [0.0, u_x1_2_dx_dot]],
+            [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]],
             [[0.0], [u_x1_1_dv_x], [0.0], [u_x1_2_dv_x]],
         ))
     }
