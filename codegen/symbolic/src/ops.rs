@@ -141,14 +141,19 @@ fn collected(sum: bool, fill: impl FnOnce(&mut Vec<Expr>)) -> Expr {
     }
     with_scratch(&SCRATCH, |list| {
         fill(list);
-        match (list.len(), sum) {
-            (0, true) => zero(),
-            (0, false) => one(),
-            (1, _) => list[0],
-            (_, true) => Expr::intern_sum(list),
-            (_, false) => Expr::intern_product(list),
-        }
+        made(sum, list)
     })
+}
+
+/// The sum (`sum`) or the product of `list`, canonical operands, as [`collected`] makes it.
+fn made(sum: bool, list: &[Expr]) -> Expr {
+    match (list.len(), sum) {
+        (0, true) => zero(),
+        (0, false) => one(),
+        (1, _) => list[0],
+        (_, true) => Expr::intern_sum(list),
+        (_, false) => Expr::intern_product(list),
+    }
 }
 
 /// The product of the number `c` and the factors `rest`, canonical already, put together on a
@@ -221,6 +226,41 @@ impl PlainTerm {
     }
 }
 
+/// Lists that [`with_scratch`] hands out empty.
+pub(crate) trait Scratch: Default {
+    /// Empties the lists, keeping their room.
+    fn clear(&mut self);
+}
+
+impl<T> Scratch for Vec<T> {
+    fn clear(&mut self) {
+        Vec::clear(self);
+    }
+}
+
+impl<A, B> Scratch for (Vec<A>, Vec<B>) {
+    fn clear(&mut self) {
+        self.0.clear();
+        self.1.clear();
+    }
+}
+
+/// Runs `f` with empty lists that keep their room from call to call: the fast paths collect
+/// operands on lists they never return, and allocating them for each of the thousands of sums
+/// and products costs more than most of them do with them. Two lists that are always used
+/// together are one spare, taken in one look-up of the thread-local.
+pub(crate) fn with_scratch<T: Scratch + 'static, R>(
+    spare: &'static LocalKey<RefCell<T>>,
+    f: impl FnOnce(&mut T) -> R,
+) -> R {
+    // Taken, not borrowed: a call within `f` that needs the lists finds empty ones of its own.
+    let mut lists = spare.with(|s| std::mem::take(&mut *s.borrow_mut()));
+    lists.clear();
+    let r = f(&mut lists);
+    spare.with(|s| *s.borrow_mut() = lists);
+    r
+}
+
 /// The most terms [`plain_sum`] collects by scanning.
 const PLAIN_SUM_TERMS: usize = 32;
 
@@ -228,30 +268,11 @@ const PLAIN_SUM_TERMS: usize = 32;
 /// rests' factor lists, and sorted by them, and a term is only rebuilt when another joined it.
 /// `None` on overflow, for a term with an unfolded constant, or where a sum collects into a
 /// plain term of the sum (the general rules flatten it).
-fn plain_sum(terms: &[Expr]) -> Option<Expr> {
-    thread_local! {
-        static SCRATCH: RefCell<Vec<PlainTerm>> = const { RefCell::new(Vec::new()) };
-    }
-    with_scratch(&SCRATCH, |collected| plain_sum_in(terms, collected))
-}
-
-/// Runs `f` with an empty list that keeps its room from call to call: the fast paths collect
-/// operands on a list they never return, and allocating one for each of the thousands of sums
-/// and products costs more than most of them do with it.
-pub(crate) fn with_scratch<T: 'static, R>(
-    spare: &'static LocalKey<RefCell<Vec<T>>>,
-    f: impl FnOnce(&mut Vec<T>) -> R,
-) -> R {
-    // Taken, not borrowed: a call within `f` that needs the list finds an empty one of its own.
-    let mut list = spare.with(|s| std::mem::take(&mut *s.borrow_mut()));
-    list.clear();
-    let r = f(&mut list);
-    spare.with(|s| *s.borrow_mut() = list);
-    r
-}
-
-/// [`plain_sum`], collecting on `collected` (empty).
-fn plain_sum_in(terms: &[Expr], collected: &mut Vec<PlainTerm>) -> Option<Expr> {
+///
+/// Collects on `collected` (empty). The sum is made on `terms` itself once they are read (they
+/// are then lost, but only then: on `None` they are as they came), which saves the list
+/// [`collected`] would take.
+fn plain_sum(terms: &mut Vec<Expr>, collected: &mut Vec<PlainTerm>) -> Option<Expr> {
     let mut constant = Rational::ZERO;
     collected.reserve(terms.len());
     with_view(|v| {
@@ -305,16 +326,16 @@ fn plain_sum_in(terms: &[Expr], collected: &mut Vec<PlainTerm>) -> Option<Expr> 
         collected.sort_by(|a, b| crate::order::cmp_factor_lists(v, a.rest(v), b.rest(v)));
         Some(())
     })?;
-    Some(self::collected(true, |list| {
-        if !constant.is_zero() {
-            list.push(num(constant));
-        }
-        list.extend(
-            collected
-                .iter()
-                .map(|p| if p.joined { p.rebuilt() } else { p.term }),
-        );
-    }))
+    terms.clear();
+    if !constant.is_zero() {
+        terms.push(num(constant));
+    }
+    terms.extend(
+        collected
+            .iter()
+            .map(|p| if p.joined { p.rebuilt() } else { p.term }),
+    );
+    Some(made(true, terms))
 }
 
 impl PlainTerm {
@@ -333,11 +354,12 @@ impl PlainTerm {
 /// The canonical sum of `terms`.
 pub fn sum(terms: impl IntoIterator<Item = Expr>) -> Expr {
     thread_local! {
-        static SCRATCH: RefCell<Vec<Expr>> = const { RefCell::new(Vec::new()) };
+        static SCRATCH: RefCell<(Vec<Expr>, Vec<PlainTerm>)> =
+            const { RefCell::new((Vec::new(), Vec::new())) };
     }
-    with_scratch(&SCRATCH, |list| {
+    with_scratch(&SCRATCH, |(list, collected)| {
         list.extend(terms);
-        plain_sum(list).unwrap_or_else(|| sum_by_rules(list.clone()))
+        plain_sum(list, collected).unwrap_or_else(|| sum_by_rules(list.clone()))
     })
 }
 
@@ -413,11 +435,12 @@ fn sum_by_rules(mut stack: Vec<Expr>) -> Expr {
 /// The canonical product of `factors`.
 pub fn product(factors: impl IntoIterator<Item = Expr>) -> Expr {
     thread_local! {
-        static SCRATCH: RefCell<Vec<Expr>> = const { RefCell::new(Vec::new()) };
+        static SCRATCH: RefCell<(Vec<Expr>, Vec<PlainPower>)> =
+            const { RefCell::new((Vec::new(), Vec::new())) };
     }
-    with_scratch(&SCRATCH, |list| {
+    with_scratch(&SCRATCH, |(list, powers)| {
         list.extend(factors);
-        plain_product(list).unwrap_or_else(|| product_by_rules(list.clone()))
+        plain_product(list, powers).unwrap_or_else(|| product_by_rules(list.clone()))
     })
 }
 
@@ -539,15 +562,10 @@ type PlainPower = (Expr, Rational, Option<Expr>, Option<Headroom>);
 /// exponents, or of products of such, which is nearly every product code generation makes: there
 /// the rules reduce to folding the coefficient and adding up each base's exponents, with no power
 /// rebuilt through [`pow`]. `None` for any other factor, or on overflow: the general rules decide.
-fn plain_product(factors: &[Expr]) -> Option<Expr> {
-    thread_local! {
-        static SCRATCH: RefCell<Vec<PlainPower>> = const { RefCell::new(Vec::new()) };
-    }
-    with_scratch(&SCRATCH, |powers| plain_product_in(factors, powers))
-}
-
-/// [`plain_product`], collecting on `powers` (empty).
-fn plain_product_in(factors: &[Expr], powers: &mut Vec<PlainPower>) -> Option<Expr> {
+///
+/// Collects on `powers` (empty). The product is made on `factors` itself once they are read, as
+/// [`plain_sum`] makes a sum.
+fn plain_product(factors: &mut Vec<Expr>, powers: &mut Vec<PlainPower>) -> Option<Expr> {
     let mut coeff = Rational::ONE;
     powers.reserve(factors.len());
     let mut is_zero = false;
@@ -605,25 +623,26 @@ fn plain_product_in(factors: &[Expr], powers: &mut Vec<PlainPower>) -> Option<Ex
     if is_zero {
         return Some(zero());
     }
-    Some(collected(false, |out| {
-        if !coeff.is_one() {
-            out.push(num(coeff));
+    let out = factors;
+    out.clear();
+    if !coeff.is_one() {
+        out.push(num(coeff));
+    }
+    let first = out.len();
+    for &(base, exponent, original, _) in powers.iter() {
+        if exponent.is_zero() {
+            continue;
         }
-        let first = out.len();
-        for &(base, exponent, original, _) in powers.iter() {
-            if exponent.is_zero() {
-                continue;
-            }
-            out.push(match original {
-                Some(f) => f,
-                None if exponent.is_one() => base,
-                None => Expr::intern(Node::Pow(base, num(exponent))),
-            });
-        }
-        // Met from the back: reversed, the factors of products already sorted need no moving.
-        out[first..].reverse();
-        sort_canonical_by_key(&mut out[first..], |&f| f);
-    }))
+        out.push(match original {
+            Some(f) => f,
+            None if exponent.is_one() => base,
+            None => Expr::intern(Node::Pow(base, num(exponent))),
+        });
+    }
+    // Met from the back: reversed, the factors of products already sorted need no moving.
+    out[first..].reverse();
+    sort_canonical_by_key(&mut out[first..], |&f| f);
+    Some(made(false, out))
 }
 
 /// `base ^ exponent`, canonical.
@@ -995,7 +1014,7 @@ pub(crate) mod tests {
             if rng.below(4) == 0 {
                 terms.push(sum(terms.clone()));
             }
-            if let Some(s) = plain_sum(&terms) {
+            if let Some(s) = plain_sum(&mut terms.clone(), &mut Vec::new()) {
                 plain += 1;
                 assert_eq!(s, sum_by_rules(terms.clone()), "{terms:?}");
             }
@@ -1014,7 +1033,7 @@ pub(crate) mod tests {
                     _ => rng.factor(),
                 })
                 .collect();
-            if let Some(p) = plain_product(&factors) {
+            if let Some(p) = plain_product(&mut factors.clone(), &mut Vec::new()) {
                 plain += 1;
                 assert_eq!(p, product_by_rules(factors.clone()), "{factors:?}");
             }
