@@ -385,7 +385,17 @@ fn scaffold(eq: &Equations, source: &str) -> (String, String) {
         Some(text) => head.push_str(&text),
         None => head.push_str(&module_body(params_items(&model.params).into())),
     }
-    head.push_str(&module_body(vec![info_item(eq, source)]));
+    let domain: Vec<String> = model.domain.iter().map(|d| format!("{d} > 0")).collect();
+    let dissipation: Vec<String> = eq
+        .dissipation_parameters()
+        .into_iter()
+        .map(|s| s.name())
+        .collect();
+    let info = info_fields(eq, source, &domain, &dissipation);
+    match info_text(&info) {
+        Some(text) => head.push_str(&text),
+        None => head.push_str(&module_body(vec![info_item(&info)])),
+    }
     (head, tail_text(n, k, nu))
 }
 
@@ -466,13 +476,17 @@ fn params_text(ps: &[model_dsl::Parameter]) -> Option<String> {
             "        ",
             &format!(" {} [{}]", p.description, p.unit),
         );
-        out.push_str(&format!("        pub {}: f64,\n", p.name));
+        for part in ["        pub ", &p.name, ": f64,\n"] {
+            out.push_str(part);
+        }
     }
     out.push_str(
         "    }\n    impl Default for Params {\n        fn default() -> Self {\n            Params {\n",
     );
     for (p, d) in ps.iter().zip(&defaults) {
-        out.push_str(&format!("                {}: {d},\n", p.name));
+        for part in ["                ", &p.name, ": ", d, ",\n"] {
+            out.push_str(part);
+        }
     }
     out.push_str(
         "            }\n        }\n    }\n    impl Params {\n        \
@@ -480,10 +494,15 @@ fn params_text(ps: &[model_dsl::Parameter]) -> Option<String> {
          pub fn get(&self, name: &str) -> Option<f64> {\n            match name {\n",
     );
     for p in ps {
-        out.push_str(&format!(
-            "                \"{0}\" => Some(self.{0}),\n",
-            p.name
-        ));
+        for part in [
+            "                \"",
+            &p.name,
+            "\" => Some(self.",
+            &p.name,
+            "),\n",
+        ] {
+            out.push_str(part);
+        }
     }
     out.push_str(
         "                _ => None,\n            }\n        }\n        \
@@ -491,10 +510,15 @@ fn params_text(ps: &[model_dsl::Parameter]) -> Option<String> {
          pub fn set(&mut self, name: &str, value: f64) -> bool {\n            match name {\n",
     );
     for p in ps {
-        out.push_str(&format!(
-            "                \"{0}\" => self.{0} = value,\n",
-            p.name
-        ));
+        for part in [
+            "                \"",
+            &p.name,
+            "\" => self.",
+            &p.name,
+            " = value,\n",
+        ] {
+            out.push_str(part);
+        }
     }
     out.push_str(
         "                _ => return false,\n            }\n            true\n        }\n    }\n",
@@ -638,76 +662,183 @@ fn params_items(ps: &[model_dsl::Parameter]) -> [syn::Item; 3] {
     ]
 }
 
-/// `INFO`: the model's names, dimensions and structure.
-fn info_item(eq: &Equations, source: &str) -> syn::Item {
+/// One value of `INFO`.
+enum InfoValue<'a> {
+    Str(&'a str),
+    Strs(Vec<&'a str>),
+    Indices(&'a [usize]),
+    Bool(bool),
+    Params(&'a [model_dsl::Parameter]),
+}
+
+/// The fields of `INFO`, the model's names, dimensions and structure, in order; `domain` and
+/// `dissipation` are the texts of its constraints and the names of its dissipation parameters.
+fn info_fields<'a>(
+    eq: &'a Equations,
+    source: &'a str,
+    domain: &'a [String],
+    dissipation: &'a [String],
+) -> Vec<(&'static str, InfoValue<'a>)> {
     let m = &eq.model;
-    let strings = |names: &mut dyn Iterator<Item = &str>| {
-        ast::borrow(ast::array(names.map(ast::string).collect()))
-    };
-    let indices = |is: &[usize]| {
-        let is = is.iter().map(|&i| ast::int(Literal::usize_unsuffixed(i)));
-        ast::borrow(ast::array(is.collect()))
-    };
-    let params = m
-        .params
-        .iter()
-        .map(|p| {
-            let default = ast::number(Literal::f64_unsuffixed(p.default.to_f64()));
-            ast::struct_expr(
-                &["ParameterInfo"],
-                vec![
-                    (ident("name"), ast::string(&p.name)),
-                    (ident("default"), default),
-                    (ident("unit"), ast::string(&p.unit)),
-                    (ident("description"), ast::string(&p.description)),
-                ],
-            )
-        })
-        .collect();
-    let domain: Vec<String> = m.domain.iter().map(|d| format!("{d} > 0")).collect();
-    let dissipation: Vec<String> = eq
-        .dissipation_parameters()
-        .into_iter()
-        .map(|s| s.name())
-        .collect();
-    let fields = vec![
-        ("name", ast::string(&m.name)),
-        ("source", ast::string(source)),
-        ("doc", ast::string(m.doc.trim())),
+    let strs = |names: &'a [String]| InfoValue::Strs(names.iter().map(String::as_str).collect());
+    vec![
+        ("name", InfoValue::Str(&m.name)),
+        ("source", InfoValue::Str(source)),
+        ("doc", InfoValue::Str(m.doc.trim())),
         (
             "coordinates",
-            strings(&mut m.coords.iter().map(|c| c.name.as_str())),
+            InfoValue::Strs(m.coords.iter().map(|c| c.name.as_str()).collect()),
         ),
         (
             "coordinate_units",
-            strings(&mut m.coords.iter().map(|c| c.unit.as_str())),
+            InfoValue::Strs(m.coords.iter().map(|c| c.unit.as_str()).collect()),
         ),
         (
             "inputs",
-            strings(&mut m.inputs.iter().map(|c| c.name.as_str())),
+            InfoValue::Strs(m.inputs.iter().map(|c| c.name.as_str()).collect()),
         ),
         (
             "input_units",
-            strings(&mut m.inputs.iter().map(|c| c.unit.as_str())),
+            InfoValue::Strs(m.inputs.iter().map(|c| c.unit.as_str()).collect()),
         ),
-        ("outputs", indices(&m.outputs)),
-        ("actuated", indices(&eq.actuated)),
-        ("collocated", ast::boolean(eq.collocated)),
-        ("unactuated", indices(&eq.unactuated)),
-        ("parameters", ast::borrow(ast::array(params))),
-        ("domain", strings(&mut domain.iter().map(String::as_str))),
-        (
-            "dissipation",
-            strings(&mut dissipation.iter().map(String::as_str)),
-        ),
-    ];
-    let fields = fields.into_iter().map(|(f, v)| (ident(f), v)).collect();
+        ("outputs", InfoValue::Indices(&m.outputs)),
+        ("actuated", InfoValue::Indices(&eq.actuated)),
+        ("collocated", InfoValue::Bool(eq.collocated)),
+        ("unactuated", InfoValue::Indices(&eq.unactuated)),
+        ("parameters", InfoValue::Params(&m.params)),
+        ("domain", strs(domain)),
+        ("dissipation", strs(dissipation)),
+    ]
+}
+
+/// `INFO` as a syntax tree: what [`info_text`] prints, and falls back to where it cannot.
+fn info_item(fields: &[(&'static str, InfoValue<'_>)]) -> syn::Item {
+    let value = |v: &InfoValue<'_>| match v {
+        InfoValue::Str(s) => ast::string(s),
+        InfoValue::Strs(ss) => ast::borrow(ast::array(ss.iter().map(|s| ast::string(s)).collect())),
+        InfoValue::Indices(is) => {
+            let is = is.iter().map(|&i| ast::int(Literal::usize_unsuffixed(i)));
+            ast::borrow(ast::array(is.collect()))
+        }
+        InfoValue::Bool(b) => ast::boolean(*b),
+        InfoValue::Params(ps) => {
+            let params = ps
+                .iter()
+                .map(|p| {
+                    let default = ast::number(Literal::f64_unsuffixed(p.default.to_f64()));
+                    ast::struct_expr(
+                        &["ParameterInfo"],
+                        vec![
+                            (ident("name"), ast::string(&p.name)),
+                            (ident("default"), default),
+                            (ident("unit"), ast::string(&p.unit)),
+                            (ident("description"), ast::string(&p.description)),
+                        ],
+                    )
+                })
+                .collect();
+            ast::borrow(ast::array(params))
+        }
+    };
+    let fields = fields.iter().map(|(f, v)| (ident(f), value(v))).collect();
     ast::item_static(
         ast::doc(" Names, dimensions and structure of the model."),
         "INFO",
         "ModelInfo",
         ast::struct_expr(&["ModelInfo"], fields),
     )
+}
+
+/// `INFO` as [`info_item`] formatted at the module's indentation; `None` where the formatter
+/// might print it otherwise than here: an array of names or indices near the margin (which it
+/// would break), or a string with characters other than printable ASCII, newlines and tabs
+/// (which [`push_string`] does not escape). Strings never break, and every `ParameterInfo`
+/// does: the formatter breaks a struct literal longer than 34 columns.
+fn info_text(fields: &[(&'static str, InfoValue<'_>)]) -> Option<String> {
+    let mut out = String::with_capacity(2048);
+    out.push_str(
+        "    /// Names, dimensions and structure of the model.\n    \
+         pub static INFO: ModelInfo = ModelInfo {\n",
+    );
+    for (field, value) in fields {
+        let start = out.len();
+        out.push_str("        ");
+        out.push_str(field);
+        out.push_str(": ");
+        match value {
+            InfoValue::Str(s) => push_string(&mut out, s)?,
+            InfoValue::Strs(ss) => {
+                out.push_str("&[");
+                for (i, s) in ss.iter().enumerate() {
+                    if i > 0 {
+                        out.push_str(", ");
+                    }
+                    push_string(&mut out, s)?;
+                }
+                out.push(']');
+            }
+            InfoValue::Indices(is) => {
+                out.push_str("&[");
+                for (i, n) in is.iter().enumerate() {
+                    if i > 0 {
+                        out.push_str(", ");
+                    }
+                    out.push_str(&n.to_string());
+                }
+                out.push(']');
+            }
+            InfoValue::Bool(b) => out.push_str(if *b { "true" } else { "false" }),
+            InfoValue::Params([]) => out.push_str("&[]"),
+            InfoValue::Params(ps) => {
+                out.push_str("&[\n");
+                for p in ps.iter() {
+                    out.push_str("            ParameterInfo {\n                name: ");
+                    push_string(&mut out, &p.name)?;
+                    out.push_str(",\n                default: ");
+                    out.push_str(&Literal::f64_unsuffixed(p.default.to_f64()).to_string());
+                    out.push_str(",\n                unit: ");
+                    push_string(&mut out, &p.unit)?;
+                    out.push_str(",\n                description: ");
+                    push_string(&mut out, &p.description)?;
+                    out.push_str(",\n            },\n");
+                }
+                out.push_str("        ]");
+            }
+        }
+        out.push_str(",\n");
+        // Well inside the margin, an array the formatter could break is not long enough to be.
+        let breakable = matches!(value, InfoValue::Strs(_) | InfoValue::Indices(_));
+        if breakable && out.len() - start > 80 {
+            return None;
+        }
+    }
+    out.push_str("    };\n");
+    Some(out)
+}
+
+/// Appends `s` as a string literal, escaped as `proc_macro2::Literal::string` escapes it; `None`
+/// (and `out` unfinished) for a character other than printable ASCII, a newline or a tab.
+fn push_string(out: &mut String, s: &str) -> Option<()> {
+    out.push('"');
+    // Runs of characters that need no escape are copied whole; every byte before an escape is
+    // ASCII, so the runs end on character boundaries.
+    let mut run = 0;
+    for (i, b) in s.bytes().enumerate() {
+        let escaped = match b {
+            b'"' => "\\\"",
+            b'\\' => "\\\\",
+            b'\n' => "\\n",
+            b'\t' => "\\t",
+            b' '..=b'~' => continue,
+            _ => return None,
+        };
+        out.push_str(&s[run..i]);
+        out.push_str(escaped);
+        run = i + 1;
+    }
+    out.push_str(&s[run..]);
+    out.push('"');
+    Some(())
 }
 
 /// `Model` and its `MechanicalModel` implementation as syntax trees: what [`scaffold`]'s tail
@@ -823,6 +954,85 @@ mod tests {
             }
         }
         assert!(direct > 100, "{direct}");
+    }
+
+    #[test]
+    fn info_printed_directly_is_as_the_formatter_prints_it() {
+        let mut rng = Rng(0x2545_f491_4f6c_dd1d);
+        let mut direct = 0;
+        // Printable ASCII with the characters that need escapes, and now and then one the direct
+        // printer leaves to the formatter.
+        let alphabet = |rng: &mut Rng| -> &'static [u8] {
+            if rng.next(150) == 0 {
+                b"ab\"\\\n\t'\r\x01"
+            } else {
+                b"abcXYZ 09_^/()\"\\\n\t'{}"
+            }
+        };
+        for case in 0..300 {
+            let long = if case % 3 == 0 { 12 } else { 4 };
+            let words = |rng: &mut Rng, max: u64| -> Vec<String> {
+                let count = rng.next(max) as usize;
+                (0..count)
+                    .map(|_| {
+                        let a = alphabet(rng);
+                        rng.word(long, a)
+                    })
+                    .collect()
+            };
+            let texts: Vec<Vec<String>> = (0..6).map(|_| words(&mut rng, 6)).collect();
+            let doc_alphabet = alphabet(&mut rng);
+            let doc = rng.word(300, doc_alphabet);
+            let indices: Vec<Vec<usize>> = (0..3)
+                .map(|_| {
+                    let count = rng.next(12) as usize;
+                    (0..count).map(|_| rng.next(1200) as usize).collect()
+                })
+                .collect();
+            let ps: Vec<model_dsl::Parameter> = (0..rng.next(4) as usize)
+                .map(|i| {
+                    let name = format!("{}{i}", rng.word(long, b"abcXYZ_"));
+                    let default = symbolic::Rational::new(
+                        rng.next(100_000) as i128 - 500,
+                        [1, 2, 8, 1000, 3][rng.next(5) as usize],
+                    )
+                    .unwrap_or(symbolic::Rational::ONE);
+                    let unit_alphabet = alphabet(&mut rng);
+                    let description_alphabet = alphabet(&mut rng);
+                    model_dsl::Parameter {
+                        symbol: Symbol::parameter(&name),
+                        name,
+                        default,
+                        unit: rng.word(long, unit_alphabet),
+                        description: rng.word(8 * long, description_alphabet),
+                    }
+                })
+                .collect();
+            let strs = |i: usize| InfoValue::Strs(texts[i].iter().map(String::as_str).collect());
+            let fields = vec![
+                (
+                    "name",
+                    InfoValue::Str(texts[0].first().map_or("", String::as_str)),
+                ),
+                ("doc", InfoValue::Str(&doc)),
+                ("coordinates", strs(1)),
+                ("coordinate_units", strs(2)),
+                ("inputs", strs(3)),
+                ("outputs", InfoValue::Indices(&indices[0])),
+                ("actuated", InfoValue::Indices(&indices[1])),
+                ("collocated", InfoValue::Bool(case % 2 == 0)),
+                ("unactuated", InfoValue::Indices(&indices[2])),
+                ("parameters", InfoValue::Params(&ps)),
+                ("domain", strs(4)),
+                ("dissipation", strs(5)),
+            ];
+            let reference = module_body(vec![info_item(&fields)]);
+            if let Some(text) = info_text(&fields) {
+                direct += 1;
+                assert_eq!(text, reference, "{case}");
+            }
+        }
+        assert!((100..300).contains(&direct), "{direct}");
     }
 
     #[test]

@@ -6,10 +6,13 @@ use symbolic::{Symbol, SymbolKind};
 /// `x_dot` and `x_ddot` for a coordinate's velocity and acceleration, `v_x` for the disturbance
 /// channel of coordinate `x`.
 pub fn rust_name(s: Symbol) -> String {
-    match s.kind() {
-        SymbolKind::Coordinate { order: 0 } => s.name(),
-        SymbolKind::Coordinate { order: 1 } => format!("{}_dot", s.name()),
-        SymbolKind::Coordinate { .. } => format!("{}_ddot", s.name()),
-        _ => s.name(),
-    }
+    let suffix = match s.kind() {
+        SymbolKind::Coordinate { order: 0 } => "",
+        SymbolKind::Coordinate { order: 1 } => "_dot",
+        SymbolKind::Coordinate { .. } => "_ddot",
+        _ => "",
+    };
+    let mut name = s.name();
+    name.push_str(suffix);
+    name
 }

@@ -41,15 +41,18 @@ impl Emitter {
     pub(super) fn new(symbols: &[Symbol], present: NodeSet) -> Emitter {
         let mut em = Emitter {
             names: FxHashMap::default(),
-            symbols: FxHashMap::default(),
-            taken: RefCell::default(),
+            symbols: FxHashMap::with_capacity_and_hasher(symbols.len(), Default::default()),
+            taken: RefCell::new(FxHashSet::with_capacity_and_hasher(
+                symbols.len(),
+                Default::default(),
+            )),
             present,
             pairs: Vec::new(),
             pair_names: RefCell::default(),
             pending: RefCell::default(),
             next: Cell::new(1),
         };
-        let (mut generated, model): (Vec<Symbol>, Vec<Symbol>) =
+        let (generated, model): (Vec<Symbol>, Vec<Symbol>) =
             symbols.iter().partition(|s| s.kind() == SymbolKind::Free);
         for s in model {
             if let std::collections::hash_map::Entry::Vacant(slot) = em.symbols.entry(s) {
@@ -58,10 +61,14 @@ impl Emitter {
                 em.taken.borrow_mut().insert(name);
             }
         }
-        generated.sort_unstable_by(|a, b| symbolic::order::cmp_symbols(*a, *b));
-        generated.dedup();
-        for s in generated {
-            let id = em.fresh(&rust_name(s));
+        // All of one kind, the generated symbols are in canonical order by name alone (one
+        // look-up of each name, rather than two per comparison), and one name is one symbol.
+        let mut generated: Vec<(String, Symbol)> =
+            generated.into_iter().map(|s| (rust_name(s), s)).collect();
+        generated.sort_unstable_by(|a, b| a.0.cmp(&b.0));
+        generated.dedup_by(|a, b| a.1 == b.1);
+        for (name, s) in generated {
+            let id = em.fresh(&name);
             em.symbols.insert(s, id);
         }
         em

@@ -8,8 +8,6 @@
 //! The ported part is David Tolnay's, used under the MIT license; its text, prettyplease's
 //! `LICENSE-MIT`, is `LICENSE-prettyplease-MIT` beside this file.
 
-use std::collections::VecDeque;
-
 use std::rc::Rc;
 
 use super::code::{Binding, Code, Type};
@@ -61,22 +59,109 @@ enum Frame {
     Broken(usize, Breaks),
 }
 
+#[derive(Clone, Copy)]
 struct Entry {
     token: Token,
     size: isize,
 }
 
-/// The printer: a ring buffer of tokens whose sizes are not yet known (`offset` is the
+/// A queue as the printer uses its two, pushed and popped at the back, popped at the front: a
+/// vector and the position of its front. A statement's tokens are a few thousand at most, so the
+/// space before the front is not worth reclaiming but when the queue empties, and no access pays
+/// for a ring buffer's wrapping, as a `VecDeque`'s does.
+struct Queue<T> {
+    items: Vec<T>,
+    head: usize,
+}
+
+impl<T: Copy> Queue<T> {
+    fn with_capacity(capacity: usize) -> Queue<T> {
+        Queue {
+            items: Vec::with_capacity(capacity),
+            head: 0,
+        }
+    }
+
+    fn live(&self) -> &[T] {
+        &self.items[self.head..]
+    }
+
+    fn len(&self) -> usize {
+        self.items.len() - self.head
+    }
+
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    fn clear(&mut self) {
+        self.items.clear();
+        self.head = 0;
+    }
+
+    fn push_back(&mut self, item: T) {
+        self.items.push(item);
+    }
+
+    fn pop_back(&mut self) -> Option<T> {
+        if self.is_empty() {
+            None
+        } else {
+            self.items.pop()
+        }
+    }
+
+    fn back(&self) -> Option<&T> {
+        self.live().last()
+    }
+
+    fn back_mut(&mut self) -> Option<&mut T> {
+        self.items[self.head..].last_mut()
+    }
+
+    fn front(&self) -> Option<&T> {
+        self.items.get(self.head)
+    }
+
+    fn front_mut(&mut self) -> Option<&mut T> {
+        self.items.get_mut(self.head)
+    }
+
+    fn pop_front(&mut self) -> Option<T> {
+        let item = *self.items.get(self.head)?;
+        self.head += 1;
+        if self.head == self.items.len() {
+            self.clear();
+        }
+        Some(item)
+    }
+}
+
+impl<T> std::ops::Index<usize> for Queue<T> {
+    type Output = T;
+
+    fn index(&self, i: usize) -> &T {
+        &self.items[self.head + i]
+    }
+}
+
+impl<T> std::ops::IndexMut<usize> for Queue<T> {
+    fn index_mut(&mut self, i: usize) -> &mut T {
+        &mut self.items[self.head + i]
+    }
+}
+
+/// The printer: a queue of tokens whose sizes are not yet known (`offset` is the
 /// position of its first in the stream), as prettyplease's.
 struct Printer {
     out: String,
     words: String,
     space: isize,
-    buf: VecDeque<Entry>,
+    buf: Queue<Entry>,
     offset: usize,
     left_total: isize,
     right_total: isize,
-    scan_stack: VecDeque<usize>,
+    scan_stack: Queue<usize>,
     print_stack: Vec<Frame>,
     indent: usize,
     pending_indentation: usize,
@@ -280,11 +365,11 @@ impl Printer {
             out: String::with_capacity(128),
             words: String::with_capacity(128),
             space: MARGIN - indent as isize,
-            buf: VecDeque::with_capacity(64),
+            buf: Queue::with_capacity(64),
             offset: 0,
             left_total: 0,
             right_total: 0,
-            scan_stack: VecDeque::with_capacity(32),
+            scan_stack: Queue::with_capacity(32),
             print_stack: Vec::with_capacity(16),
             indent,
             pending_indentation: 0,
@@ -589,7 +674,7 @@ impl Printer {
     // prettyplease's `algorithm.rs`.
 
     fn ends_with_dot(&self) -> bool {
-        for entry in self.buf.iter().rev() {
+        for entry in self.buf.live().iter().rev() {
             if let Token::Word(start, end) = entry.token {
                 return self.words[start as usize..end as usize].ends_with('.');
             }
@@ -656,7 +741,7 @@ impl Printer {
     /// Ends a box that breaks if it is wider than `max`, whatever the room on its line.
     fn end_with_max_width(&mut self, max: isize) {
         let mut depth = 1;
-        for &index in self.scan_stack.iter().rev() {
+        for &index in self.scan_stack.live().iter().rev() {
             let entry = &self.buf[index - self.offset];
             match entry.token {
                 Token::Begin(..) => {
@@ -833,9 +918,14 @@ impl Printer {
     }
 
     fn print_indent(&mut self) {
-        self.out
-            .extend(std::iter::repeat_n(' ', self.pending_indentation));
-        self.pending_indentation = 0;
+        // A slice at a time rather than a space at a time: this runs before every word, and
+        // after a break it writes tens of spaces.
+        const SPACES: &str = "                                                                ";
+        while self.pending_indentation > 0 {
+            let n = self.pending_indentation.min(SPACES.len());
+            self.out.push_str(&SPACES[..n]);
+            self.pending_indentation -= n;
+        }
     }
 }
 

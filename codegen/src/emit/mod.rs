@@ -386,13 +386,14 @@ fn redundant_checks(spec: &FunctionSpec, temps: &[crate::program::Temp]) -> FxHa
     let mut redundant = FxHashSet::default();
     let mut guarded: FxHashSet<Symbol> = FxHashSet::default();
     let mut visited = NodeSet::new();
+    let mut stack = Vec::new();
     for (t, provable) in temps.iter().zip(provable).rev() {
         let checked = t.must_be_positive && !(provable && guarded.contains(&t.symbol));
         if !checked && t.must_be_positive {
             redundant.insert(t.symbol);
         }
         if checked || guarded.contains(&t.symbol) {
-            add_symbols(&[t.value], &mut visited, &mut guarded);
+            add_symbols(t.value, &mut visited, &mut stack, &mut guarded);
         }
     }
     redundant
@@ -403,13 +404,16 @@ fn redundant_checks(spec: &FunctionSpec, temps: &[crate::program::Temp]) -> FxHa
 fn live_temps<'a>(program: &'a Program, outputs: &[Expr]) -> Vec<&'a crate::program::Temp> {
     let mut visited = NodeSet::new();
     let mut live = FxHashSet::default();
-    add_symbols(outputs, &mut visited, &mut live);
+    let mut stack = Vec::with_capacity(64);
+    for &o in outputs {
+        add_symbols(o, &mut visited, &mut stack, &mut live);
+    }
     let mut keep = vec![false; program.temps.len()];
     for (i, t) in program.temps.iter().enumerate().rev() {
         // Pivot checks stay even when unused: a singular matrix must be reported.
         if live.contains(&t.symbol) || t.must_be_positive || t.must_be_nonzero {
             keep[i] = true;
-            add_symbols(&[t.value], &mut visited, &mut live);
+            add_symbols(t.value, &mut visited, &mut stack, &mut live);
         }
     }
     program
@@ -436,11 +440,17 @@ fn tree_ops(roots: &[Expr], order: &[Expr]) -> u64 {
         .fold(0u64, |acc, &r| acc.saturating_add(memo.get(r)))
 }
 
-/// Adds the symbols under `roots` to `out`, skipping the nodes in `visited` and marking those it
+/// Adds the symbols under `root` to `out`, skipping the nodes in `visited` and marking those it
 /// meets: a caller whose `out` only grows can share `visited` among calls, and so meets every node
-/// once however much the expressions it asks about share.
-fn add_symbols(roots: &[Expr], visited: &mut NodeSet, out: &mut FxHashSet<Symbol>) {
-    let mut stack: Vec<Expr> = roots.to_vec();
+/// once however much the expressions it asks about share. `stack` is scratch space, empty between
+/// calls, so that the calls share one.
+fn add_symbols(
+    root: Expr,
+    visited: &mut NodeSet,
+    stack: &mut Vec<Expr>,
+    out: &mut FxHashSet<Symbol>,
+) {
+    stack.push(root);
     while let Some(e) = stack.pop() {
         if !visited.insert(e) {
             continue;
