@@ -108,13 +108,17 @@ pub(crate) fn assemble(name: &str, source: &str, pieces: Vec<PieceText>) -> Gene
          readable copy.\n\n",
         env!("CARGO_PKG_VERSION")
     );
-    let mut body = head;
+    // The functions are items the emitter printed whole: a blank line before each, as before the
+    // tail; only the formatter's parts of the scaffold need their blank lines found.
+    code.reserve(head.len() + tail.len() + functions.iter().map(|f| f.1.len() + 1).sum::<usize>());
+    separate_items(&head, &mut code);
     for (_, text, _) in &functions {
-        body.push_str(text);
+        code.push('\n');
+        code.push_str(text);
     }
-    body.push_str(&tail);
-    body.push_str("}\n");
-    separate_items(&body, &mut code);
+    code.push('\n');
+    separate_items(&tail, &mut code);
+    code.push_str("}\n");
     Generated {
         name: name.to_string(),
         code,
