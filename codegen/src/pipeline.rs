@@ -1,13 +1,13 @@
 //! The whole way from a model file's text to its generated module, on one thread or several.
 //!
 //! The expression arena is per thread, so a thread cannot use another's expressions: each thread
-//! parses and derives the model itself (1.6 M instructions for the pendulum) and then takes
+//! parses and derives the model itself (1.5 M instructions for the pendulum) and then takes
 //! pieces of the module ([`Piece::ALL`], most expensive first) until none is left. The pieces
 //! come back as formatted text and are joined in module order; the engine's canonical order is
 //! structural, not by arena position, so the bytes do not depend on which thread made which
 //! piece. With the Jacobian of the internal dynamics a piece of its own (about half of the work
-//! after the derivation), the busier of two threads executes 61% of the instructions of one for
-//! the pendulum (8.8 M of 14.5 M).
+//! after the derivation), the busier of two threads executes 68% of the instructions of one for
+//! the pendulum (5.9 M of 8.7 M).
 //!
 //! On the 2-vCPU VM a thread spawned for a call started 0.4-0.7 ms after it (sometimes 3-4 ms:
 //! it queued behind the caller). So the other threads are helpers that each serve one call: a
@@ -16,11 +16,12 @@
 //! with it. A call hands a share to the waiting helper, which starts at once; only a process's
 //! first call, or one that finds the helper taken by a concurrent call, spawns one, whose job is
 //! waiting when it starts (measured under load: a median 0.09 ms after the call instead of
-//! 2.2 ms). Two threads pay in the best case and not yet on average: on the idle VM the pendulum
-//! took 1.7-1.9 ms on two threads against 2.1-3.0 ms on one (best of 100), but the criterion
-//! means were 3.5 ms against 3.15 ms, as a helper that the host deschedules in the middle of a
-//! piece holds up the call. A failed share stops the others taking pieces, and a call returns
-//! only once every helper has reported.
+//! 2.2 ms). Two threads pay in the best case only: on the idle VM the pendulum took 1.04 ms on two
+//! threads against 1.56 ms on one (best of 300), but the criterion means were 2.48 ms against
+//! 1.80 ms, as each of two busy threads runs far slower there than one alone does (traced: the
+//! shares' pieces took 1.5-3 times their one-thread time) and a helper that the host deschedules
+//! holds up the call. A failed share stops the others taking pieces, and a call returns only once
+//! every helper has reported.
 
 use std::panic::{self, AssertUnwindSafe};
 use std::sync::atomic::{AtomicUsize, Ordering};
