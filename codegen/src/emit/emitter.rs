@@ -94,7 +94,9 @@ impl Emitter {
     pub(super) fn fresh_shared(&self) -> Rc<str> {
         let n = self.next.get();
         self.next.set(n + 1);
-        let mut base = String::from("s");
+        // Room for the digits: growing the string from `s` alone would reallocate it.
+        let mut base = String::with_capacity(8);
+        base.push('s');
         super::code::write_digits(n as u64, &mut base);
         self.fresh(&base)
     }
@@ -165,19 +167,13 @@ impl Emitter {
             Node::Add(ts) => {
                 // Lead with a term that is not negated, so that `a - b` costs no negation.
                 let negated = |t: Expr| coefficient(t).is_negative() && !self.is_named(t);
-                let mut order: Vec<Expr> = ts.to_vec();
-                if let Some(i) = order.iter().position(|&t| !negated(t)) {
-                    let lead = order.remove(i);
-                    order.insert(0, lead);
-                }
+                let lead = ts.iter().position(|&t| !negated(t)).unwrap_or(0);
+                let rest = ts.iter().enumerate().filter(|&(i, _)| i != lead);
                 let mut acc: Option<Code> = None;
-                for &t in order.iter() {
-                    let c = coefficient(t);
+                for &t in ts.get(lead).into_iter().chain(rest.map(|(_, t)| t)) {
                     acc = Some(match acc {
                         None => self.at(t, SUM),
-                        Some(left) if c.is_negative() && !self.is_named(t) => {
-                            Code::binary(left, '-', self.at(-t, PRODUCT))
-                        }
+                        Some(left) if negated(t) => Code::binary(left, '-', self.at(-t, PRODUCT)),
                         Some(left) => Code::binary(left, '+', self.at(t, PRODUCT)),
                     });
                 }
@@ -241,15 +237,19 @@ impl Emitter {
     fn product(&self, fs: &[Expr]) -> (Code, u8) {
         // `b^-(2j+1)/2` alone is cheapest as `sqrt(b) * b^-(j+1)` (a multiplication, no division);
         // next to other factors it is one more divisor, `x / sqrt(b)`, one operation instead of two.
-        let alone = fs.iter().all(|f| {
-            f.as_num()
-                .is_none_or(|c| c.is_one() || c.checked_neg().is_some_and(Rational::is_one))
-        }) && fs.iter().filter(|f| f.as_num().is_none()).count() == 1;
+        // Asked only of a power that has such a partner: most products have none.
+        let alone = || {
+            fs.iter().all(|f| {
+                f.as_num()
+                    .is_none_or(|c| c.is_one() || c.checked_neg().is_some_and(Rational::is_one))
+            }) && fs.iter().filter(|f| f.as_num().is_none()).count() == 1
+        };
         let mut coeff = Rational::ONE;
         // Whether the further numbers change the coefficient's sign.
         let mut flipped = false;
         let mut up: Vec<Expr> = Vec::new();
-        let mut down: Vec<Code> = Vec::new();
+        // The divisors multiplied as they come, and how many there are.
+        let mut down: Option<(Code, usize)> = None;
         for (i, &f) in fs.iter().enumerate() {
             if let Some(r) = f.as_num() {
                 // The leading number is the coefficient, as `split_coefficient` takes it; a
@@ -257,6 +257,12 @@ impl Emitter {
                 // magnitude, as `shared_pairs` counts it, its sign taken into the product's.
                 if i == 0 {
                     coeff = r;
+                    // A fractional coefficient is one constant factor `(4.0 / 3.0)`, which the
+                    // compiler folds, rather than a division at run time.
+                    let c = magnitude(r);
+                    if !c.is_one() {
+                        up.push(num(c));
+                    }
                 } else {
                     flipped ^= r.is_negative();
                     let m = magnitude(r);
@@ -268,42 +274,32 @@ impl Emitter {
             }
             match negative_power(f) {
                 Some((b, r)) if !self.is_named(f) => {
-                    if let Some(rec) = reciprocal_partner(b, r, &self.present).filter(|_| alone) {
+                    if let Some(rec) = reciprocal_partner(b, r, &self.present).filter(|_| alone()) {
                         up.push(symbolic::sqrt(b));
                         up.push(rec);
                         continue;
                     }
                     let r = magnitude(r);
-                    down.push(if r.is_one() {
+                    let divisor = if r.is_one() {
                         self.at(b, POSTFIX)
                     } else {
                         self.positive_power(b, r)
+                    };
+                    down = Some(match down {
+                        None => (divisor, 1),
+                        Some((left, n)) => (Code::binary(left, '*', divisor), n + 1),
                     });
                 }
                 _ => up.push(f),
             }
         }
         let negative = coeff.is_negative() != flipped;
-        let c = magnitude(coeff);
-        // A fractional coefficient is one constant factor `(4.0 / 3.0)`, which the compiler folds,
-        // rather than a division at run time.
-        if !c.is_one() {
-            up.insert(0, num(c));
-        }
         let up = self.with_pairs(up);
-        let numerator = if up.is_empty() {
-            Code::Float(1.0)
-        } else {
-            join_star(up.into_iter().map(|k| self.factor(k)).collect())
-        };
-        let body = match down.len() {
-            0 => numerator,
-            1 => Code::binary(
-                numerator,
-                '/',
-                down.pop().unwrap_or_else(|| float(Rational::ONE)),
-            ),
-            _ => Code::binary(numerator, '/', Code::paren(join_star(down))),
+        let numerator = join_star(up.into_iter().map(|k| self.factor(k)));
+        let body = match down {
+            None => numerator,
+            Some((divisor, 1)) => Code::binary(numerator, '/', divisor),
+            Some((divisors, _)) => Code::binary(numerator, '/', Code::paren(divisors)),
         };
         if negative {
             (Code::neg(Code::paren(body)), UNARY)
@@ -358,10 +354,10 @@ pub(super) fn negative_power(f: Expr) -> Option<(Expr, Rational)> {
     })
 }
 
-fn join_star(xs: Vec<Code>) -> Code {
-    let mut it = xs.into_iter();
-    let first = it.next().unwrap_or_else(|| float(Rational::ONE));
-    it.fold(first, |acc, x| Code::binary(acc, '*', x))
+/// `x1 * x2 * ..`, `1.0` for none.
+fn join_star(mut xs: impl Iterator<Item = Code>) -> Code {
+    let first = xs.next().unwrap_or(Code::Float(1.0));
+    xs.fold(first, |acc, x| Code::binary(acc, '*', x))
 }
 
 #[cfg(test)]
