@@ -148,7 +148,7 @@ fn horner_terms(terms: Vec<Term>, identities: Identities) -> Expr {
 }
 
 /// [`horner_terms`] with its first step chosen.
-fn horner_from(mut terms: Vec<Term>, step: Step) -> Expr {
+fn horner_from(terms: Vec<Term>, step: Step) -> Expr {
     let (base, exponent) = match step {
         Step::Keep => return sum(terms.iter().map(Term::expr)),
         Step::Fewer(fewer) => return horner_terms(fewer, Identities::ANY),
@@ -162,12 +162,20 @@ fn horner_from(mut terms: Vec<Term>, step: Step) -> Expr {
             .iter()
             .any(|&(b, e)| b == base && e.is_integer() && e.is_negative() == exponent.is_negative())
     };
-    let (group, rest): (Vec<Term>, Vec<Term>) = terms.drain(..).partition(has);
     let divide = exponent.checked_neg().unwrap_or(exponent);
-    let inner: Vec<Term> = group
-        .into_iter()
-        .filter_map(|t| t.times(base, divide))
-        .collect();
+    // Each term goes straight to its side, the ones with the factor divided on the way: one
+    // pass, and both lists sized once.
+    let (mut inner, mut rest) = (
+        Vec::with_capacity(terms.len()),
+        Vec::with_capacity(terms.len()),
+    );
+    for t in terms {
+        if has(&t) {
+            inner.extend(t.times(base, divide));
+        } else {
+            rest.push(t);
+        }
+    }
     let factored = product([
         pow(base, num(exponent)),
         horner_terms(inner, Identities::divided(exponent)),
@@ -229,9 +237,10 @@ fn first_step(terms: &[Term], identities: Identities) -> Step {
         }
     }
     // For each (base, sign of exponent): how many terms have it, and the smallest |exponent|. A
-    // list: a sum has few distinct bases, and the choice below does not depend on the order.
+    // list (with room for two bases a term, so that it rarely grows): a sum has few distinct
+    // bases, and the choice below does not depend on the order.
     // Counted on machine integers: only integer exponents are pulled out.
-    let mut counts: Vec<((Expr, bool), (usize, i128))> = Vec::new();
+    let mut counts: Vec<((Expr, bool), (usize, i128))> = Vec::with_capacity(2 * terms.len());
     for t in terms {
         for &(b, e) in &t.factors {
             let Some(k) = e.as_integer().filter(|&k| k != 0) else {

@@ -199,7 +199,9 @@ struct Tally(LinearMap<Exponents, i128>);
 
 impl Default for Tally {
     fn default() -> Tally {
-        Tally(LinearMap::with_capacity(24, 0))
+        // Exponent lists are 32 bytes: comparing them against every entry soon costs more than
+        // hashing one, so the index starts earlier than for small keys.
+        Tally(LinearMap::with_capacity(8, 16))
     }
 }
 
