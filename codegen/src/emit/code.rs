@@ -101,14 +101,7 @@ impl Code {
                 x.write_flat(out);
             }
         };
-        let list = |xs: &[Code], out: &mut String| {
-            for (i, x) in xs.iter().enumerate() {
-                if i > 0 {
-                    out.push_str(", ");
-                }
-                x.write_flat(out);
-            }
-        };
+        let list = |xs: &[Code], out: &mut String| write_list(xs, out, Code::write_flat);
         match self {
             Code::Var(name) => out.push_str(name),
             // Almost every number is a small integer, written without the float formatter.
@@ -230,6 +223,16 @@ impl Code {
     }
 }
 
+/// Appends `xs` written by `write`, separated by `, `.
+fn write_list<T>(xs: &[T], out: &mut String, write: impl Fn(&T, &mut String)) {
+    for (i, x) in xs.iter().enumerate() {
+        if i > 0 {
+            out.push_str(", ");
+        }
+        write(x, out);
+    }
+}
+
 /// Whether `x` is an integer whose digits `Display` writes exactly, as [`write_digits`] does.
 fn is_small_integer(x: f64) -> bool {
     x.fract() == 0.0 && x.abs() < 1e15
@@ -286,14 +289,7 @@ pub(super) enum Type {
 impl Type {
     /// Appends the type on one line, as the formatter prints it.
     pub(super) fn write_flat(&self, out: &mut String) {
-        let list = |xs: &[Type], out: &mut String| {
-            for (i, x) in xs.iter().enumerate() {
-                if i > 0 {
-                    out.push_str(", ");
-                }
-                x.write_flat(out);
-            }
-        };
+        let list = |xs: &[Type], out: &mut String| write_list(xs, out, Type::write_flat);
         match self {
             Type::Named(name, args) => {
                 out.push_str(name);
