@@ -19,7 +19,7 @@
 //! 2.2 ms). Two threads pay in the best case only: on the idle VM the pendulum took 1.04 ms on two
 //! threads against 1.56 ms on one (best of 300), but the criterion means were 2.48 ms against
 //! 1.80 ms, as each of two busy threads runs far slower there than one alone does (traced: the
-//! shares' pieces took 1.5-3 times their one-thread time) and a helper that the host deschedules
+//! shares' pieces took 1.3-4 times their one-thread time) and a helper that the host deschedules
 //! holds up the call. A failed share stops the others taking pieces, and a call returns only once
 //! every helper has reported.
 
