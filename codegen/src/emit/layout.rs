@@ -34,10 +34,12 @@ enum Breaks {
     Inconsistent,
 }
 
+// Narrower than prettyplease's fields (a statement's offsets and spaces are a few hundred at
+// most), so that a queue entry is 32 bytes rather than 48: the queue moves every token twice.
 #[derive(Clone, Copy, Default)]
 struct Break {
-    offset: isize,
-    blank_space: usize,
+    offset: i32,
+    blank_space: u32,
     pre_break: Option<char>,
     no_break: Option<char>,
     if_nonempty: bool,
@@ -647,7 +649,7 @@ impl Printer {
 
     fn hardbreak(&mut self) {
         self.scan_break(Break {
-            blank_space: SIZE_INFINITY as usize,
+            blank_space: SIZE_INFINITY as u32,
             ..Break::default()
         });
     }
@@ -785,10 +787,26 @@ impl Printer {
         if self.scan_stack.is_empty() {
             self.print_string(start, end);
         } else {
-            self.push(Entry {
-                token: Token::Word(start, end),
-                size: len,
-            });
+            // A word that follows a waiting word with nothing between them is printed with it
+            // whatever the breaks decide (a word's size is known the moment it is queued, so
+            // `advance_left` never stops between the two): it joins it, and the queue moves a
+            // token less for each. The contiguous range tells a scanned word from the
+            // infinite filler of `end_with_max_width`, whose size is not its length.
+            match self.buf.back_mut() {
+                Some(Entry {
+                    token: Token::Word(first, last),
+                    size,
+                }) if *last == start && *size == (*last - *first) as isize => {
+                    *last = end;
+                    *size += len;
+                }
+                _ => {
+                    self.push(Entry {
+                        token: Token::Word(start, end),
+                        size: len,
+                    });
+                }
+            }
             self.right_total += len;
             self.check_stream();
         }
@@ -800,7 +818,7 @@ impl Printer {
             ..
         }) = self.buf.back_mut()
         {
-            b.offset += offset;
+            b.offset += offset as i32;
         }
     }
 
@@ -893,7 +911,7 @@ impl Printer {
                 Some(Frame::Broken(_, Breaks::Inconsistent)) | None => size <= self.space,
             };
         if fits {
-            self.pending_indentation += token.blank_space;
+            self.pending_indentation += token.blank_space as usize;
             self.space -= token.blank_space as isize;
             if let Some(no_break) = token.no_break {
                 self.out.push(no_break);
@@ -905,7 +923,7 @@ impl Printer {
                 self.out.push(pre_break);
             }
             self.out.push('\n');
-            let indent = self.indent as isize + token.offset;
+            let indent = self.indent as isize + token.offset as isize;
             self.pending_indentation = indent.max(0) as usize;
             self.space = std::cmp::max(MARGIN - indent, MIN_SPACE);
         }
