@@ -8,50 +8,67 @@ use super::horner::Term;
 /// The terms with one pair `c R sin(u)^2 + c R cos(u)^2` among them written as `c R` (a rod's
 /// kinetic energy, `(l θ' cos θ)^2 + (l θ' sin θ)^2`, has one). `None` if there is no such pair.
 pub(super) fn pythagorean(terms: &[Term]) -> Option<Vec<Term>> {
-    // Each term holding `f(u)^k`, `k >= 2`, `f` sine or cosine, divided by `f(u)^2`.
-    let reduced = |t: &Term, func: Func| -> Vec<(Expr, Term)> {
-        t.factors
-            .iter()
-            .filter_map(|&(b, e)| {
-                // The exponent first: it is at hand, the call is looked up in the arena.
-                if e.as_integer().is_none_or(|k| k < 2) {
-                    return None;
-                }
-                let arg = b.as_call().filter(|c| c.0 == func)?.1;
-                Some((arg, t.clone().times(b, Rational::int(-2))?))
-            })
-            .collect()
-    };
-    let cosines: Vec<(usize, Expr, Term)> = terms
-        .iter()
-        .enumerate()
-        .flat_map(|(j, t)| {
-            reduced(t, Func::Cos)
-                .into_iter()
-                .map(move |(u, r)| (j, u, r))
+    // Each factor `f(u)^k`, `k >= 2`, `f` sine or cosine: its term, its place there and `u`.
+    let squares = |func: Func| {
+        terms.iter().enumerate().flat_map(move |(j, t)| {
+            t.factors
+                .iter()
+                .enumerate()
+                .filter_map(move |(at, &(b, e))| {
+                    // The exponent first: it is at hand, the call is looked up in the arena.
+                    if e.as_integer().is_none_or(|k| k < 2) {
+                        return None;
+                    }
+                    Some((j, at, b.as_call().filter(|c| c.0 == func)?.1))
+                })
         })
-        .collect();
+    };
+    let cosines: Vec<(usize, usize, Expr)> = squares(Func::Cos).collect();
     if cosines.is_empty() {
         return None;
     }
-    for (i, t) in terms.iter().enumerate() {
-        for (u, rest) in reduced(t, Func::Sin) {
-            let partner = cosines.iter().find(|(j, v, r)| {
-                *j != i && *v == u && r.coefficient == rest.coefficient && r.same_monomial(&rest)
-            });
-            if let Some(&(j, _, _)) = partner {
-                let mut fewer: Vec<Term> = terms
-                    .iter()
-                    .enumerate()
-                    .filter(|&(k, _)| k != i && k != j)
-                    .map(|(_, t)| t.clone())
-                    .collect();
-                fewer.push(rest);
-                return Some(fewer);
-            }
+    for (i, s, u) in squares(Func::Sin) {
+        // Compared as they stand, each divided by its square in place: only the pair found is
+        // divided for real.
+        let partner = cosines.iter().find(|&&(j, c, v)| {
+            j != i
+                && v == u
+                && terms[j].coefficient == terms[i].coefficient
+                && divided_alike(&terms[i], s, &terms[j], c)
+        });
+        if let Some(&(j, _, _)) = partner {
+            let (b, _) = terms[i].factors[s];
+            let rest = terms[i].clone().times(b, Rational::int(-2))?;
+            let mut fewer: Vec<Term> = terms
+                .iter()
+                .enumerate()
+                .filter(|&(k, _)| k != i && k != j)
+                .map(|(_, t)| t.clone())
+                .collect();
+            fewer.push(rest);
+            return Some(fewer);
         }
     }
     None
+}
+
+/// Whether `a` divided by the square of its factor at `i` has the factors of `b` divided by the
+/// square of its factor at `j` (both to integer powers of at least two), in whatever order.
+fn divided_alike(a: &Term, i: usize, b: &Term, j: usize) -> bool {
+    fn divided(t: &Term, at: usize) -> impl Iterator<Item = (Expr, Rational)> + '_ {
+        t.factors
+            .iter()
+            .enumerate()
+            .filter_map(move |(k, &(base, e))| {
+                if k != at {
+                    return Some((base, e));
+                }
+                let e = e.checked_add(Rational::int(-2))?;
+                (!e.is_zero()).then_some((base, e))
+            })
+    }
+    divided(a, i).count() == divided(b, j).count()
+        && divided(a, i).all(|f| divided(b, j).any(|g| g == f))
 }
 
 /// The terms with one `c A^2 + c B^2 ± 2 c A B` among them (`A`, `B` monomials) written as

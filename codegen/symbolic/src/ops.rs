@@ -824,7 +824,44 @@ pub fn atan2(y: Expr, x: Expr) -> Expr {
 
 /// `-x`.
 pub fn neg(x: Expr) -> Expr {
-    product([num(Rational::MINUS_ONE), x])
+    negated(x).unwrap_or_else(|| product([num(Rational::MINUS_ONE), x]))
+}
+
+/// `-x` by flipping the coefficient of a canonical term and reusing its other factors, which
+/// stay canonical: negation is everywhere, and the general product would collect them afresh.
+/// `None` where the rules might do more than flip a sign: a coefficient that overflows on
+/// negation, or a factor (a power of a number, say) that they could fold with the coefficient.
+fn negated(x: Expr) -> Option<Expr> {
+    let node = x.shared();
+    let factors: &[Expr] = match &*node {
+        Node::Num(r) => return Some(num(r.checked_neg()?)),
+        Node::Mul(fs) => fs,
+        _ => std::slice::from_ref(&x),
+    };
+    let (c, rest) = match factors[0].as_num() {
+        Some(c) => (c.checked_neg()?, &factors[1..]),
+        None => (Rational::MINUS_ONE, factors),
+    };
+    let foldable = with_view(|v| {
+        rest.iter().any(|&f| {
+            let base = match v.node(f) {
+                &Node::Pow(b, _) => b,
+                _ => f,
+            };
+            !matches!(
+                v.node(base),
+                Node::Sym(_) | Node::Call(..) | Node::Atan2(..) | Node::Add(_)
+            )
+        })
+    });
+    if foldable {
+        return None;
+    }
+    Some(match (c.is_one(), rest) {
+        (true, [only]) => *only,
+        (true, _) => Expr::intern_product(rest),
+        (false, _) => intern_scaled(num(c), rest),
+    })
 }
 
 /// `1 / x`.
@@ -1039,6 +1076,23 @@ pub(crate) mod tests {
             }
         }
         assert!(plain > 1000, "{plain}");
+    }
+
+    #[test]
+    fn negation_is_the_product_of_the_rules_with_minus_one() {
+        let mut rng = Lcg(31);
+        let mut flipped = 0;
+        for _ in 0..3000 {
+            let x = match rng.below(4) {
+                0 => rng.factor(),
+                1 => num(rng.rational()),
+                _ => rng.term(),
+            };
+            flipped += usize::from(negated(x).is_some());
+            let by_rules = product_by_rules(vec![num(Rational::MINUS_ONE), x]);
+            assert_eq!(neg(x), by_rules, "{x:?}");
+        }
+        assert!(flipped > 1000, "{flipped}");
     }
 
     #[test]
