@@ -16,15 +16,28 @@ pub(super) fn gcd(a: i128, b: i128) -> i128 {
 pub(crate) fn coefficient_gcd(coefficients: impl IntoIterator<Item = Rational>) -> Rational {
     let (mut num_gcd, mut den_lcm, mut all_negative) = (0i128, 1i128, true);
     for c in coefficients {
-        num_gcd = gcd(num_gcd, c.numer());
+        // Once one, the gcd stays one: no more divisions.
+        if num_gcd != 1 {
+            num_gcd = gcd(num_gcd, c.numer());
+        }
         // An integer leaves the lcm as it is (and 128-bit division is a library call).
         if !c.is_integer() {
             let g = gcd(den_lcm, c.denom());
-            den_lcm = den_lcm / g * c.denom();
+            // A denominator that the lcm so far divides is the new lcm: no division.
+            den_lcm = if g == den_lcm {
+                c.denom()
+            } else {
+                den_lcm / g * c.denom()
+            };
         }
         all_negative &= c.is_negative();
     }
-    let g = Rational::new(num_gcd.max(1), den_lcm.max(1)).unwrap_or(Rational::ONE);
+    // Integer coefficients (the usual case) leave nothing to reduce.
+    let g = if den_lcm == 1 {
+        Rational::int(num_gcd.max(1))
+    } else {
+        Rational::new(num_gcd.max(1), den_lcm.max(1)).unwrap_or(Rational::ONE)
+    };
     if all_negative {
         g.checked_neg().unwrap_or(g)
     } else {

@@ -1,7 +1,7 @@
 //! The two identities Horner's rule tries before it pulls out common factors, which no choice of
 //! common factors finds: `sin^2 + cos^2 = 1` and binomial squares.
 
-use symbolic::{Expr, Func, Rational, num, product, sum};
+use symbolic::{Expr, Func, Rational, sum};
 
 use super::horner::Term;
 
@@ -76,6 +76,10 @@ fn divided_alike(a: &Term, i: usize, b: &Term, j: usize) -> bool {
 /// one square, which no choice of common factors finds (the Coriolis terms of Appendix A hold
 /// `(X X' + Y Y')^2 / h^4`). `None` if there is no such triple.
 pub(super) fn binomial_square(terms: &[Term]) -> Option<Vec<Term>> {
+    // Two squares and their cross term: fewer terms cannot hold one.
+    if terms.len() < 3 {
+        return None;
+    }
     // The terms that are squares: every exponent an even integer. Their roots are built only for
     // a pair that the coefficients admit: most pairs of squares have no cross term.
     let squares: Vec<usize> = (0..terms.len())
@@ -146,13 +150,22 @@ pub(super) fn binomial_square(terms: &[Term]) -> Option<Vec<Term>> {
                     ))
                 })
                 .collect();
-            let g = Term::new(Rational::ONE, shared).expr();
-            let g_inv = g.recip();
-            let inner = sum([
-                product([a.expr(), g_inv]),
-                product([num(sign), b.expr(), g_inv]),
-            ]);
-            let square = product([num(c), g.powi(2), inner.powi(2)]);
+            // `a / G` and `± b / G` divided on the lists, and `c G^2 (...)^2` put together as one
+            // monomial: no product of interned terms to cancel `G` out again.
+            let over_g = |t: &Term, coefficient: Rational| {
+                let t = Term::new(coefficient, t.factors.clone());
+                shared
+                    .iter()
+                    .try_fold(t, |acc, &(base, e)| acc.times(base, e.checked_neg()?))
+                    .map(|q| q.expr())
+            };
+            let inner = sum([over_g(a, Rational::ONE)?, over_g(b, sign)?]);
+            let mut powers = shared
+                .iter()
+                .map(|&(base, e)| Some((base, e.checked_add(e)?)))
+                .collect::<Option<Vec<_>>>()?;
+            powers.push((inner, Rational::int(2)));
+            let square = symbolic::from_monomial(c, &powers);
             let mut fewer: Vec<Term> = terms
                 .iter()
                 .enumerate()
@@ -171,7 +184,7 @@ mod tests {
     use super::*;
     use crate::simplify::tests::{value, vars};
     use crate::simplify::{factor, op_count};
-    use symbolic::expand;
+    use symbolic::{expand, num};
 
     #[test]
     fn binomial_squares_are_found_with_either_sign() {
