@@ -406,7 +406,7 @@ fn scaffold(eq: &Equations, source: &str) -> (String, String) {
 /// The head of the module up to `Params`: its doc and attribute, the `use` and the constants.
 fn prelude_text(name: &str, doc: &str, (n, k, nu): (usize, usize, usize)) -> String {
     let mut head = String::with_capacity(8192);
-    push_doc(&mut head, "", doc);
+    ast::push_doc(&mut head, "", doc);
     head.push_str("#[allow(non_snake_case, unused_parens, clippy::all)]\n");
     head.push_str(&format!(
         "pub mod {name} {{\n    use runtime::{{EvalError, ModelInfo, ParameterInfo}};\n"
@@ -438,15 +438,9 @@ fn tail_text(n: usize, k: usize, nu: usize) -> String {
     )
 }
 
-/// Appends the doc comment `text` at `indent` as the formatter writes its attributes (see
-/// [`ast::doc`]): `///` and each line, trailing spaces trimmed.
-fn push_doc(out: &mut String, indent: &str, text: &str) {
-    for line in ast::doc_lines(text) {
-        out.push_str(indent);
-        out.push_str("///");
-        out.push_str(line.trim_end_matches(' '));
-        out.push('\n');
-    }
+/// A parameter's default as the generated code writes it, in every printer of the scaffold.
+fn default_literal(p: &model_dsl::Parameter) -> Literal {
+    Literal::f64_unsuffixed(p.default.to_f64())
 }
 
 /// `Params`, its `Default` and its access by name as [`params_items`] formatted at the module's
@@ -455,11 +449,9 @@ fn push_doc(out: &mut String, indent: &str, text: &str) {
 /// enough to stay on one line.
 fn params_text(ps: &[model_dsl::Parameter]) -> Option<String> {
     let plain = |name: &str| name.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_');
-    let defaults: Vec<String> = ps
-        .iter()
-        .map(|p| Literal::f64_unsuffixed(p.default.to_f64()).to_string())
-        .collect();
-    // The formatter breaks a struct literal longer than 34 columns whether or not it fits.
+    let defaults: Vec<String> = ps.iter().map(|p| default_literal(p).to_string()).collect();
+    // The formatter breaks a struct literal longer than 34 columns whether or not it fits; 40
+    // on the fields' widths alone is a cautious bound on that (the test holds it to the formatter).
     let flat_default: usize = ps
         .iter()
         .zip(&defaults)
@@ -475,7 +467,7 @@ fn params_text(ps: &[model_dsl::Parameter]) -> Option<String> {
          pub struct Params {\n",
     );
     for p in ps {
-        push_doc(
+        ast::push_doc(
             &mut out,
             "        ",
             &format!(" {} [{}]", p.description, p.unit),
@@ -600,7 +592,7 @@ fn params_items(ps: &[model_dsl::Parameter]) -> [syn::Item; 3] {
     let defaults = ps
         .iter()
         .map(|p| {
-            let value = ast::number(Literal::f64_unsuffixed(p.default.to_f64()));
+            let value = ast::number(default_literal(p));
             (ident(&p.name), value)
         })
         .collect();
@@ -729,7 +721,7 @@ fn info_item(fields: &[(&'static str, InfoValue<'_>)]) -> syn::Item {
             let params = ps
                 .iter()
                 .map(|p| {
-                    let default = ast::number(Literal::f64_unsuffixed(p.default.to_f64()));
+                    let default = ast::number(default_literal(p));
                     ast::struct_expr(
                         &["ParameterInfo"],
                         vec![
@@ -799,7 +791,7 @@ fn info_text(fields: &[(&'static str, InfoValue<'_>)]) -> Option<String> {
                     out.push_str("            ParameterInfo {\n                name: ");
                     push_string(&mut out, &p.name)?;
                     out.push_str(",\n                default: ");
-                    out.push_str(&Literal::f64_unsuffixed(p.default.to_f64()).to_string());
+                    out.push_str(&default_literal(p).to_string());
                     out.push_str(",\n                unit: ");
                     push_string(&mut out, &p.unit)?;
                     out.push_str(",\n                description: ");

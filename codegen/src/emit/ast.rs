@@ -239,6 +239,17 @@ pub fn doc_lines(text: &str) -> impl Iterator<Item = Cow<'_, str>> {
     })
 }
 
+/// Appends the doc comment `text` at `indent` as the formatter writes its attributes (see
+/// [`doc`]): `///` and each line, trailing spaces trimmed.
+pub fn push_doc(out: &mut String, indent: &str, text: &str) {
+    for line in doc_lines(text) {
+        out.push_str(indent);
+        out.push_str("///");
+        out.push_str(line.trim_end_matches(' '));
+        out.push('\n');
+    }
+}
+
 /// `#[doc = " line"]` for each line of `text` (see [`doc_lines`]).
 pub fn doc(text: &str) -> Vec<syn::Attribute> {
     doc_lines(text)

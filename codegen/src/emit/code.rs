@@ -303,7 +303,7 @@ impl Type {
                 out.push('[');
                 elem.write_flat(out);
                 out.push_str("; ");
-                out.push_str(&n.to_string());
+                write_digits(*n as u64, out);
                 out.push(']');
             }
             Type::Tuple(xs) => {
@@ -337,25 +337,16 @@ pub(super) fn function(
     let mut text =
         String::with_capacity(doc.len() + 128 + lines.iter().map(|l| l.len() + 9).sum::<usize>());
     let item_indent = " ".repeat(layout::ITEM_INDENT);
-    for line in ast::doc_lines(doc) {
-        // The formatter writes a doc attribute as `///` and the line, trailing spaces trimmed.
-        text.push_str(&item_indent);
-        text.push_str("///");
-        text.push_str(line.trim_end_matches(' '));
-        text.push('\n');
-    }
+    ast::push_doc(&mut text, &item_indent, doc);
     let mut signature = String::with_capacity(128);
     signature.push_str("pub fn ");
     signature.push_str(name);
     signature.push('(');
-    for (i, (name, ty)) in inputs.iter().enumerate() {
-        if i > 0 {
-            signature.push_str(", ");
-        }
-        signature.push_str(name);
-        signature.push_str(": ");
-        ty.write_flat(&mut signature);
-    }
+    write_list(inputs, &mut signature, |(name, ty), out| {
+        out.push_str(name);
+        out.push_str(": ");
+        ty.write_flat(out);
+    });
     signature.push_str(") -> ");
     output.write_flat(&mut signature);
     signature.push_str(" {");

@@ -156,6 +156,16 @@ fn made(sum: bool, list: &[Expr]) -> Expr {
     }
 }
 
+/// The term `c * rest`, `rest` canonical factors that hold no number: the factors alone where `c`
+/// is one.
+fn term_from_parts(c: Rational, rest: &[Expr]) -> Expr {
+    match (c.is_one(), rest) {
+        (true, [only]) => *only,
+        (true, _) => Expr::intern_product(rest),
+        (false, _) => intern_scaled(num(c), rest),
+    }
+}
+
 /// The product of the number `c` and the factors `rest`, canonical already, put together on a
 /// list that keeps its room ([`collected`] may be the caller, so this list is another).
 fn intern_scaled(c: Expr, rest: &[Expr]) -> Expr {
@@ -343,11 +353,7 @@ impl PlainTerm {
     fn rebuilt(&self) -> Expr {
         let node = self.term.shared();
         let rest = self.rest_of(&node);
-        match (self.coefficient.is_one(), rest) {
-            (true, [r]) => *r,
-            (true, _) => Expr::intern_product(rest),
-            (false, _) => intern_scaled(num(self.coefficient), rest),
-        }
+        term_from_parts(self.coefficient, rest)
     }
 }
 
@@ -857,11 +863,7 @@ fn negated(x: Expr) -> Option<Expr> {
     if foldable {
         return None;
     }
-    Some(match (c.is_one(), rest) {
-        (true, [only]) => *only,
-        (true, _) => Expr::intern_product(rest),
-        (false, _) => intern_scaled(num(c), rest),
-    })
+    Some(term_from_parts(c, rest))
 }
 
 /// `1 / x`.
