@@ -142,7 +142,6 @@ const FIXED_INTEGERS: [i128; 5] = [0, 1, -1, 2, -2];
 
 /// Nodes are reference-counted so that [`Expr::with_node`] can hand one out without holding the
 /// arena's borrow: a caller's closure may then build expressions (which interns) without panicking.
-#[derive(Default)]
 struct Arena {
     nodes: Vec<Rc<Node>>,
     /// The start of each node's place in the canonical order ([`crate::order::node_key`]), by

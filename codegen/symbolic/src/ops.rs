@@ -106,12 +106,10 @@ fn plain_monomial(c: Rational, powers: &[(Expr, Rational)]) -> Option<Expr> {
         return Some(zero());
     }
     let plain = with_view(|v| {
-        powers.iter().enumerate().all(|(i, &(b, _))| {
-            matches!(
-                v.node(b),
-                Node::Sym(_) | Node::Call(..) | Node::Atan2(..) | Node::Add(_)
-            ) && powers[..i].iter().all(|p| p.0 != b)
-        })
+        powers
+            .iter()
+            .enumerate()
+            .all(|(i, &(b, _))| plain_base(v.node(b)) && powers[..i].iter().all(|p| p.0 != b))
     });
     if !plain {
         return None;
@@ -146,7 +144,7 @@ fn collected(sum: bool, fill: impl FnOnce(&mut Vec<Expr>)) -> Expr {
 }
 
 /// The sum (`sum`) or the product of `list`, canonical operands, as [`collected`] makes it.
-fn made(sum: bool, list: &[Expr]) -> Expr {
+pub(crate) fn made(sum: bool, list: &[Expr]) -> Expr {
     match (list.len(), sum) {
         (0, true) => zero(),
         (0, false) => one(),
@@ -154,6 +152,16 @@ fn made(sum: bool, list: &[Expr]) -> Expr {
         (_, true) => Expr::intern_sum(list),
         (_, false) => Expr::intern_product(list),
     }
+}
+
+/// Whether a factor with this base is one the fast paths take as it is: the rules fold nothing
+/// into it (a power of a number, say, they could fold with the coefficient). One test for every
+/// fast path, so that they stay equal to the rules together.
+fn plain_base(n: &Node) -> bool {
+    matches!(
+        n,
+        Node::Sym(_) | Node::Call(..) | Node::Atan2(..) | Node::Add(_)
+    )
 }
 
 /// The term `c * rest`, `rest` canonical factors that hold no number: the factors alone where `c`
@@ -592,10 +600,7 @@ fn plain_product(factors: &mut Vec<Expr>, powers: &mut Vec<PlainPower>) -> Optio
                 }
                 Node::Mul(_) => return None,
             };
-            if !matches!(
-                v.node(base),
-                Node::Sym(_) | Node::Call(..) | Node::Atan2(..) | Node::Add(_)
-            ) {
+            if !plain_base(v.node(base)) {
                 return None;
             }
             match powers.iter_mut().find(|p| p.0 == base) {
@@ -854,10 +859,7 @@ fn negated(x: Expr) -> Option<Expr> {
                 &Node::Pow(b, _) => b,
                 _ => f,
             };
-            !matches!(
-                v.node(base),
-                Node::Sym(_) | Node::Call(..) | Node::Atan2(..) | Node::Add(_)
-            )
+            !plain_base(v.node(base))
         })
     });
     if foldable {

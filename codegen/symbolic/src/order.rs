@@ -79,7 +79,8 @@ fn node_rank(n: &Node) -> u8 {
 }
 
 /// The canonical total order on expressions. Equal handles compare equal at once; otherwise the
-/// comparison walks the two structures.
+/// nodes' keys decide where they differ ([`node_key`]), and else the comparison walks the two
+/// structures.
 pub fn cmp_exprs(a: Expr, b: Expr) -> Ordering {
     if a == b {
         return Ordering::Equal;
@@ -168,6 +169,9 @@ fn walk_nodes<const KEYS: bool>(v: &View<'_>, a: Expr, b: Expr) -> Ordering {
 /// How many bits at the top of a [`node_key`] hold the rank of the node's kind.
 const RANK_BITS: u32 = 3;
 
+// A function's key packs it into `RANK_BITS` bits, in declaration order (its derived `Ord`).
+const _: () = assert!((crate::graph::Func::Ln as u64) < 1 << RANK_BITS);
+
 /// The start of a node's place in the canonical order, made once, when the node is interned, from
 /// the keys of its children: the rank of its kind, then the key of what the order compares first
 /// (the symbol, the base, the first operand, the function and its argument), shifted down to make
@@ -210,7 +214,16 @@ mod tests {
         // fractions that share an integer part, so that keys both decide and tie.
         let mut rng = Lcg(31);
         let (x, y) = (Symbol::coordinate("x").expr(), Symbol::free("y").expr());
-        let mut exprs: Vec<Expr> = vec![atan2(x, y), atan2(x, x.sin()), atan2(y, x)];
+        let mut exprs: Vec<Expr> = vec![
+            atan2(x, y),
+            atan2(x, x.sin()),
+            atan2(y, x),
+            x.cos(),
+            x.exp(),
+            y.ln(),
+            x.tan(),
+            x.sin(),
+        ];
         for _ in 0..300 {
             let e = match rng.below(4) {
                 0 => rng.term(),

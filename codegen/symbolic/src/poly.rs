@@ -22,7 +22,7 @@ use rustc_hash::FxHashMap;
 
 use crate::graph::{Expr, Node, View, memo_map, with_view};
 use crate::linear_map::LinearMap;
-use crate::ops::{num, one, scaled, split_coefficient, with_scratch, zero};
+use crate::ops::{made, num, one, scaled, split_coefficient, with_scratch};
 use crate::order::sort_canonical_by_key;
 use crate::rational::{Headroom, Rational};
 
@@ -219,11 +219,7 @@ impl Collected {
         let mut list: Vec<Expr> = Vec::with_capacity(rests.len() + usize::from(constant.is_some()));
         list.extend(constant);
         list.extend(rests.into_iter().map(|(rest, c)| scaled(c, rest)));
-        match list.len() {
-            0 => zero(),
-            1 => list[0],
-            _ => Expr::intern_sum(&list),
-        }
+        made(true, &list)
     }
 }
 
@@ -362,9 +358,5 @@ fn multiply_powers(a: Expr, b: Expr, merged: &mut Vec<Power>) -> RestProduct {
         });
     }
     sort_canonical_by_key(&mut factors, |&f| f);
-    Some(Some(match factors.len() {
-        0 => one(),
-        1 => factors[0],
-        _ => Expr::intern_product(&factors),
-    }))
+    Some(Some(made(false, &factors)))
 }
