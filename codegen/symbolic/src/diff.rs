@@ -3,8 +3,8 @@
 
 use rustc_hash::FxHashMap;
 
-use crate::graph::{Expr, Func, Node, Symbol, SymbolKind};
-use crate::ops::{int, num, one, pow, product, sum, zero};
+use crate::graph::{Expr, ExprMemo, Func, Node, Symbol, SymbolKind};
+use crate::ops::{int, num, one, pow, product, sub_product, sum, sums_to_itself, zero};
 use crate::rational::Rational;
 use crate::subs::depends_on;
 
@@ -30,22 +30,23 @@ struct Differentiator<F> {
     memo: Memo,
 }
 
-/// Derivatives by arena position, `None` where not taken yet: the nodes below an expression sit
-/// close together in the arena, and indexing costs less than hashing.
-type Memo = Vec<Option<Expr>>;
+/// Derivatives by arena position.
+type Memo = ExprMemo;
 
-/// Remembers `d` as the derivative of `e`.
-fn remember(memo: &mut Memo, e: Expr, d: Expr) {
-    let i = e.index();
-    if memo.len() <= i {
-        memo.resize(i + 1, None);
+/// The sum of `parts`, canonical derivatives (zeros left out by the caller): most sums and
+/// products depend on the variable through one operand only, and the sum of one part is
+/// nearly always that part, which the general sum would find only after collecting it.
+fn sum_of_derivatives(parts: Vec<Expr>) -> Expr {
+    match parts[..] {
+        [] => zero(),
+        [only] if sums_to_itself(only) => only,
+        _ => sum(parts),
     }
-    memo[i] = Some(d);
 }
 
 impl<F: FnMut(Symbol) -> Result<Expr, DiffError>> Differentiator<F> {
     fn d(&mut self, e: Expr) -> Result<Expr, DiffError> {
-        if let Some(&Some(r)) = self.memo.get(e.index()) {
+        if let Some(r) = self.memo.get(e) {
             return Ok(r);
         }
         let node = e.shared();
@@ -53,18 +54,21 @@ impl<F: FnMut(Symbol) -> Result<Expr, DiffError>> Differentiator<F> {
             && !matches!(*node, Node::Num(_) | Node::Sym(_))
             && !depends_on(e, s)
         {
-            remember(&mut self.memo, e, zero());
+            self.memo.insert(e, zero());
             return Ok(zero());
         }
         let r = match &*node {
             &Node::Num(_) => zero(),
             &Node::Sym(s) => (self.leaf)(s)?,
             Node::Add(ts) => {
-                let parts = ts
-                    .iter()
-                    .map(|&t| self.d(t))
-                    .collect::<Result<Vec<_>, _>>()?;
-                sum(parts)
+                let mut parts = Vec::with_capacity(ts.len());
+                for &t in ts.iter() {
+                    let dt = self.d(t)?;
+                    if !dt.is_zero() {
+                        parts.push(dt);
+                    }
+                }
+                sum_of_derivatives(parts)
             }
             Node::Mul(fs) => {
                 let mut terms = Vec::with_capacity(fs.len());
@@ -73,14 +77,22 @@ impl<F: FnMut(Symbol) -> Result<Expr, DiffError>> Differentiator<F> {
                     if di.is_zero() {
                         continue;
                     }
-                    let others = fs
-                        .iter()
-                        .enumerate()
-                        .filter(|&(j, _)| j != i)
-                        .map(|(_, &f)| f);
-                    terms.push(product(others.chain([di])));
+                    let others = || {
+                        fs.iter()
+                            .enumerate()
+                            .filter(|&(j, _)| j != i)
+                            .map(|(_, &f)| f)
+                    };
+                    // A factor whose derivative is one (a symbol) leaves the others, a canonical
+                    // product already: no need to collect them again.
+                    let rest = if di.is_one() {
+                        sub_product(fs, others())
+                    } else {
+                        None
+                    };
+                    terms.push(rest.unwrap_or_else(|| product(others().chain([di]))));
                 }
-                sum(terms)
+                sum_of_derivatives(terms)
             }
             &Node::Pow(b, x) => {
                 let db = self.d(b)?;
@@ -94,7 +106,7 @@ impl<F: FnMut(Symbol) -> Result<Expr, DiffError>> Differentiator<F> {
                     // d(b^x) = b^x ln(b) dx
                     terms.push(product([e, b.ln(), dx]));
                 }
-                sum(terms)
+                sum_of_derivatives(terms)
             }
             &Node::Call(f, x) => {
                 let dx = self.d(x)?;
@@ -125,7 +137,7 @@ impl<F: FnMut(Symbol) -> Result<Expr, DiffError>> Differentiator<F> {
                 }
             }
         };
-        remember(&mut self.memo, e, r);
+        self.memo.insert(e, r);
         Ok(r)
     }
 }
@@ -180,7 +192,7 @@ pub fn time_derivative(e: Expr) -> Result<Expr, DiffError> {
     Differentiator {
         leaf,
         wrt: None,
-        memo: Memo::new(),
+        memo: Memo::default(),
     }
     .d(e)
 }
@@ -197,6 +209,25 @@ mod tests {
     use crate::ops::tests::Lcg;
 
     #[test]
+    fn what_sums_to_itself_does() {
+        // What `sum_of_derivatives` relies on to skip the sum of a single part.
+        let mut rng = Lcg(41);
+        let mut skipped = 0;
+        for _ in 0..2000 {
+            let e = match rng.below(3) {
+                0 => rng.term(),
+                1 => sum((0..1 + rng.below(4)).map(|_| rng.term())),
+                _ => product([sum([rng.term(), rng.term()]), rng.term()]),
+            };
+            if sums_to_itself(e) {
+                skipped += 1;
+                assert_eq!(sum([e]), e, "{e}");
+            }
+        }
+        assert!(skipped > 1000, "{skipped}");
+    }
+
+    #[test]
     fn partial_derivatives_skip_what_is_free_of_the_symbol_without_changing_them() {
         let mut rng = Lcg(23);
         let x = Symbol::coordinate("x");
@@ -206,7 +237,7 @@ mod tests {
             let walked = Differentiator {
                 leaf: |s: Symbol| Ok(if s == x { one() } else { zero() }),
                 wrt: None,
-                memo: Memo::new(),
+                memo: Memo::default(),
             }
             .d(e);
             assert_eq!(partial(e, x), walked.unwrap_or_else(|_| zero()), "{e}");

@@ -3,11 +3,11 @@
 
 use rustc_hash::FxHashMap;
 
-use crate::graph::{Expr, Node, Symbol, memo_map};
-use crate::ops::{atan2, call, num, pow, product, sum, zero};
+use crate::graph::{Expr, ExprMemo, Node, Symbol, memo_map};
+use crate::ops::{atan2, call, num, pow, product, sub_product, sum, zero};
 use crate::poly::{Collected, MAX_EXPANDED_POWER};
 use crate::rational::Rational;
-use crate::subs::depends_on;
+use crate::subs::{changed_operands, depends_on};
 
 /// Why an expression could not be treated as a polynomial.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -46,9 +46,9 @@ pub fn expand(e: Expr) -> Expr {
 /// Runs `f` with the thread's memo of expansions. Expansion is a pure function of the
 /// (hash-consed) expression, and code generation expands many expressions that share most of
 /// their subexpressions, so the memo lives as long as the thread's arena does.
-fn with_memo<R>(f: impl FnOnce(&mut FxHashMap<Expr, Expr>) -> R) -> R {
+fn with_memo<R>(f: impl FnOnce(&mut ExprMemo) -> R) -> R {
     thread_local! {
-        static MEMO: std::cell::RefCell<FxHashMap<Expr, Expr>> = std::cell::RefCell::new(memo_map());
+        static MEMO: std::cell::RefCell<ExprMemo> = std::cell::RefCell::default();
     }
     let mut memo = MEMO.with(|m| std::mem::take(&mut *m.borrow_mut()));
     let r = f(&mut memo);
@@ -87,47 +87,38 @@ pub fn expanded_sum_below(products: &[Expr], limit: usize) -> Option<Expr> {
 /// term lists where [`crate::poly`] can (the terms [`distribute`] would then build a sum of);
 /// from the memo or by the rules otherwise. `None` where [`crate::sum_expanded`] would not
 /// collect them either.
-fn add_expanded(acc: &mut Collected, p: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Option<()> {
-    if !memo.contains_key(&p) {
-        let factors = p.peek(|n| match n {
-            Node::Mul(fs) => Some(fs.to_vec()),
-            _ => None,
-        });
-        if let Some(fs) = factors {
-            let parts: Vec<Expr> = fs.iter().map(|&f| expand_in(f, memo)).collect();
-            if parts == fs && !parts.iter().any(|&f| f.is_sum()) {
-                return acc.add_all(p);
-            }
-            let terms = crate::poly::distribute_collected(&parts, |a, t| multiply(a, t, memo));
-            if let Some(terms) = terms {
-                return acc.add_collected(&terms);
-            }
+fn add_expanded(acc: &mut Collected, p: Expr, memo: &mut ExprMemo) -> Option<()> {
+    if memo.get(p).is_none()
+        && let Node::Mul(fs) = &*p.shared()
+    {
+        let expanded = changed_operands(fs, |f| expand_in(f, memo));
+        if expanded.is_none() && !fs.iter().any(|&f| f.is_sum()) {
+            return acc.add_all(p);
+        }
+        let parts = expanded.as_deref().unwrap_or(fs);
+        let terms = crate::poly::distribute_collected(parts, |a, t| multiply(a, t, memo));
+        if let Some(terms) = terms {
+            return acc.add_collected(&terms);
         }
     }
     acc.add_all(expand_in(p, memo))
 }
 
-fn expand_in(e: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
-    if let Some(&r) = memo.get(&e) {
+fn expand_in(e: Expr, memo: &mut ExprMemo) -> Expr {
+    if let Some(r) = memo.get(e) {
         return r;
     }
     let r = match &*e.shared() {
         Node::Num(_) | Node::Sym(_) => e,
-        Node::Add(ts) => {
-            let parts: Vec<Expr> = ts.iter().map(|&t| expand_in(t, memo)).collect();
-            // Terms that expansion leaves as they are: the rules would make the same sum again
-            // (or, where an overflow left constants unfolded, one whose value is the same).
-            if parts[..] == ts[..] { e } else { sum(parts) }
-        }
-        Node::Mul(fs) => {
-            let parts: Vec<Expr> = fs.iter().map(|&f| expand_in(f, memo)).collect();
+        // Terms that expansion leaves as they are: the rules would make the same sum again (or,
+        // where an overflow left constants unfolded, one whose value is the same).
+        Node::Add(ts) => changed_operands(ts, |t| expand_in(t, memo)).map_or(e, sum),
+        Node::Mul(fs) => match changed_operands(fs, |f| expand_in(f, memo)) {
+            Some(parts) => distribute(&parts, memo),
             // Expanded factors and no sum among them: nothing to multiply out (as for a sum).
-            if parts[..] == fs[..] && !parts.iter().any(|&p| p.is_sum()) {
-                e
-            } else {
-                distribute(&parts, memo)
-            }
-        }
+            None if !fs.iter().any(|&f| f.is_sum()) => e,
+            None => distribute(fs, memo),
+        },
         &Node::Pow(b, x) => {
             let (b, x) = (expand_in(b, memo), expand_in(x, memo));
             match x.as_num().and_then(Rational::as_integer) {
@@ -169,7 +160,7 @@ fn terms_of(e: Expr) -> Vec<Expr> {
 /// The product of two expanded terms, expanded again when the canonical product recombined
 /// powers into a sum: `sqrt(s + 1) * sqrt(s + 1)` is `s + 1`, and `y (s + 1)` must be multiplied
 /// out for the result to be a polynomial in `s` term by term.
-fn multiply(a: Expr, t: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
+fn multiply(a: Expr, t: Expr, memo: &mut ExprMemo) -> Expr {
     // Products of sums that share factors multiply the same pairs of terms again and again, and a
     // canonical product costs thousands of instructions: remembered for the thread.
     thread_local! {
@@ -183,7 +174,7 @@ fn multiply(a: Expr, t: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
     r
 }
 
-fn multiply_new(a: Expr, t: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
+fn multiply_new(a: Expr, t: Expr, memo: &mut ExprMemo) -> Expr {
     let r = product([a, t]);
     let recombined = r.peek(|n| match n {
         Node::Mul(fs) => fs.iter().any(|&f| is_expandable_factor(f)),
@@ -195,13 +186,13 @@ fn multiply_new(a: Expr, t: Expr, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
 
 /// The product of already expanded factors, multiplied out: on lists of terms where the
 /// canonical rules allow it ([`crate::poly`]), through the constructors otherwise.
-fn distribute(factors: &[Expr], memo: &mut FxHashMap<Expr, Expr>) -> Expr {
+fn distribute(factors: &[Expr], memo: &mut ExprMemo) -> Expr {
     crate::poly::distribute(factors, |a, t| multiply(a, t, memo))
         .unwrap_or_else(|| distribute_by_constructors(factors, memo))
 }
 
 /// [`distribute`] through the canonical constructors, for what the fast path hands back.
-fn distribute_by_constructors(factors: &[Expr], memo: &mut FxHashMap<Expr, Expr>) -> Expr {
+fn distribute_by_constructors(factors: &[Expr], memo: &mut ExprMemo) -> Expr {
     let mut acc: Vec<Expr> = vec![num(Rational::ONE)];
     for &f in factors {
         let ts = terms_of(f);
@@ -223,13 +214,14 @@ pub fn polynomial_coefficients(e: Expr, var: Symbol) -> Result<Vec<Expr>, PolyEr
     let mut by_degree: Vec<Vec<Expr>> = Vec::new();
     let v = var.expr();
     for term in terms_of(expand(e)) {
-        let factors = term.peek(|n| match n {
-            Node::Mul(fs) => fs.to_vec(),
-            _ => vec![term],
-        });
+        let node = term.shared();
+        let factors = match &*node {
+            Node::Mul(fs) => fs,
+            _ => std::slice::from_ref(&term),
+        };
         let mut degree = 0usize;
         let mut rest = Vec::with_capacity(factors.len());
-        for f in factors {
+        for &f in factors {
             let power = if f == v {
                 Some(1)
             } else {
@@ -264,7 +256,8 @@ pub fn polynomial_coefficients(e: Expr, var: Symbol) -> Result<Vec<Expr>, PolyEr
         if by_degree.len() <= degree {
             by_degree.resize(degree + 1, Vec::new());
         }
-        by_degree[degree].push(product(rest));
+        let coefficient = sub_product(factors, rest.iter().copied());
+        by_degree[degree].push(coefficient.unwrap_or_else(|| product(rest)));
     }
     Ok(by_degree.into_iter().map(sum).collect())
 }
@@ -296,7 +289,7 @@ mod tests {
     use crate::ops::tests::Lcg;
 
     /// An expanded sum of a few random terms.
-    fn expanded_sum(rng: &mut Lcg, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
+    fn expanded_sum(rng: &mut Lcg, memo: &mut ExprMemo) -> Expr {
         let terms: Vec<Expr> = (0..1 + rng.below(4)).map(|_| rng.term()).collect();
         expand_in(sum(terms), memo)
     }
@@ -304,7 +297,7 @@ mod tests {
     #[test]
     fn distribution_on_term_lists_is_distribution_by_constructors() {
         let mut rng = Lcg(17);
-        let mut memo = FxHashMap::default();
+        let mut memo = ExprMemo::default();
         let mut plain = 0;
         for _ in 0..1500 {
             let factors: Vec<Expr> = (0..1 + rng.below(3))
@@ -323,7 +316,7 @@ mod tests {
     #[test]
     fn sums_of_expansions_collected_on_term_lists_are_those_of_the_expansions() {
         let mut rng = Lcg(29);
-        let mut memo = FxHashMap::default();
+        let mut memo = ExprMemo::default();
         for _ in 0..1000 {
             let products: Vec<Expr> = (0..1 + rng.below(4))
                 .map(|_| {
@@ -360,7 +353,7 @@ mod tests {
         // `expand_in` keeps a sum whose terms are expanded, and a product of expanded factors
         // none of which is a sum, as they are: the rules would make the same nodes again.
         let mut rng = Lcg(31);
-        let mut memo = FxHashMap::default();
+        let mut memo = ExprMemo::default();
         let mut kept = 0;
         for _ in 0..500 {
             let e = product([
@@ -397,7 +390,7 @@ mod tests {
     #[test]
     fn sums_of_expanded_sums_are_sums() {
         let mut rng = Lcg(19);
-        let mut memo = FxHashMap::default();
+        let mut memo = ExprMemo::default();
         for _ in 0..1500 {
             let mut parts: Vec<Expr> = (0..1 + rng.below(4))
                 .map(|_| expanded_sum(&mut rng, &mut memo))

@@ -293,6 +293,28 @@ pub(crate) fn memo_map<K, V>() -> FxHashMap<K, V> {
     FxHashMap::with_capacity_and_hasher(1 << 10, Default::default())
 }
 
+/// Results of a pure function of expressions, by arena position: the nodes a pass meets sit
+/// close together in the arena, so the memo is dense, and indexing costs less than hashing.
+#[derive(Default)]
+pub(crate) struct ExprMemo(Vec<Option<Expr>>);
+
+impl ExprMemo {
+    /// The result remembered for `e`.
+    #[inline]
+    pub(crate) fn get(&self, e: Expr) -> Option<Expr> {
+        self.0.get(e.id as usize).copied().flatten()
+    }
+
+    /// Remembers `r` as the result for `e`.
+    pub(crate) fn insert(&mut self, e: Expr, r: Expr) {
+        let i = e.id as usize;
+        if self.0.len() <= i {
+            self.0.resize(i + 1, None);
+        }
+        self.0[i] = Some(r);
+    }
+}
+
 thread_local! {
     static ARENA: RefCell<Arena> = RefCell::new(Arena::with_capacity());
 }

@@ -88,7 +88,11 @@ impl<K: Copy + Eq + Hash, V> LinearMap<K, V> {
     }
 
     fn reindex(&mut self) {
-        let index = self.index.get_or_insert_with(FxHashMap::default);
+        // Room for every entry the map was made for, so that it is not rehashed on the way.
+        let room = self.entries.capacity();
+        let index = self
+            .index
+            .get_or_insert_with(|| FxHashMap::with_capacity_and_hasher(room, Default::default()));
         index.clear();
         index.extend(self.entries.iter().enumerate().map(|(i, e)| (e.0, i)));
     }

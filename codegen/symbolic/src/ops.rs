@@ -187,6 +187,34 @@ fn intern_scaled(c: Expr, rest: &[Expr]) -> Expr {
     })
 }
 
+/// The product of `rest`, some of the factors of the canonical product `all` in their order,
+/// taken as they are: the factors of a canonical product stay sorted and of distinct bases when
+/// some of them go, so the rules would only collect them again. `None` when `all` holds more
+/// than one number (an overflow left them unfolded, and the rules might group them otherwise).
+pub(crate) fn sub_product(all: &[Expr], rest: impl IntoIterator<Item = Expr>) -> Option<Expr> {
+    if all.len() > 1 && all[..2].iter().all(|f| f.as_num().is_some()) {
+        return None;
+    }
+    Some(collected(false, |list| list.extend(rest)))
+}
+
+/// Whether [`sum`] of `e` alone is `e`, as it is for every canonical expression but those
+/// holding numbers an overflow left unfolded, which the rules may put in another order.
+pub(crate) fn sums_to_itself(e: Expr) -> bool {
+    with_view(|v| {
+        let unfolded = |t: Expr| match v.node(t) {
+            Node::Mul(fs) => matches!(v.node(fs[1]), Node::Num(_)),
+            _ => false,
+        };
+        match v.node(e) {
+            Node::Add(ts) => {
+                !matches!(v.node(ts[1]), Node::Num(_)) && !ts.iter().any(|&t| unfolded(t))
+            }
+            _ => !unfolded(e),
+        }
+    })
+}
+
 /// The numeric coefficient of a term (`-3` for `-3 x y`), without building the rest.
 pub fn coefficient(t: Expr) -> Rational {
     t.peek(|n| match n {
@@ -1097,6 +1125,24 @@ pub(crate) mod tests {
             assert_eq!(neg(x), by_rules, "{x:?}");
         }
         assert!(flipped > 1000, "{flipped}");
+    }
+
+    #[test]
+    fn some_factors_of_a_product_are_the_product_the_rules_make_of_them() {
+        let mut rng = Lcg(37);
+        let mut taken = 0;
+        for _ in 0..3000 {
+            let t = product([rng.term(), rng.factor()]);
+            let Node::Mul(fs) = t.node() else { continue };
+            for _ in 0..4 {
+                let rest: Vec<Expr> = fs.iter().copied().filter(|_| rng.below(3) != 0).collect();
+                if let Some(p) = sub_product(&fs, rest.iter().copied()) {
+                    taken += 1;
+                    assert_eq!(p, product_by_rules(rest.clone()), "{t}: {rest:?}");
+                }
+            }
+        }
+        assert!(taken > 3000, "{taken}");
     }
 
     #[test]

@@ -197,6 +197,21 @@ fn fill_symbol_sets(view: &crate::graph::View<'_>, root: Expr, memo: &mut Symbol
     }
 }
 
+/// The operands `xs` with `f` applied to each, or `None` where `f` leaves every one as it is:
+/// passes that rebuild a node from its rewritten operands mostly get them back unchanged, and
+/// then no list is made (and the caller keeps the node it has).
+pub fn changed_operands(xs: &[Expr], mut f: impl FnMut(Expr) -> Expr) -> Option<Vec<Expr>> {
+    let (i, y) = xs.iter().enumerate().find_map(|(i, &x)| {
+        let y = f(x);
+        (y != x).then_some((i, y))
+    })?;
+    let mut out = Vec::with_capacity(xs.len());
+    out.extend_from_slice(&xs[..i]);
+    out.push(y);
+    out.extend(xs[i + 1..].iter().map(|&x| f(x)));
+    Some(out)
+}
+
 /// Calls `f` on each operand of the node `n`, in order, without collecting them ([`children`]
 /// does): for passes over large graphs.
 pub fn for_each_child(n: &Node, mut f: impl FnMut(Expr)) {
