@@ -97,21 +97,19 @@ impl Term {
         self.interned = None;
         Some(self)
     }
-
-    /// Whether the two terms have the same factors to the same exponents, in whatever order
-    /// (each base appears once in a term, and terms have a handful of factors).
-    pub(super) fn same_monomial(&self, other: &Term) -> bool {
-        self.factors.len() == other.factors.len()
-            && self.factors.iter().all(|f| other.factors.contains(f))
-    }
 }
+
+/// For each (base, sign of exponent) in some terms: how many of them have it, and the smallest
+/// magnitude of its exponent.
+type Counts = Vec<((Expr, bool), (usize, i128))>;
 
 /// The first move of Horner's rule on a sum's terms.
 enum Step {
     /// A Pythagorean pair or a binomial square collapsed: fewer terms, to factor again.
     Fewer(Vec<Term>),
-    /// A coefficient the terms share, and the terms divided by it.
-    Scale(Rational, Vec<Term>),
+    /// A coefficient the terms share, and the terms' coefficients divided by it (their factors
+    /// stay as they are, so the terms are not copied to scale them).
+    Scale(Rational, Vec<Rational>),
     /// The power of a base that the most terms share, to pull out of them.
     Factor(Expr, Rational),
     /// Nothing to pull out: the sum stays as it is.
@@ -155,18 +153,23 @@ impl Identities {
 /// on the terms that had it and on the others. Only integer powers are pulled out (a fractional
 /// one would assume its base non-negative), and only powers of one sign, so that nothing is divided
 /// by what was a numerator.
-fn horner_terms(terms: Vec<Term>, identities: Identities) -> Expr {
-    let step = first_step(&terms, identities);
-    horner_from(terms, step)
+fn horner_terms(terms: Vec<Term>, identities: Identities, counts: &mut Counts) -> Expr {
+    let step = first_step(&terms, identities, counts);
+    horner_from(terms, step, counts)
 }
 
 /// [`horner_terms`] with its first step chosen.
-fn horner_from(terms: Vec<Term>, step: Step) -> Expr {
+fn horner_from(terms: Vec<Term>, step: Step, counts: &mut Counts) -> Expr {
     let (base, exponent) = match step {
         Step::Keep => return sum(terms.iter().map(Term::expr)),
-        Step::Fewer(fewer) => return horner_terms(fewer, Identities::ANY),
-        Step::Scale(g, scaled) => {
-            return product([num(g), horner_terms(scaled, Identities::NONE)]);
+        Step::Fewer(fewer) => return horner_terms(fewer, Identities::ANY, counts),
+        Step::Scale(g, coefficients) => {
+            let scaled = terms
+                .into_iter()
+                .zip(coefficients)
+                .map(|(t, c)| Term::new(c, t.factors))
+                .collect();
+            return product([num(g), horner_terms(scaled, Identities::NONE, counts)]);
         }
         Step::Factor(base, exponent) => (base, exponent),
     };
@@ -176,32 +179,28 @@ fn horner_from(terms: Vec<Term>, step: Step) -> Expr {
             .any(|&(b, e)| b == base && e.is_integer() && e.is_negative() == exponent.is_negative())
     };
     let divide = exponent.checked_neg().unwrap_or(exponent);
-    // Each term goes straight to its side, the ones with the factor divided on the way: one
-    // pass, and both lists sized once.
-    let (mut inner, mut rest) = (
-        Vec::with_capacity(terms.len()),
-        Vec::with_capacity(terms.len()),
+    // The terms with the factor leave `terms`, divided on the way, and the others stay in it, in
+    // their order: one pass, and one new list.
+    let mut rest = terms;
+    let mut inner = Vec::with_capacity(rest.len());
+    inner.extend(
+        rest.extract_if(.., |t| has(t))
+            .filter_map(|t| t.times(base, divide)),
     );
-    for t in terms {
-        if has(&t) {
-            inner.extend(t.times(base, divide));
-        } else {
-            rest.push(t);
-        }
-    }
     let factored = product([
         pow(base, num(exponent)),
-        horner_terms(inner, Identities::divided(exponent)),
+        horner_terms(inner, Identities::divided(exponent), counts),
     ]);
     if rest.is_empty() {
         factored
     } else {
-        sum([factored, horner_terms(rest, Identities::NONE)])
+        sum([factored, horner_terms(rest, Identities::NONE, counts)])
     }
 }
 
-/// What [`horner_terms`] does first with `terms`, which may hold `identities`.
-fn first_step(terms: &[Term], identities: Identities) -> Step {
+/// What [`horner_terms`] does first with `terms`, which may hold `identities`; `counts` is
+/// scratch.
+fn first_step(terms: &[Term], identities: Identities, counts: &mut Counts) -> Step {
     if terms.len() < 2 {
         return Step::Keep;
     }
@@ -237,13 +236,9 @@ fn first_step(terms: &[Term], identities: Identities) -> Step {
         && scaled_numbers(g) + 1 < scaled_numbers(Rational::ONE)
         && let Some(inv) = g.recip()
     {
-        let scaled: Option<Vec<Term>> = terms
+        let scaled: Option<Vec<Rational>> = terms
             .iter()
-            .map(|t| {
-                t.coefficient
-                    .checked_mul(inv)
-                    .map(|c| Term::new(c, t.factors.clone()))
-            })
+            .map(|t| t.coefficient.checked_mul(inv))
             .collect();
         if let Some(scaled) = scaled {
             return Step::Scale(g, scaled);
@@ -253,7 +248,8 @@ fn first_step(terms: &[Term], identities: Identities) -> Step {
     // list (with room for two bases a term, so that it rarely grows): a sum has few distinct
     // bases, and the choice below does not depend on the order.
     // Counted on machine integers: only integer exponents are pulled out.
-    let mut counts: Vec<((Expr, bool), (usize, i128))> = Vec::with_capacity(2 * terms.len());
+    counts.clear();
+    counts.reserve(2 * terms.len());
     for t in terms {
         for &(b, e) in &t.factors {
             let Some(k) = e.as_integer().filter(|&k| k != 0) else {
@@ -310,11 +306,13 @@ pub(super) fn factor_sum(terms: &[Expr], monomials: Vec<Monomial>) -> Option<Exp
         })
         .collect();
     // Nothing to pull out of the whole sum: it stays, without being rebuilt to find that out.
-    let step = match first_step(&terms, Identities::ANY) {
+    // One list of counts for every step: each step is done with it before the next begins.
+    let mut counts = Counts::new();
+    let step = match first_step(&terms, Identities::ANY, &mut counts) {
         Step::Keep => return None,
         step => step,
     };
-    let h = horner_from(terms, step);
+    let h = horner_from(terms, step, &mut counts);
     h.with_node(|n| !matches!(n, Node::Add(ts) if ts.len() == len))
         .then_some(h)
 }

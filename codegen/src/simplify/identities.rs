@@ -113,26 +113,23 @@ pub(super) fn binomial_square(terms: &[Term]) -> Option<Vec<Term>> {
             {
                 continue;
             }
-            let (a, b) = (&root(&terms[i]), &root(&terms[j]));
-            let cross = b
-                .factors
-                .iter()
-                .try_fold(a.clone(), |acc, &(base, e)| acc.times(base, e))?;
             let Some((k, sign)) = (0..terms.len()).find_map(|k| {
-                if k == i || k == j || !terms[k].same_monomial(&cross) {
+                if k == i || k == j {
                     return None;
                 }
                 let ck = terms[k].coefficient;
-                if ck == twice {
-                    Some((k, Rational::ONE))
+                let sign = if ck == twice {
+                    Rational::ONE
                 } else if minus_twice == Some(ck) {
-                    Some((k, Rational::MINUS_ONE))
+                    Rational::MINUS_ONE
                 } else {
-                    None
-                }
+                    return None;
+                };
+                is_cross(&terms[k], &terms[i], &terms[j]).then_some((k, sign))
             }) else {
                 continue;
             };
+            let (a, b) = (&root(&terms[i]), &root(&terms[j]));
             // The shared monomial: each common base to the exponent nearer zero, when both have
             // the same sign.
             let shared: Vec<(Expr, Rational)> = a
@@ -179,6 +176,30 @@ pub(super) fn binomial_square(terms: &[Term]) -> Option<Vec<Term>> {
     None
 }
 
+/// Whether `t` has the factors of `sqrt(a) sqrt(b)`, `a` and `b` squares (every exponent an even
+/// integer), in whatever order: read off the lists, since most candidates are not, and building
+/// the roots and their product for each would only be thrown away.
+fn is_cross(t: &Term, a: &Term, b: &Term) -> bool {
+    let exponent = |s: &Term, base: Expr| {
+        s.factors
+            .iter()
+            .find(|f| f.0 == base)
+            .map_or(0, |f| f.1.numer())
+    };
+    // Each exponent is even: halves first, so that the sum cannot overflow.
+    let half = |base: Expr| exponent(a, base) / 2 + exponent(b, base) / 2;
+    // The bases of the product: those of `a` that `b` does not cancel, and those of `b` alone.
+    let bases = a.factors.iter().filter(|f| half(f.0) != 0).count()
+        + b.factors
+            .iter()
+            .filter(|f| a.factors.iter().all(|g| g.0 != f.0))
+            .count();
+    t.factors.len() == bases
+        && t.factors
+            .iter()
+            .all(|&(base, e)| e.is_integer() && e.numer() == half(base))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -214,6 +235,63 @@ mod tests {
                 .iter()
                 .any(|x| *x == (a + b).powi(2))
         );
+    }
+
+    #[test]
+    fn cross_terms_read_off_the_lists_are_the_products_of_the_roots() {
+        let (a, b, c) = vars();
+        let bases = [a, b, c, a.sin()];
+        let mut state = 7u64;
+        let mut below = |n: u64| {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            ((state >> 33) % n) as usize
+        };
+        let list = |below: &mut dyn FnMut(u64) -> usize, exponents: &[i128]| {
+            let mut factors: Vec<(Expr, Rational)> = bases
+                .iter()
+                .filter_map(|&x| {
+                    let k = exponents[below(exponents.len() as u64)];
+                    (k != 0).then_some((x, Rational::int(k)))
+                })
+                .collect();
+            if below(2) == 0 {
+                factors.reverse();
+            }
+            factors
+        };
+        let root = |s: &Term| {
+            let factors = s
+                .factors
+                .iter()
+                .map(|&(x, e)| (x, Rational::int(e.numer() / 2)));
+            Term::new(Rational::ONE, factors.collect())
+        };
+        let mut crosses = 0;
+        for _ in 0..2000 {
+            let x = Term::new(Rational::ONE, list(&mut below, &[-4, -2, 0, 0, 2, 4]));
+            let y = Term::new(Rational::ONE, list(&mut below, &[-2, 0, 0, 2, 6]));
+            // The general path: the roots multiplied on the lists.
+            let cross = root(&y)
+                .factors
+                .iter()
+                .try_fold(root(&x), |acc, &(base, e)| acc.times(base, e))
+                .unwrap_or_else(|| root(&x));
+            let mut t = Term::new(Rational::ONE, list(&mut below, &[-2, -1, 0, 0, 1, 2, 3]));
+            if below(2) == 0 {
+                t = cross.clone();
+                t.factors.reverse();
+                if below(3) == 0 {
+                    t.factors.pop();
+                }
+            }
+            let same = t.factors.len() == cross.factors.len()
+                && t.factors.iter().all(|f| cross.factors.contains(f));
+            assert_eq!(is_cross(&t, &x, &y), same, "{t:?} {x:?} {y:?}");
+            crosses += usize::from(same);
+        }
+        assert!(crosses > 300, "{crosses}");
     }
 
     #[test]

@@ -105,13 +105,13 @@ fn factor_in(e: Expr, monomials: Option<Vec<Monomial>>, memo: &mut FxHashMap<Exp
     }
     let r = e.with_node(|n| match n {
         Node::Num(_) | Node::Sym(_) => e,
-        Node::Add(ts) => {
-            let parts: Vec<Expr> = ts.iter().map(|&t| factor_in(t, None, memo)).collect();
+        Node::Add(ts) => match symbolic::changed_operands(ts, |t| factor_in(t, None, memo)) {
             // Canonical terms that factoring leaves as they are make the same sum again.
-            if parts[..] == ts[..] {
+            None => {
                 let monomials = monomials.unwrap_or_else(|| symbolic::monomials(ts));
                 factor_sum(ts, monomials).unwrap_or(e)
-            } else {
+            }
+            Some(parts) => {
                 let rebuilt = sum(parts);
                 rebuilt
                     .with_node(|n| match n {
@@ -120,18 +120,24 @@ fn factor_in(e: Expr, monomials: Option<Vec<Monomial>>, memo: &mut FxHashMap<Exp
                     })
                     .unwrap_or(rebuilt)
             }
-        }
-        Node::Mul(fs) => {
-            let parts: Vec<Expr> = fs.iter().map(|&f| factor_in(f, None, memo)).collect();
-            if parts[..] == fs[..] {
-                e
-            } else {
-                product(parts)
-            }
-        }
-        Node::Pow(b, x) => pow(factor_in(*b, None, memo), factor_in(*x, None, memo)),
-        Node::Call(f, x) => symbolic::call(*f, factor_in(*x, None, memo)),
-        Node::Atan2(y, x) => symbolic::atan2(factor_in(*y, None, memo), factor_in(*x, None, memo)),
+        },
+        Node::Mul(fs) => match symbolic::changed_operands(fs, |f| factor_in(f, None, memo)) {
+            None => e,
+            Some(parts) => product(parts),
+        },
+        // Operands left as they are make the same node again, as for sums and products.
+        Node::Pow(b, x) => match (factor_in(*b, None, memo), factor_in(*x, None, memo)) {
+            (fb, fx) if (fb, fx) == (*b, *x) => e,
+            (fb, fx) => pow(fb, fx),
+        },
+        Node::Call(f, x) => match factor_in(*x, None, memo) {
+            fx if fx == *x => e,
+            fx => symbolic::call(*f, fx),
+        },
+        Node::Atan2(y, x) => match (factor_in(*y, None, memo), factor_in(*x, None, memo)) {
+            (fy, fx) if (fy, fx) == (*y, *x) => e,
+            (fy, fx) => symbolic::atan2(fy, fx),
+        },
     });
     memo.insert(e, r);
     r
@@ -157,19 +163,24 @@ mod tests {
     }
 
     #[test]
-    fn sums_and_products_are_their_rebuilt_operands() {
-        // `factor_in` keeps a sum or product whose operands factoring leaves unchanged as it is:
-        // the constructors would make the same node again.
+    fn nodes_are_their_rebuilt_operands() {
+        // `factor_in` keeps a node whose operands factoring leaves unchanged as it is: the
+        // constructors would make the same node again.
         let (a, b, c) = vars();
         let k = num(Rational::new(-4, 3).unwrap_or(Rational::ONE));
         let h = (a.powi(2) - b.powi(2)).sqrt();
         let e = expand(
-            k * a * c / h + (b + c).powi(2) * a.sin() / (a - c).powi(3) - 2 * a * b.pow(h) + c / 7,
+            k * a * c / h + (b + c).powi(2) * a.sin() / (a - c).powi(3) - 2 * a * b.pow(h)
+                + c / 7
+                + symbolic::atan2(a * b, (b + c).sqrt()),
         );
         for node in symbolic::post_order(&[e, factor(e)]) {
             match node.node() {
                 Node::Add(ts) => assert_eq!(sum(ts.to_vec()), node, "{node}"),
                 Node::Mul(fs) => assert_eq!(product(fs.to_vec()), node, "{node}"),
+                Node::Pow(b, x) => assert_eq!(pow(b, x), node, "{node}"),
+                Node::Call(f, x) => assert_eq!(symbolic::call(f, x), node, "{node}"),
+                Node::Atan2(y, x) => assert_eq!(symbolic::atan2(y, x), node, "{node}"),
                 _ => {}
             }
         }

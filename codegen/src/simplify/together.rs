@@ -3,8 +3,8 @@
 
 use symbolic::{Expr, LinearMap, Node, Rational, num, pow, product};
 
+use super::Monomial;
 use super::horner::gcd;
-use super::{Monomial, monomial};
 
 /// The expanded sum brought over a common denominator in each sum-valued base that appears with
 /// negative integer powers: `a / h^2 + b / h^4 = (a h^2 + b) / h^4` with `h^2` multiplied out, so
@@ -20,7 +20,7 @@ pub(crate) fn together(e: Expr, whole: bool) -> Option<Expr> {
     together_terms(&terms, &symbolic::monomials(&terms), whole)
 }
 
-/// [`together`] of the sum of `terms`, whose [`monomial`]s are `monomials`.
+/// [`together`] of the sum of `terms`, whose [`monomial`](super::monomial)s are `monomials`.
 pub(super) fn together_terms(terms: &[Expr], monomials: &[Monomial], whole: bool) -> Option<Expr> {
     // Per sum-valued base: the smallest and largest negative power among the terms, and how
     // many terms carry it. A list: a sum has few distinct denominators.
@@ -59,7 +59,7 @@ pub(super) fn together_terms(terms: &[Expr], monomials: &[Monomial], whole: bool
     bases.sort_by(|a, b| symbolic::order::cmp_exprs(a.0, b.0));
     // Most sums do not cancel over the denominator: counted on exponent lists, they are turned
     // down before a product is built or a term interned.
-    if numerator_terms(monomials, &bases).is_some_and(|n| n >= terms.len()) {
+    if numerator_terms(monomials, &bases, terms.len()).is_some_and(|n| n >= terms.len()) {
         return None;
     }
     let scale: Vec<Expr> = bases
@@ -140,13 +140,13 @@ impl Lanes {
         if let Some(i) = self.expanded.iter().position(|(b, _)| *b == s) {
             return Some(i);
         }
+        // All terms taken apart in one borrow of the arena.
         let terms = s.with_node(|n| match n {
-            Node::Add(ts) => Some(ts.to_vec()),
+            Node::Add(ts) => Some(symbolic::monomials(ts)),
             _ => None,
         })?;
         let mut out = Vec::with_capacity(terms.len());
-        for t in terms {
-            let (c, powers) = monomial(t);
+        for (c, powers) in terms {
             let mut exponents = [0; LANES];
             for (b, e) in powers {
                 self.add(&mut exponents, b, e)?;
@@ -230,6 +230,9 @@ struct Plan {
     coefficient: Rational,
     sums: std::ops::Range<usize>,
     factors: u32,
+    /// The exponents in the lanes that no multiplied-out term touches, by which plans are
+    /// grouped: all zero until the lanes are known.
+    group: Exponents,
 }
 
 /// How many terms the expanded sum of the terms with `monomials`, each multiplied by every
@@ -238,8 +241,9 @@ struct Plan {
 /// rewrites (numbers, symbolic exponents), a sum that comes to a power the expansion multiplies
 /// out, roots other than square roots, or numbers large enough for an overflow to leave constants
 /// unfolded. Under that bound the coefficients are integers over one common denominator, added
-/// exactly in `i128`.
-fn numerator_terms(monomials: &[Monomial], scale: &[(Expr, i128)]) -> Option<usize> {
+/// exactly in `i128`. Once the count is known to reach `limit`, it may stop there: the number is
+/// then at least `limit`, not the whole count.
+fn numerator_terms(monomials: &[Monomial], scale: &[(Expr, i128)], limit: usize) -> Option<usize> {
     let mut lanes = Lanes::default();
     let mut magnitudes = Magnitudes {
         numerator: 0,
@@ -291,6 +295,7 @@ fn numerator_terms(monomials: &[Monomial], scale: &[(Expr, i128)]) -> Option<usi
             coefficient: *c,
             sums: start..multiplied.len(),
             factors,
+            group: [0; LANES],
         });
     }
     for (_, terms) in &lanes.expanded {
@@ -317,14 +322,38 @@ fn numerator_terms(monomials: &[Monomial], scale: &[(Expr, i128)]) -> Option<usi
                 .collect::<Option<Vec<_>>>()
         })
         .collect::<Option<_>>()?;
-    let mut collected = Tally::default();
-    let (mut stage, mut next) = (Tally::default(), Tally::default());
-    for plan in plans {
+    // Lanes that no multiplied-out term touches keep a plan's exponents in all its products, so
+    // plans that differ there make distinct terms: such groups are counted apart, and the count
+    // stops once it reaches `limit`. A multiplied-out term with a sum in it could recombine,
+    // which only the whole count notices: then all plans are one group.
+    let mut touched = [false; LANES];
+    let mut recombines = false;
+    for &(e, _, has_sum) in expanded.iter().flatten() {
+        recombines |= has_sum;
+        for (t, x) in touched.iter_mut().zip(e) {
+            *t |= x != 0;
+        }
+    }
+    if !recombines {
+        for plan in &mut plans {
+            for ((g, &x), &t) in plan.group.iter_mut().zip(&plan.exponents).zip(&touched) {
+                if !t {
+                    *g = x;
+                }
+            }
+        }
+        // Comparing in place: the key copied out for each comparison (`sort_by_key`) measured
+        // 28 000 instructions more over the pendulum.
+        #[allow(clippy::unnecessary_sort_by)]
+        plans.sort_by(|a, b| a.group.cmp(&b.group));
+    }
+    // A plan's products, collected in `stage` (`next` is scratch).
+    let expand = |plan: &Plan, stage: &mut Tally, next: &mut Tally| -> Option<()> {
         let c = (plan.factors..magnitudes.factors)
             .try_fold(integer(plan.coefficient)?, |c, _| c.checked_mul(d))?;
         stage.clear();
         stage.add(plan.exponents, c)?;
-        for &(s, n) in &multiplied[plan.sums] {
+        for &(s, n) in &multiplied[plan.sums.clone()] {
             for _ in 0..n {
                 next.clear();
                 for &(a, ca) in stage.terms() {
@@ -339,19 +368,53 @@ fn numerator_terms(monomials: &[Monomial], scale: &[(Expr, i128)]) -> Option<usi
                         next.add(e, ca.checked_mul(cb)?)?;
                     }
                 }
-                std::mem::swap(&mut stage, &mut next);
+                std::mem::swap(stage, next);
             }
         }
-        for &(e, c) in stage.terms() {
-            collected.add(e, c)?;
+        Some(())
+    };
+    let nonzero = |t: &Tally| t.terms().iter().filter(|t| t.1 != 0).count();
+    // A plan alone in its group has as many terms as the product of the sums it multiplies out
+    // (multiplying by its monomial only moves them): one count for each such product.
+    let mut alone: Vec<(&[(usize, u32)], usize)> = Vec::new();
+    let mut collected = Tally::default();
+    let (mut stage, mut next) = (Tally::default(), Tally::default());
+    let mut count = 0;
+    for group in plans.chunk_by(|a, b| a.group == b.group) {
+        count += match group {
+            [plan] => {
+                let sums = &multiplied[plan.sums.clone()];
+                match alone.iter().find(|a| a.0 == sums) {
+                    Some(&(_, n)) => n,
+                    None => {
+                        expand(plan, &mut stage, &mut next)?;
+                        alone.push((sums, nonzero(&stage)));
+                        nonzero(&stage)
+                    }
+                }
+            }
+            _ => {
+                collected.clear();
+                for plan in group {
+                    expand(plan, &mut stage, &mut next)?;
+                    for &(e, c) in stage.terms() {
+                        collected.add(e, c)?;
+                    }
+                }
+                nonzero(&collected)
+            }
+        };
+        if count >= limit {
+            break;
         }
     }
-    Some(collected.terms().iter().filter(|t| t.1 != 0).count())
+    Some(count)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::simplify::monomial;
     use crate::simplify::tests::vars;
     use symbolic::{Func, expand, sum};
 
@@ -372,7 +435,7 @@ mod tests {
                 .wrapping_add(1_442_695_040_888_963_407);
             (state >> 33) % n
         };
-        let (mut told, mut cancelled) = (0, 0);
+        let (mut told, mut cancelled, mut stopped_early) = (0, 0, 0);
         for _ in 0..1000 {
             let mut terms: Vec<Expr> = (0..2 + below(5))
                 .map(|_| {
@@ -439,12 +502,26 @@ mod tests {
                     _ => 1,
                 })
             });
-            if let Some(n) = numerator_terms(&monomials, &bases) {
+            let whole = numerator_terms(&monomials, &bases, usize::MAX);
+            // Stopping at the number of terms decides as the whole count does.
+            let len = terms.len();
+            let stopped = numerator_terms(&monomials, &bases, len);
+            assert_eq!(
+                stopped.map(|n| n >= len),
+                whole.map(|n| n >= len),
+                "{e} over {bases:?}"
+            );
+            assert!(stopped.is_none_or(|n| n >= len || Some(n) == whole));
+            stopped_early += usize::from(stopped != whole);
+            if let Some(n) = whole {
                 assert_eq!(Some(n), built, "{e} over {bases:?}");
                 told += 1;
-                cancelled += usize::from(n < terms.len());
+                cancelled += usize::from(n < len);
             }
         }
-        assert!(told > 200 && cancelled > 50, "{told} {cancelled}");
+        assert!(
+            told > 200 && cancelled > 50 && stopped_early > 20,
+            "{told} {cancelled} {stopped_early}"
+        );
     }
 }
