@@ -265,14 +265,6 @@ const STATEMENT_WIDTH: usize = super::layout::MARGIN as usize - super::layout::B
 /// signature that fits.
 const SIGNATURE_WIDTH: usize = super::layout::MARGIN as usize - super::layout::ITEM_INDENT;
 
-/// One statement of a function's body.
-pub(super) enum Line {
-    /// Printed by the emitter: its lines, the first without its indentation.
-    Printed(String),
-    /// Left to the formatter.
-    Tree(Box<syn::Stmt>),
-}
-
 /// A type in a generated function's signature.
 #[derive(Clone, Debug, PartialEq)]
 pub(super) enum Type {
@@ -333,11 +325,9 @@ pub(super) fn function(
     output: &Type,
     body: Body,
 ) -> String {
-    let lines = body.finish();
-    let mut text =
-        String::with_capacity(doc.len() + 128 + lines.iter().map(|l| l.len() + 9).sum::<usize>());
-    let item_indent = " ".repeat(layout::ITEM_INDENT);
-    ast::push_doc(&mut text, &item_indent, doc);
+    let mut text = String::with_capacity(doc.len() + 128 + body.text.len());
+    let item_indent = layout::spaces(layout::ITEM_INDENT);
+    ast::push_doc(&mut text, item_indent, doc);
     let mut signature = String::with_capacity(128);
     signature.push_str("pub fn ");
     signature.push_str(name);
@@ -353,16 +343,11 @@ pub(super) fn function(
     if signature.len() > SIGNATURE_WIDTH {
         signature = layout::signature(name, inputs, output);
     }
-    text.push_str(&item_indent);
+    text.push_str(item_indent);
     text.push_str(&signature);
     text.push('\n');
-    let body_indent = " ".repeat(layout::BODY_INDENT);
-    for line in &lines {
-        text.push_str(&body_indent);
-        text.push_str(line);
-        text.push('\n');
-    }
-    text.push_str(&item_indent);
+    text.push_str(&body.text);
+    text.push_str(item_indent);
     text.push_str("}\n");
     text
 }
@@ -384,7 +369,7 @@ fn tail_one_part_a_line(value: &Code) -> Option<String> {
     for part in parts {
         text.push('\n');
         let start = text.len();
-        text.extend(std::iter::repeat_n(' ', part_indent));
+        layout::push_spaces(&mut text, part_indent);
         part.write_flat(&mut text);
         text.push(',');
         if text.len() - start > layout::MARGIN as usize {
@@ -392,7 +377,7 @@ fn tail_one_part_a_line(value: &Code) -> Option<String> {
         }
     }
     text.push('\n');
-    text.extend(std::iter::repeat_n(' ', layout::BODY_INDENT));
+    layout::push_spaces(&mut text, layout::BODY_INDENT);
     text.push_str(close);
     Some(text)
 }
@@ -400,52 +385,91 @@ fn tail_one_part_a_line(value: &Code) -> Option<String> {
 /// The statements of a function's body as they are made, with the counts `OpStats` reports.
 #[derive(Default)]
 pub(super) struct Body {
-    pub(super) lines: Vec<Line>,
+    /// The statements' text, each indented for the function's body in the module and ended by a
+    /// newline: written in place, so that a statement costs no string of its own but where it is
+    /// broken.
+    pub(super) text: String,
     pub(super) ops: u64,
     pub(super) lets: usize,
+    /// How many statements were left to the formatter.
+    pub(super) formatted: usize,
 }
 
 impl Body {
-    pub(super) fn tree(&mut self, stmt: syn::Stmt) {
-        self.lines.push(Line::Tree(Box::new(stmt)));
+    /// A body with room for its text.
+    pub(super) fn with_capacity(bytes: usize) -> Body {
+        Body {
+            text: String::with_capacity(bytes),
+            ..Body::default()
+        }
+    }
+
+    fn tree(&mut self, stmt: syn::Stmt) {
+        self.formatted += 1;
+        self.printed(&formatted(stmt));
+    }
+
+    /// Indents the next statement; where its text starts.
+    fn start(&mut self) -> usize {
+        layout::push_spaces(&mut self.text, layout::BODY_INDENT);
+        self.text.len()
+    }
+
+    /// Ends the statement written from `start`, if it fits on its line; takes it back and says so
+    /// otherwise.
+    fn fits(&mut self, start: usize) -> bool {
+        if self.text.len() - start <= STATEMENT_WIDTH {
+            self.text.push('\n');
+            true
+        } else {
+            self.text.truncate(start - layout::BODY_INDENT);
+            false
+        }
+    }
+
+    /// Appends a statement printed whole (broken on several lines).
+    fn printed(&mut self, text: &str) {
+        self.start();
+        self.text.push_str(text);
+        self.text.push('\n');
     }
 
     /// `let name = value;`, broken as the formatter breaks it where it does not fit on its line.
     pub(super) fn bind(&mut self, name: &str, value: Code) {
         self.ops += value.ops();
         self.lets += 1;
-        let mut line = String::with_capacity(STATEMENT_WIDTH);
-        line.push_str("let ");
-        line.push_str(name);
-        line.push_str(" = ");
-        value.write_flat(&mut line);
-        line.push(';');
-        if line.len() > STATEMENT_WIDTH {
-            line = match layout::let_statement(name, &value) {
-                Some(broken) => broken,
-                None => return self.tree(ast::let_stmt(ident(name), value.to_syn())),
-            };
+        let start = self.start();
+        self.text.push_str("let ");
+        self.text.push_str(name);
+        self.text.push_str(" = ");
+        value.write_flat(&mut self.text);
+        self.text.push(';');
+        if self.fits(start) {
+            return;
         }
-        self.lines.push(Line::Printed(line));
+        match layout::let_statement(name, &value) {
+            Some(broken) => self.printed(&broken),
+            None => self.tree(ast::let_stmt(ident(name), value.to_syn())),
+        }
     }
 
     /// The function's value, `Ok(value)`, broken as the formatter breaks it where it does not fit
     /// on its line.
     pub(super) fn tail(&mut self, value: Code) {
         self.ops += value.ops();
-        let mut line = String::with_capacity(STATEMENT_WIDTH);
-        line.push_str("Ok(");
-        value.write_flat(&mut line);
-        line.push(')');
-        if line.len() <= STATEMENT_WIDTH {
-            return self.lines.push(Line::Printed(line));
+        let start = self.start();
+        self.text.push_str("Ok(");
+        value.write_flat(&mut self.text);
+        self.text.push(')');
+        if self.fits(start) {
+            return;
         }
         if let Some(text) = tail_one_part_a_line(&value) {
-            return self.lines.push(Line::Printed(text));
+            return self.printed(&text);
         }
         let value = Code::Call("Ok", vec![value]);
         match layout::tail(&value) {
-            Some(text) => self.lines.push(Line::Printed(text)),
+            Some(text) => self.printed(&text),
             None => self.tree(syn::Stmt::Expr(value.to_syn(), None)),
         }
     }
@@ -455,15 +479,15 @@ impl Body {
     /// struct only if it is wider than its limit, whatever the room.
     pub(super) fn check(&mut self, value: Code, variant: &str, field: &str, text: &str) {
         self.ops += value.ops();
-        let mut line = String::with_capacity(2 * STATEMENT_WIDTH);
+        let start = self.start();
+        let line = &mut self.text;
         line.push_str("if !(");
-        value.write_flat(&mut line);
+        value.write_flat(line);
         line.push_str(" > 0.0) {");
-        if line.len() <= STATEMENT_WIDTH && layout::is_plain_literal(text) {
+        if line.len() - start <= STATEMENT_WIDTH && layout::is_plain_literal(text) {
             let step = layout::INDENT as usize;
-            let pad = |line: &mut String, n: usize| line.extend(std::iter::repeat_n(' ', n));
             line.push('\n');
-            pad(&mut line, layout::BODY_INDENT + step);
+            layout::push_spaces(line, layout::BODY_INDENT + step);
             line.push_str("return Err(EvalError::");
             line.push_str(variant);
             // The struct's width as the formatter measures it, up to its closing brace.
@@ -476,21 +500,22 @@ impl Body {
                 line.push_str("\" }");
             } else {
                 line.push_str(" {\n");
-                pad(&mut line, layout::BODY_INDENT + 2 * step);
+                layout::push_spaces(line, layout::BODY_INDENT + 2 * step);
                 line.push_str(field);
                 line.push_str(": \"");
                 line.push_str(text);
                 line.push_str("\",\n");
-                pad(&mut line, layout::BODY_INDENT + step);
+                layout::push_spaces(line, layout::BODY_INDENT + step);
                 line.push('}');
             }
             line.push_str(");\n");
-            pad(&mut line, layout::BODY_INDENT);
-            line.push('}');
-            return self.lines.push(Line::Printed(line));
+            layout::push_spaces(line, layout::BODY_INDENT);
+            line.push_str("}\n");
+            return;
         }
+        line.truncate(start - layout::BODY_INDENT);
         match layout::check(&value, variant, field, text) {
-            Some(text) => self.lines.push(Line::Printed(text)),
+            Some(text) => self.printed(&text),
             None => self.tree(ast::check(value.to_syn(), variant, field, text)),
         }
     }
@@ -498,7 +523,8 @@ impl Body {
     /// `let {ty} { fields.., .. } = *{from};`, broken as the formatter breaks it where it does not
     /// fit on its line.
     pub(super) fn unpack_struct(&mut self, ty: &str, fields: &[String], from: &str) {
-        let mut line = String::with_capacity(STATEMENT_WIDTH);
+        let start = self.start();
+        let line = &mut self.text;
         line.push_str("let ");
         line.push_str(ty);
         line.push_str(" { ");
@@ -509,16 +535,16 @@ impl Body {
         line.push_str(".. } = *");
         line.push_str(from);
         line.push(';');
-        if line.len() > STATEMENT_WIDTH {
-            line = layout::unpack_struct(ty, fields, from);
+        if !self.fits(start) {
+            self.printed(&layout::unpack_struct(ty, fields, from));
         }
-        self.lines.push(Line::Printed(line));
     }
 
     /// `let [a, _, b] = *{from};` (`None` for an element not used), broken as the formatter breaks
     /// it where it does not fit on its line.
     pub(super) fn unpack_array(&mut self, names: &[Option<Rc<str>>], from: &str) {
-        let mut line = String::with_capacity(STATEMENT_WIDTH);
+        let start = self.start();
+        let line = &mut self.text;
         line.push_str("let [");
         for (i, name) in names.iter().enumerate() {
             if i > 0 {
@@ -529,21 +555,9 @@ impl Body {
         line.push_str("] = *");
         line.push_str(from);
         line.push(';');
-        if line.len() > STATEMENT_WIDTH {
-            line = layout::unpack_array(names, from);
+        if !self.fits(start) {
+            self.printed(&layout::unpack_array(names, from));
         }
-        self.lines.push(Line::Printed(line));
-    }
-
-    /// The statements' text, each statement left to the formatter printed by it.
-    fn finish(self) -> Vec<String> {
-        self.lines
-            .into_iter()
-            .map(|line| match line {
-                Line::Printed(text) => text,
-                Line::Tree(stmt) => formatted(*stmt),
-            })
-            .collect()
     }
 }
 

@@ -15,8 +15,8 @@ use crate::names::rust_name;
 
 /// One function's emission: the names given so far, and the pairs its products share.
 pub(super) struct Emitter {
-    /// Names of the shared subexpressions bound so far.
-    pub(super) names: FxHashMap<Expr, Rc<str>>,
+    /// Names of the shared subexpressions bound so far (asked of every node written).
+    names: FxHashMap<Expr, Rc<str>>,
     /// The identifier of every symbol the function mentions.
     pub(super) symbols: FxHashMap<Symbol, Rc<str>>,
     /// Every identifier in use, so that generated names never shadow the model's.
@@ -37,10 +37,11 @@ pub(super) struct Emitter {
 impl Emitter {
     /// Names the symbols (repeats allowed): the model's own (parameters, coordinates, inputs,
     /// disturbances) keep their names; generated ones (temporaries, commanded accelerations) give
-    /// way with a `_`, in canonical order, the only order a name depends on.
-    pub(super) fn new(symbols: &[Symbol], present: NodeSet) -> Emitter {
+    /// way with a `_`, in canonical order, the only order a name depends on. `names` is room for
+    /// the names of nodes to come.
+    pub(super) fn new(symbols: &[Symbol], present: NodeSet, names: usize) -> Emitter {
         let mut em = Emitter {
-            names: FxHashMap::default(),
+            names: FxHashMap::with_capacity_and_hasher(names, Default::default()),
             symbols: FxHashMap::with_capacity_and_hasher(symbols.len(), Default::default()),
             taken: RefCell::new(FxHashSet::with_capacity_and_hasher(
                 symbols.len(),
@@ -56,19 +57,19 @@ impl Emitter {
             symbols.iter().partition(|s| s.kind() == SymbolKind::Free);
         for s in model {
             if let std::collections::hash_map::Entry::Vacant(slot) = em.symbols.entry(s) {
-                let name: Rc<str> = Rc::from(rust_name(s));
+                let name = identifier(s);
                 slot.insert(name.clone());
                 em.taken.borrow_mut().insert(name);
             }
         }
         // All of one kind, the generated symbols are in canonical order by name alone (one
         // look-up of each name, rather than two per comparison), and one name is one symbol.
-        let mut generated: Vec<(String, Symbol)> =
-            generated.into_iter().map(|s| (rust_name(s), s)).collect();
+        let mut generated: Vec<(Rc<str>, Symbol)> =
+            generated.into_iter().map(|s| (identifier(s), s)).collect();
         generated.sort_unstable_by(|a, b| a.0.cmp(&b.0));
         generated.dedup_by(|a, b| a.1 == b.1);
         for (name, s) in generated {
-            let id = em.fresh(&name);
+            let id = em.claim(name);
             em.symbols.insert(s, id);
         }
         em
@@ -90,6 +91,16 @@ impl Emitter {
         id
     }
 
+    /// `name` itself if it is free (no copy of it), else as [`Emitter::fresh`] makes it; marks
+    /// it taken.
+    fn claim(&self, name: Rc<str>) -> Rc<str> {
+        if self.taken.borrow().contains(&name) {
+            return self.fresh(&name);
+        }
+        self.taken.borrow_mut().insert(name.clone());
+        name
+    }
+
     /// A fresh name for the next shared subexpression.
     pub(super) fn fresh_shared(&self) -> Rc<str> {
         let n = self.next.get();
@@ -108,9 +119,24 @@ impl Emitter {
         }
     }
 
+    /// Every node of the function.
+    pub(super) fn present(&self) -> &NodeSet {
+        &self.present
+    }
+
     /// The name bound to `e`, if any.
     fn name(&self, e: Expr) -> Option<&Rc<str>> {
         self.names.get(&e)
+    }
+
+    /// Binds `name` to `e`, in place of any name it had.
+    pub(super) fn set_name(&mut self, e: Expr, name: Rc<str>) {
+        self.names.insert(e, name);
+    }
+
+    /// Binds `name` to `e` unless it has a name already.
+    pub(super) fn name_if_unnamed(&mut self, e: Expr, name: &Rc<str>) {
+        self.names.entry(e).or_insert_with(|| name.clone());
     }
 
     fn is_named(&self, e: Expr) -> bool {
@@ -121,8 +147,23 @@ impl Emitter {
         self.symbols
             .get(&s)
             .cloned()
-            .unwrap_or_else(|| Rc::from(rust_name(s).as_str()))
+            .unwrap_or_else(|| identifier(s))
     }
+}
+
+/// The symbol's Rust name ([`rust_name`]): made once per symbol for the thread, as the arena
+/// that numbers the symbols is, since every function of a model names most of the same symbols.
+fn identifier(s: Symbol) -> Rc<str> {
+    thread_local! {
+        static NAMES: RefCell<FxHashMap<Symbol, Rc<str>>> = RefCell::default();
+    }
+    NAMES.with(|names| {
+        names
+            .borrow_mut()
+            .entry(s)
+            .or_insert_with(|| Rc::from(rust_name(s)))
+            .clone()
+    })
 }
 
 fn float(r: Rational) -> Code {
@@ -247,7 +288,8 @@ impl Emitter {
         let mut coeff = Rational::ONE;
         // Whether the further numbers change the coefficient's sign.
         let mut flipped = false;
-        let mut up: Vec<Expr> = Vec::new();
+        // A factor is one key, or two for a power written through its square root.
+        let mut up: Vec<Expr> = Vec::with_capacity(fs.len() + 1);
         // The divisors multiplied as they come, and how many there are.
         let mut down: Option<(Code, usize)> = None;
         for (i, &f) in fs.iter().enumerate() {
@@ -422,8 +464,8 @@ mod tests {
         let order = post_order(&products);
         let mut present = NodeSet::new();
         order.iter().for_each(|&e| *present.get_mut(e) = true);
-        let counts = Walk::new(&products, &present, order.len()).use_counts(&products, &present);
-        let mut em = Emitter::new(&[x, y], present);
+        let counts = Walk::new(&products, &present, order.len()).counts;
+        let mut em = Emitter::new(&[x, y], present, 0);
         em.pairs = shared_pairs(&order, &counts);
         let numbers =
             |&(_, a, b): &(Expr, Expr, Expr)| a.as_num().is_some() && b.as_num().is_some();

@@ -936,14 +936,25 @@ impl Printer {
     }
 
     fn print_indent(&mut self) {
-        // A slice at a time rather than a space at a time: this runs before every word, and
-        // after a break it writes tens of spaces.
-        const SPACES: &str = "                                                                ";
-        while self.pending_indentation > 0 {
-            let n = self.pending_indentation.min(SPACES.len());
-            self.out.push_str(&SPACES[..n]);
-            self.pending_indentation -= n;
-        }
+        push_spaces(&mut self.out, self.pending_indentation);
+        self.pending_indentation = 0;
+    }
+}
+
+const SPACES: &str = "                                                                ";
+
+/// `n` spaces, at most 64.
+pub(super) fn spaces(n: usize) -> &'static str {
+    &SPACES[..n]
+}
+
+/// Appends `n` spaces, a slice at a time rather than a space at a time: indentation is written
+/// before every statement, and after every break, often tens of spaces.
+pub(super) fn push_spaces(out: &mut String, mut n: usize) {
+    while n > 0 {
+        let k = n.min(SPACES.len());
+        out.push_str(spaces(k));
+        n -= k;
     }
 }
 
@@ -951,7 +962,7 @@ impl Printer {
 mod tests {
     use std::rc::Rc;
 
-    use super::super::code::{Body, Code, Line, Type, formatted, function};
+    use super::super::code::{Body, Code, Type, formatted, function};
     use super::super::{ast, ident};
 
     /// A linear congruential generator, for reproducible test cases.
@@ -1048,8 +1059,8 @@ mod tests {
     /// emitter does (the indentation before its first line).
     fn both_ways(stmt: syn::Stmt, body: Body) -> (String, String) {
         let formatter = format!("        {}", formatted(stmt));
-        let ours = match body.lines.as_slice() {
-            [Line::Printed(text)] => format!("        {text}"),
+        let ours = match body.formatted {
+            0 => body.text.trim_end_matches('\n').to_string(),
             _ => String::from("(left to the formatter)"),
         };
         (formatter, ours)
@@ -1102,7 +1113,7 @@ mod tests {
     fn a_string_that_needs_escapes_is_left_to_the_formatter() {
         let mut body = Body::default();
         body.check(Code::Var(Rc::from("x")), "Singular", "pivot", "a \"b\"");
-        assert!(matches!(body.lines.as_slice(), [Line::Tree(_)]));
+        assert_eq!(body.formatted, 1);
         // Its text is the formatter's, where it stands in the function.
         body.tail(Code::Var(Rc::from("x")));
         let f64_ty = Type::Named("f64", Vec::new());

@@ -196,11 +196,14 @@ pub(crate) fn function(spec: &FunctionSpec, error_type: &'static str) -> (String
     let mut present = NodeSet::new();
     order.iter().for_each(|&e| *present.get_mut(e) = true);
     let walk = Walk::new(&roots, &present, order.len());
-    let counts = walk.use_counts(&roots, &present);
-    let used: FxHashSet<Symbol> = order.iter().filter_map(|e| e.as_symbol()).collect();
-    let mut mentioned: Vec<Symbol> = used.iter().copied().collect();
+    let counts = &walk.counts;
+    // The order holds every node once: the symbols used, each once. Whether a symbol is used is
+    // then whether its node is present, a look-up by index.
+    let used: Vec<Symbol> = order.iter().filter_map(|e| e.as_symbol()).collect();
+    let mut mentioned = used.clone();
+    let is_used = |s: &Symbol, present: &NodeSet| present.get(s.expr());
     // Those used are in already: fewer repeats for the emitter to sort.
-    let unused = |s: &Symbol| !used.contains(s);
+    let unused = |s: &Symbol| !is_used(s, &present);
     mentioned.extend(
         spec.args
             .iter()
@@ -208,18 +211,17 @@ pub(crate) fn function(spec: &FunctionSpec, error_type: &'static str) -> (String
             .chain(temps.iter().map(|t| t.symbol))
             .filter(unused),
     );
-    let mut em = Emitter::new(&mentioned, present);
-    em.pairs = shared_pairs(&order, &counts);
+    let shared = walk.nodes.iter().filter(|&&e| counts.get(e) >= 2).count();
+    // Names go to shared nodes and to the values of temporaries.
+    let mut em = Emitter::new(&mentioned, present, shared + temps.len());
+    em.pairs = shared_pairs(&order, counts);
     // At most: the unpacking, a `let` per shared node and pair, a `let` and a check per
     // temporary, the other checks, and the result.
-    let shared = walk.nodes.iter().filter(|&&e| counts.get(e) >= 2).count();
     let checks = spec.domain.len() + spec.program.checks.len();
-    let mut body = Body {
-        lines: Vec::with_capacity(
-            spec.args.len() + 2 + shared + em.pairs.len() + 2 * temps.len() + checks,
-        ),
-        ..Body::default()
-    };
+    // A statement is a line of about half the width, with its indentation.
+    let mut body = Body::with_capacity(
+        (spec.args.len() + 2 + shared + em.pairs.len() + 2 * temps.len() + checks) * 56,
+    );
     // Unpack exactly the arguments and parameters the body uses.
     let mut params: Vec<String> = used
         .iter()
@@ -236,7 +238,7 @@ pub(crate) fn function(spec: &FunctionSpec, error_type: &'static str) -> (String
         Type::Ref(Box::new(Type::Named("Params", Vec::new()))),
     )];
     for a in &spec.args {
-        let used_any = a.symbols.iter().any(|s| used.contains(s));
+        let used_any = a.symbols.iter().any(|s| is_used(s, em.present()));
         let an: Rc<str> = if used_any {
             Rc::from(a.name)
         } else {
@@ -248,7 +250,7 @@ pub(crate) fn function(spec: &FunctionSpec, error_type: &'static str) -> (String
             let names: Vec<Option<Rc<str>>> = a
                 .symbols
                 .iter()
-                .map(|s| used.contains(s).then(|| em.symbol(*s)))
+                .map(|s| is_used(s, em.present()).then(|| em.symbol(*s)))
                 .collect();
             body.unpack_array(&names, &an);
         }
@@ -275,12 +277,12 @@ pub(crate) fn function(spec: &FunctionSpec, error_type: &'static str) -> (String
                 em.take_pending(body);
                 // A node that is exactly a shared pair already has the pair's name.
                 if let Some(name) = value.as_var() {
-                    em.names.insert(e, name.clone());
+                    em.set_name(e, name.clone());
                     continue;
                 }
                 let name = em.fresh_shared();
                 body.bind(&name, value);
-                em.names.insert(e, name);
+                em.set_name(e, name);
             }
         }
     };
@@ -322,7 +324,7 @@ pub(crate) fn function(spec: &FunctionSpec, error_type: &'static str) -> (String
         // Where the same value turns up again (`1 + Y^2 / h^2` in a pivot and in the Coriolis
         // terms), the temporary stands for it.
         if worth_binding(t.value) {
-            em.names.entry(t.value).or_insert_with(|| name.clone());
+            em.name_if_unnamed(t.value, &name);
         }
         let checked = if t.must_be_nonzero {
             // `abs() > 0` fails for zero and for NaN alike.
@@ -384,16 +386,17 @@ fn redundant_checks(spec: &FunctionSpec, temps: &[crate::program::Temp]) -> FxHa
         }
     }
     let mut redundant = FxHashSet::default();
-    let mut guarded: FxHashSet<Symbol> = FxHashSet::default();
-    let mut visited = NodeSet::new();
+    // The nodes under the checks that stay: a temporary among them is guarded.
+    let mut guarded = NodeSet::new();
     let mut stack = Vec::new();
     for (t, provable) in temps.iter().zip(provable).rev() {
-        let checked = t.must_be_positive && !(provable && guarded.contains(&t.symbol));
+        let is_guarded = guarded.get(t.symbol.expr());
+        let checked = t.must_be_positive && !(provable && is_guarded);
         if !checked && t.must_be_positive {
             redundant.insert(t.symbol);
         }
-        if checked || guarded.contains(&t.symbol) {
-            add_symbols(t.value, &mut visited, &mut stack, &mut guarded);
+        if checked || is_guarded {
+            mark_below(t.value, &mut guarded, &mut stack);
         }
     }
     redundant
@@ -402,18 +405,18 @@ fn redundant_checks(spec: &FunctionSpec, temps: &[crate::program::Temp]) -> FxHa
 /// The temporaries the outputs need, in program order: a program may hold some that a function
 /// does not use (the pivots' checks stay, however).
 fn live_temps<'a>(program: &'a Program, outputs: &[Expr]) -> Vec<&'a crate::program::Temp> {
-    let mut visited = NodeSet::new();
-    let mut live = FxHashSet::default();
+    // The nodes the outputs and the temporaries kept need: a temporary among them is live.
+    let mut live = NodeSet::new();
     let mut stack = Vec::with_capacity(64);
     for &o in outputs {
-        add_symbols(o, &mut visited, &mut stack, &mut live);
+        mark_below(o, &mut live, &mut stack);
     }
     let mut keep = vec![false; program.temps.len()];
     for (i, t) in program.temps.iter().enumerate().rev() {
         // Pivot checks stay even when unused: a singular matrix must be reported.
-        if live.contains(&t.symbol) || t.must_be_positive || t.must_be_nonzero {
+        if live.get(t.symbol.expr()) || t.must_be_positive || t.must_be_nonzero {
             keep[i] = true;
-            add_symbols(t.value, &mut visited, &mut stack, &mut live);
+            mark_below(t.value, &mut live, &mut stack);
         }
     }
     program
@@ -440,30 +443,22 @@ fn tree_ops(roots: &[Expr], order: &[Expr]) -> u64 {
         .fold(0u64, |acc, &r| acc.saturating_add(memo.get(r)))
 }
 
-/// Adds the symbols under `root` to `out`, skipping the nodes in `visited` and marking those it
-/// meets: a caller whose `out` only grows can share `visited` among calls, and so meets every node
-/// once however much the expressions it asks about share. `stack` is scratch space, empty between
-/// calls, so that the calls share one.
-fn add_symbols(
-    root: Expr,
-    visited: &mut NodeSet,
-    stack: &mut Vec<Expr>,
-    out: &mut FxHashSet<Symbol>,
-) {
+/// Marks `root` and the nodes under it in `visited`, skipping those marked already: a caller
+/// whose set only grows can share it among calls, and so meets every node once however much the
+/// expressions it asks about share; a symbol is under one of them if its node is marked. `stack`
+/// is scratch space, empty between calls, so that the calls share one.
+fn mark_below(root: Expr, visited: &mut NodeSet, stack: &mut Vec<Expr>) {
     stack.push(root);
     while let Some(e) = stack.pop() {
         if !visited.insert(e) {
             continue;
         }
-        e.with_node(|n| match n {
-            Node::Sym(s) => {
-                out.insert(*s);
-            }
-            n => symbolic::for_each_child(n, |c| {
+        e.with_node(|n| {
+            symbolic::for_each_child(n, |c| {
                 if !visited.get(c) {
                     stack.push(c);
                 }
-            }),
+            });
         });
     }
 }

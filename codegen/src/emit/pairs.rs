@@ -27,29 +27,30 @@ pub(super) fn replace_pair(keys: &mut Vec<Expr>, (key, a, b): (Expr, Expr, Expr)
 /// factor not written as a divisor.
 pub(super) fn shared_pairs(nodes: &[Expr], counts: &NodeMap<u32>) -> Vec<(Expr, Expr, Expr)> {
     let named = |f: Expr| counts.get(f) >= 2 && worth_binding(f);
+    // The keys are taken under the product's borrow: a copy of its factors would be one more
+    // list per product.
     let mut products: Vec<Vec<Expr>> = nodes
         .iter()
         .filter_map(|&e| {
-            e.with_node(|n| match n {
-                Node::Mul(fs) => Some(fs.to_vec()),
-                _ => None,
-            })
-        })
-        .map(|fs| {
-            let mut keys = Vec::with_capacity(fs.len());
-            for f in fs {
-                match f.as_num() {
-                    Some(c) => {
-                        let c = magnitude(c);
-                        if !c.is_one() {
-                            keys.push(num(c));
+            e.with_node(|n| {
+                let Node::Mul(fs) = n else {
+                    return None;
+                };
+                let mut keys = Vec::with_capacity(fs.len());
+                for &f in fs {
+                    match f.as_num() {
+                        Some(c) => {
+                            let c = magnitude(c);
+                            if !c.is_one() {
+                                keys.push(num(c));
+                            }
                         }
+                        None if negative_power(f).is_some() && !named(f) => {}
+                        None => keys.push(f),
                     }
-                    None if negative_power(f).is_some() && !named(f) => {}
-                    None => keys.push(f),
                 }
-            }
-            keys
+                Some(keys)
+            })
         })
         .filter(|keys| keys.len() >= 2)
         .collect();
@@ -57,7 +58,10 @@ pub(super) fn shared_pairs(nodes: &[Expr], counts: &NodeMap<u32>) -> Vec<(Expr, 
     // its two handles, smaller first (an identity, not an order), and carries its factors in
     // canonical order, which breaks ties between pairs: the choice is then the same whatever order
     // the products come in, so they need no sorting.
-    let mut tally: FxHashMap<(Expr, Expr), (usize, (Expr, Expr))> = FxHashMap::default();
+    // Room for every pair of every product: fewer, where products share them.
+    let room = products.iter().map(|k| k.len() * (k.len() - 1) / 2).sum();
+    let mut tally: FxHashMap<(Expr, Expr), (usize, (Expr, Expr))> =
+        FxHashMap::with_capacity_and_hasher(room, Default::default());
     let count = |keys: &[Expr], tally: &mut FxHashMap<_, (usize, _)>, add: bool| {
         for (i, &a) in keys.iter().enumerate() {
             for &b in &keys[i + 1..] {
@@ -140,7 +144,7 @@ mod tests {
         let order = post_order(&roots);
         let mut present = NodeSet::new();
         order.iter().for_each(|&e| *present.get_mut(e) = true);
-        let counts = Walk::new(&roots, &present, order.len()).use_counts(&roots, &present);
+        let counts = Walk::new(&roots, &present, order.len()).counts;
         let pairs = |nodes: &[Expr]| -> Vec<(Expr, Expr)> {
             shared_pairs(nodes, &counts)
                 .into_iter()

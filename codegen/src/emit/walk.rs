@@ -11,15 +11,24 @@ pub(super) struct NodeMap<T> {
     values: Vec<T>,
 }
 
-impl<T: Copy + Default> NodeMap<T> {
+impl<T> NodeMap<T> {
     pub(super) fn new() -> NodeMap<T> {
         NodeMap { values: Vec::new() }
     }
 
-    pub(super) fn get(&self, e: Expr) -> T {
-        self.values.get(e.index()).copied().unwrap_or_default()
+    /// The value set for `e`, `None` for a node never set.
+    pub(super) fn get_ref(&self, e: Expr) -> Option<&T> {
+        self.values.get(e.index())
     }
+}
 
+impl<T: Copy + Default> NodeMap<T> {
+    pub(super) fn get(&self, e: Expr) -> T {
+        self.get_ref(e).copied().unwrap_or_default()
+    }
+}
+
+impl<T: Clone + Default> NodeMap<T> {
     pub(super) fn get_mut(&mut self, e: Expr) -> &mut T {
         let i = e.index();
         if i >= self.values.len() {
@@ -78,13 +87,16 @@ pub(super) fn reciprocal_partner(b: Expr, r: Rational, present: &NodeSet) -> Opt
 }
 
 /// Appends to `out` the nodes below `root` (and `root`) not yet in `visited`, children first;
-/// marks them visited. `stack` is scratch space, empty between calls.
+/// marks them visited, and counts in `counts` the uses of its operands by each node it appends
+/// (each node is expanded once, so that these are all its uses). `stack` is scratch space, empty
+/// between calls.
 fn unvisited_post_order(
     root: Expr,
     visited: &mut NodeSet,
     present: &NodeSet,
     stack: &mut Vec<(Expr, bool)>,
     out: &mut Vec<Expr>,
+    counts: &mut NodeMap<u32>,
 ) {
     stack.push((root, false));
     while let Some((e, expanded)) = stack.pop() {
@@ -95,6 +107,7 @@ fn unvisited_post_order(
             // Pushed in reverse, so that the first operand is visited first.
             let first = stack.len();
             for_each_emit_child(e, present, |c| {
+                *counts.get_mut(c) += 1;
                 if !visited.get(c) {
                     stack.push((c, false));
                 }
@@ -109,21 +122,37 @@ fn unvisited_post_order(
 pub(super) struct Walk {
     pub(super) nodes: Vec<Expr>,
     ends: Vec<usize>,
+    /// How often each node is referenced (by parents in the DAG, and by the roots).
+    pub(super) counts: NodeMap<u32>,
 }
 
 impl Walk {
+    /// The walk, and the use counts it meets on the way (one pass over the nodes, not two).
     pub(super) fn new(roots: &[Expr], present: &NodeSet, size: usize) -> Walk {
         let mut visited = NodeSet::new();
         let mut nodes = Vec::with_capacity(size);
         let mut stack = Vec::new();
+        let mut counts = NodeMap::new();
         let ends = roots
             .iter()
             .map(|&r| {
-                unvisited_post_order(r, &mut visited, present, &mut stack, &mut nodes);
+                *counts.get_mut(r) += 1;
+                unvisited_post_order(
+                    r,
+                    &mut visited,
+                    present,
+                    &mut stack,
+                    &mut nodes,
+                    &mut counts,
+                );
                 nodes.len()
             })
             .collect();
-        Walk { nodes, ends }
+        Walk {
+            nodes,
+            ends,
+            counts,
+        }
     }
 
     /// The nodes each root is the first to need, root by root.
@@ -132,8 +161,10 @@ impl Walk {
         starts.zip(&self.ends).map(|(s, &e)| &self.nodes[s..e])
     }
 
-    /// How often each node is referenced (by parents in the DAG, and by the roots).
-    pub(super) fn use_counts(&self, roots: &[Expr], present: &NodeSet) -> NodeMap<u32> {
+    /// How often each node is referenced, counted again from the walk's nodes: what `counts`
+    /// must be.
+    #[cfg(test)]
+    pub(super) fn recount(&self, roots: &[Expr], present: &NodeSet) -> NodeMap<u32> {
         let mut counts = NodeMap::new();
         for &e in &self.nodes {
             for_each_emit_child(e, present, |c| *counts.get_mut(c) += 1);
@@ -142,5 +173,38 @@ impl Walk {
             *counts.get_mut(r) += 1;
         }
         counts
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use symbolic::{Symbol, post_order};
+
+    use super::*;
+
+    #[test]
+    fn the_walk_counts_the_uses_a_recount_finds() {
+        // Shared operands, repeated roots, and half-integer powers (whose operand is the square
+        // root's node, made on the way) with and without their reciprocal partner.
+        let [x, y, z] = ["x", "y", "z"].map(|n| Symbol::coordinate(n).expr());
+        let half = |n: i128| symbolic::num(Rational::new(n, 2).unwrap_or(Rational::ONE));
+        let h = x * x + y * y;
+        let roots = vec![
+            symbolic::pow(h, half(3)) * z,
+            symbolic::pow(h, half(-3)) + h.recip().powi(2) * y,
+            symbolic::pow(h, half(-1)) * x + h.recip(),
+            h,
+            z * x + symbolic::pow(z + y, half(5)),
+            h,
+        ];
+        let order = post_order(&roots);
+        let mut present = NodeSet::new();
+        order.iter().for_each(|&e| *present.get_mut(e) = true);
+        let walk = Walk::new(&roots, &present, order.len());
+        let recount = walk.recount(&roots, &present);
+        assert!(walk.nodes.iter().any(|&e| walk.counts.get(e) >= 3));
+        for &e in walk.nodes.iter().chain(&order) {
+            assert_eq!(walk.counts.get(e), recount.get(e), "{e:?}");
+        }
     }
 }
