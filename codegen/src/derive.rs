@@ -69,6 +69,14 @@ pub struct Equations {
 /// before the arena finds their nodes).
 #[derive(Clone, Debug, Default)]
 struct Shared {
+    /// `b = C q' + G`: the accelerations, the blocks of (21), the internal dynamics and the
+    /// input of (23) each subtract it.
+    bias: OnceCell<Vec<Expr>>,
+    /// `Q = B u + Q0`: the generalized forces and the accelerations.
+    forces: OnceCell<Vec<Expr>>,
+    /// The domain constraints with their texts: every function checks them, and `INFO` lists
+    /// them.
+    domain: OnceCell<Vec<(Expr, String)>>,
     /// The mass matrix factored: the accelerations and the blocks of (21) solve with it.
     mass: OnceCell<(Program, Ldl)>,
     /// The internal dynamics for the last `v` asked about: the internal dynamics, their
@@ -167,10 +175,11 @@ impl Equations {
             .iter()
             .map(|&f| inputs.iter().map(|&u| partial(f, u)).collect())
             .collect();
-        let input_values: Vec<(Symbol, Expr)> = inputs.iter().map(|&u| (u, zero())).collect();
+        let input_values: rustc_hash::FxHashMap<Symbol, Expr> =
+            inputs.iter().map(|&u| (u, zero())).collect();
         let other_forces: Vec<Expr> = forces
             .iter()
-            .map(|&f| symbolic::substitute(f, &input_values.iter().copied().collect()))
+            .map(|&f| symbolic::substitute(f, &input_values))
             .collect();
         for row in &input_matrix {
             for &entry in row {
@@ -235,21 +244,45 @@ impl Equations {
 
     /// `b = C q' + G`, the velocity and gravity terms.
     pub fn bias(&self) -> Vec<Expr> {
-        self.coriolis
-            .iter()
-            .zip(&self.gravity)
-            .map(|(&c, &g)| c + g)
-            .collect()
+        self.shared
+            .bias
+            .get_or_init(|| {
+                self.coriolis
+                    .iter()
+                    .zip(&self.gravity)
+                    .map(|(&c, &g)| c + g)
+                    .collect()
+            })
+            .clone()
     }
 
     /// The full generalized force `Q = B u + Q0`.
     pub fn forces(&self) -> Vec<Expr> {
-        let inputs: Vec<Symbol> = self.model.inputs.iter().map(|i| i.symbol).collect();
-        self.input_matrix
-            .iter()
-            .zip(&self.other_forces)
-            .map(|(row, &q0)| sum(row.iter().zip(&inputs).map(|(&b, &u)| b * u).chain([q0])))
-            .collect()
+        self.shared
+            .forces
+            .get_or_init(|| {
+                let inputs: Vec<Symbol> = self.model.inputs.iter().map(|i| i.symbol).collect();
+                self.input_matrix
+                    .iter()
+                    .zip(&self.other_forces)
+                    .map(|(row, &q0)| {
+                        sum(row.iter().zip(&inputs).map(|(&b, &u)| b * u).chain([q0]))
+                    })
+                    .collect()
+            })
+            .clone()
+    }
+
+    /// The model's domain constraints `d > 0`, each with its text (`sqrt(L^2 - X^2 - Y^2) > 0`),
+    /// which the emitted code reports when it fails and `INFO` lists.
+    pub fn domain_constraints(&self) -> &[(Expr, String)] {
+        self.shared.domain.get_or_init(|| {
+            self.model
+                .domain
+                .iter()
+                .map(|&d| (d, format!("{d} > 0")))
+                .collect()
+        })
     }
 
     /// The explicit accelerations q'' = D^-1 (Q - b) of (19), as a program and its outputs.

@@ -1,6 +1,8 @@
 //! One model to one formatted Rust module: parameters, metadata, the equation functions, and the
 //! implementation of `runtime::MechanicalModel`.
 
+use std::cell::LazyCell;
+
 use proc_macro2::{Ident, Literal, Span};
 use quote::quote;
 use symbolic::{Expr, Symbol};
@@ -174,23 +176,21 @@ fn module_body(items: Vec<syn::Item>) -> String {
 /// The specifications of the functions one piece emits.
 fn piece_specs(eq: &Equations, piece: Piece) -> Vec<FunctionSpec> {
     let model = &eq.model;
-    let q = model.q();
-    let qd = model.qd();
-    let inputs: Vec<Symbol> = model.inputs.iter().map(|i| i.symbol).collect();
-    let vf = disturbance_symbols(eq);
-    let v = eq.v_symbols();
-    let zeta = eq.zeta_symbols();
-    let xi = eq.xi_symbols();
+    // Made when a function of the piece first takes them: no piece takes all of them, and the
+    // names of `v` and of the velocities are looked up in the arena anew each time.
+    let q = LazyCell::new(|| model.q());
+    let qd = LazyCell::new(|| model.qd());
+    let inputs = LazyCell::new(|| model.inputs.iter().map(|i| i.symbol).collect::<Vec<_>>());
+    let vf = LazyCell::new(|| disturbance_symbols(eq));
+    let v = LazyCell::new(|| eq.v_symbols());
+    let zeta = LazyCell::new(|| eq.zeta_symbols());
+    let xi = LazyCell::new(|| eq.xi_symbols());
     let arg = |name: &'static str, symbols: &[Symbol]| Arg {
         name,
         symbols: symbols.to_vec(),
     };
-    let domain: Vec<(Expr, String)> = model
-        .domain
-        .iter()
-        .map(|&d| (d, format!("{d} > 0")))
-        .collect();
-    let v_exprs: Vec<Expr> = v.iter().map(|s| s.expr()).collect();
+    let domain = eq.domain_constraints().to_vec();
+    let v_exprs = LazyCell::new(|| v.iter().map(|s| s.expr()).collect::<Vec<Expr>>());
     // The internal dynamics and their Jacobian take the same arguments.
     let internal_args = || {
         vec![
@@ -389,7 +389,11 @@ fn scaffold(eq: &Equations, source: &str) -> (String, String) {
         Some(text) => head.push_str(&text),
         None => head.push_str(&module_body(params_items(&model.params).into())),
     }
-    let domain: Vec<String> = model.domain.iter().map(|d| format!("{d} > 0")).collect();
+    let domain: Vec<String> = eq
+        .domain_constraints()
+        .iter()
+        .map(|(_, text)| text.clone())
+        .collect();
     let dissipation: Vec<String> = eq
         .dissipation_parameters()
         .into_iter()

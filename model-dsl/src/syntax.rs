@@ -26,6 +26,17 @@ impl Sp {
         }
     }
 
+    /// The span of a token on one line that starts at `span` and is `width` characters wide: an
+    /// identifier or a number. Its end is not asked of proc-macro2, which would find the line
+    /// again and count its characters up to there.
+    pub(crate) fn of_token(span: Span, width: usize) -> Sp {
+        let a = span.start();
+        Sp {
+            lo: (a.line, a.column),
+            hi: (a.line, a.column + width),
+        }
+    }
+
     /// The smallest span covering both.
     pub(crate) fn to(self, other: Sp) -> Sp {
         Sp {
@@ -45,9 +56,10 @@ pub(crate) struct Name {
 
 impl Name {
     fn of(ident: &Ident) -> Name {
+        let text = ident.to_string();
         Name {
-            text: ident.to_string(),
-            sp: Sp::of(ident.span()),
+            sp: Sp::of_token(ident.span(), text.chars().count()),
+            text,
             span: ident.span(),
         }
     }
@@ -554,8 +566,9 @@ fn number(input: ParseStream) -> syn::Result<Option<Ast>> {
     let Some((token, _)) = input.cursor().literal() else {
         return Ok(None);
     };
-    let sp = Sp::of(token.span());
     let text = token.to_string();
+    // A string may run over lines, but a number, the only literal this keeps, does not.
+    let sp = Sp::of_token(token.span(), text.chars().count());
     let (digits, integer, suffix) = match plain_number(&text) {
         Some(integer) => (text, integer, String::new()),
         None => match Lit::new(token) {
@@ -1036,6 +1049,28 @@ mod tests {
             Ok((number, rest)) => (format!("{number:?}"), rest.to_string()),
             Err(e) => (format!("error: {e}"), String::new()),
         })
+    }
+
+    #[test]
+    fn a_name_spans_what_proc_macro2_says_it_does() {
+        fn idents(tokens: TokenStream, out: &mut Vec<Ident>) {
+            for tt in tokens {
+                match tt {
+                    proc_macro2::TokenTree::Ident(i) => out.push(i),
+                    proc_macro2::TokenTree::Group(g) => idents(g.stream(), out),
+                    _ => {}
+                }
+            }
+        }
+        // No doc comment: proc-macro2 gives the `doc` of its attribute the comment's span, but
+        // names are never read there (`plain_doc` and syn's attributes read doc comments).
+        let text = "model m {\n  θ_1 [rad], r#type, x2 }\n\t// é\n  ab_c·d\r\n  Δx = sin(φ)^2; z";
+        let mut found = Vec::new();
+        idents(TokenStream::from_str(text).unwrap(), &mut found);
+        assert!(found.len() > 10, "{}", found.len());
+        for ident in &found {
+            assert_eq!(Name::of(ident).sp, Sp::of(ident.span()), "{ident}");
+        }
     }
 
     #[test]
