@@ -6,6 +6,8 @@ use std::rc::Rc;
 
 use proc_macro2::Literal;
 
+use crate::names::push_decimal;
+
 use super::{ast, ident, layout};
 
 /// An expression of the emitted code, in the few forms the emitter writes. Lighter to build than
@@ -91,26 +93,42 @@ impl Code {
     /// parentheses it adds included (an operand that binds as loosely as its operator on the
     /// right, or more loosely on the left, gets them).
     pub(super) fn write_flat(&self, out: &mut String) {
+        self.write_counted(out);
+    }
+
+    /// [`Code::write_flat`], returning the code's [`Code::ops`]: a statement is written and
+    /// counted in one walk of its tree.
+    fn write_counted(&self, out: &mut String) -> u64 {
         use std::fmt::Write;
         let grouped = |x: &Code, group: bool, out: &mut String| {
             if group {
                 out.push('(');
-                x.write_flat(out);
+                let ops = x.write_counted(out);
                 out.push(')');
+                ops
             } else {
-                x.write_flat(out);
+                x.write_counted(out)
             }
         };
-        let list = |xs: &[Code], out: &mut String| write_list(xs, out, Code::write_flat);
-        match self {
-            Code::Var(name) => out.push_str(name),
+        let list = |xs: &[Code], out: &mut String| {
+            let mut ops = 0;
+            write_list(xs, out, |x, out| ops += x.write_counted(out));
+            ops
+        };
+        let own = self.own_ops();
+        let below = match self {
+            Code::Var(name) => {
+                out.push_str(name);
+                0
+            }
             // Almost every number is a small integer, written without the float formatter.
             Code::Float(x) if is_small_integer(*x) => {
                 if x.is_sign_negative() {
                     out.push('-');
                 }
-                write_digits(x.abs() as u64, out);
+                push_decimal(out, x.abs() as u64);
                 out.push_str(".0");
+                0
             }
             Code::Float(x) => {
                 let start = out.len();
@@ -118,58 +136,66 @@ impl Code {
                 if !out[start..].contains('.') {
                     out.push_str(".0");
                 }
+                0
             }
             Code::Typed(x) => {
                 let _ = write!(out, "{x}f64");
+                0
             }
             Code::Int(n) => {
                 if *n < 0 {
                     out.push('-');
                 }
-                write_digits(u64::from(n.unsigned_abs()), out);
+                push_decimal(out, u64::from(n.unsigned_abs()));
+                0
             }
             Code::Binary(operands, op) => {
                 let (left, right) = &**operands;
                 let own = self.binding();
-                grouped(left, left.binding() < own, out);
+                let ops = grouped(left, left.binding() < own, out);
                 out.push(' ');
                 out.push(*op);
                 out.push(' ');
-                grouped(right, right.binding() <= own, out);
+                ops + grouped(right, right.binding() <= own, out)
             }
             Code::Neg(x) => {
                 out.push('-');
-                grouped(x, x.binding() < Binding::Prefix, out);
+                grouped(x, x.binding() < Binding::Prefix, out)
             }
             Code::Paren(x) => grouped(x, true, out),
             Code::Method(receiver, name, args) => {
-                grouped(receiver, receiver.binding() < Binding::Unambiguous, out);
+                let ops = grouped(receiver, receiver.binding() < Binding::Unambiguous, out);
                 out.push('.');
                 out.push_str(name);
                 out.push('(');
-                list(args, out);
+                let ops = ops + list(args, out);
                 out.push(')');
+                ops
             }
             Code::Array(xs) => {
                 out.push('[');
-                list(xs, out);
+                let ops = list(xs, out);
                 out.push(']');
+                ops
             }
             Code::Tuple(xs) => {
                 out.push('(');
-                list(xs, out);
+                let ops = list(xs, out);
                 if xs.len() == 1 {
                     out.push(',');
                 }
                 out.push(')');
+                ops
             }
             Code::Call(name, args) => {
                 out.push_str(name);
                 out.push('(');
-                list(args, out);
+                let ops = list(args, out);
                 out.push(')');
+                ops
             }
-        }
+        };
+        own + below
     }
 
     /// The same expression as a `syn` tree, for the formatter.
@@ -196,35 +222,43 @@ impl Code {
     /// (`powi(n)` as its multiplications). A division of two literals is folded by the compiler
     /// and not counted; nor are the comparisons of checks (counted in
     /// [`super::OpStats::checks`]), so that the count is that of the equations, comparable with
-    /// `ops_tree` and with generators that check nothing.
+    /// `ops_tree` and with generators that check nothing. (Statements count it as they are
+    /// written, [`Code::write_counted`].)
+    #[cfg(test)]
     pub(super) fn ops(&self) -> u64 {
         let all = |xs: &[Code]| xs.iter().map(Code::ops).sum::<u64>();
+        self.own_ops()
+            + match self {
+                Code::Var(_) | Code::Float(_) | Code::Typed(_) | Code::Int(_) => 0,
+                Code::Binary(operands, _) => operands.0.ops() + operands.1.ops(),
+                Code::Neg(x) | Code::Paren(x) => x.ops(),
+                Code::Method(receiver, _, args) => receiver.ops() + all(args),
+                Code::Array(xs) | Code::Tuple(xs) | Code::Call(_, xs) => all(xs),
+            }
+    }
+
+    /// The operations of [`Code::ops`] this node does itself, its operands not counted.
+    fn own_ops(&self) -> u64 {
         match self {
-            Code::Var(_) | Code::Float(_) | Code::Typed(_) | Code::Int(_) => 0,
             Code::Binary(operands, op) => {
                 let (left, right) = &**operands;
-                let folded = *op == '/' && left.is_literal() && right.is_literal();
-                u64::from(!folded) + left.ops() + right.ops()
+                u64::from(!(*op == '/' && left.is_literal() && right.is_literal()))
             }
-            Code::Neg(x) => 1 + x.ops(),
-            Code::Paren(x) => x.ops(),
-            Code::Method(receiver, name, args) => {
-                let own = match (*name, args.first()) {
-                    ("powi", Some(&Code::Int(n))) => {
-                        let n = u32::try_from(n).unwrap_or(2);
-                        u64::from(32 - n.leading_zeros() - 1 + n.count_ones().saturating_sub(1))
-                    }
-                    _ => 1,
-                };
-                own + receiver.ops() + all(args)
-            }
-            Code::Array(xs) | Code::Tuple(xs) | Code::Call(_, xs) => all(xs),
+            Code::Neg(_) => 1,
+            Code::Method(_, name, args) => match (*name, args.first()) {
+                ("powi", Some(&Code::Int(n))) => {
+                    let n = u32::try_from(n).unwrap_or(2);
+                    u64::from(32 - n.leading_zeros() - 1 + n.count_ones().saturating_sub(1))
+                }
+                _ => 1,
+            },
+            _ => 0,
         }
     }
 }
 
 /// Appends `xs` written by `write`, separated by `, `.
-fn write_list<T>(xs: &[T], out: &mut String, write: impl Fn(&T, &mut String)) {
+fn write_list<T>(xs: &[T], out: &mut String, mut write: impl FnMut(&T, &mut String)) {
     for (i, x) in xs.iter().enumerate() {
         if i > 0 {
             out.push_str(", ");
@@ -233,25 +267,9 @@ fn write_list<T>(xs: &[T], out: &mut String, write: impl Fn(&T, &mut String)) {
     }
 }
 
-/// Whether `x` is an integer whose digits `Display` writes exactly, as [`write_digits`] does.
+/// Whether `x` is an integer whose digits `Display` writes exactly, as [`push_decimal`](crate::names::push_decimal) does.
 fn is_small_integer(x: f64) -> bool {
     x.fract() == 0.0 && x.abs() < 1e15
-}
-
-/// Appends the decimal digits of `n`, without the formatting machinery (numbers and names
-/// `s{n}` are written for most nodes).
-pub(super) fn write_digits(mut n: u64, out: &mut String) {
-    let mut digits = [0u8; 20];
-    let mut i = digits.len();
-    loop {
-        i -= 1;
-        digits[i] = b'0' + (n % 10) as u8;
-        n /= 10;
-        if n == 0 {
-            break;
-        }
-    }
-    out.extend(digits[i..].iter().map(|&d| char::from(d)));
 }
 
 /// The room a statement has on its line: prettyplease's margin (89 columns) less the indentation
@@ -295,7 +313,7 @@ impl Type {
                 out.push('[');
                 elem.write_flat(out);
                 out.push_str("; ");
-                write_digits(*n as u64, out);
+                push_decimal(out, *n as u64);
                 out.push(']');
             }
             Type::Tuple(xs) => {
@@ -436,13 +454,12 @@ impl Body {
 
     /// `let name = value;`, broken as the formatter breaks it where it does not fit on its line.
     pub(super) fn bind(&mut self, name: &str, value: Code) {
-        self.ops += value.ops();
         self.lets += 1;
         let start = self.start();
         self.text.push_str("let ");
         self.text.push_str(name);
         self.text.push_str(" = ");
-        value.write_flat(&mut self.text);
+        self.ops += value.write_counted(&mut self.text);
         self.text.push(';');
         if self.fits(start) {
             return;
@@ -456,10 +473,9 @@ impl Body {
     /// The function's value, `Ok(value)`, broken as the formatter breaks it where it does not fit
     /// on its line.
     pub(super) fn tail(&mut self, value: Code) {
-        self.ops += value.ops();
         let start = self.start();
         self.text.push_str("Ok(");
-        value.write_flat(&mut self.text);
+        self.ops += value.write_counted(&mut self.text);
         self.text.push(')');
         if self.fits(start) {
             return;
@@ -478,11 +494,10 @@ impl Body {
     /// fits on its line (almost always), the formatter breaks nothing in it, and the error's
     /// struct only if it is wider than its limit, whatever the room.
     pub(super) fn check(&mut self, value: Code, variant: &str, field: &str, text: &str) {
-        self.ops += value.ops();
         let start = self.start();
         let line = &mut self.text;
         line.push_str("if !(");
-        value.write_flat(line);
+        self.ops += value.write_counted(line);
         line.push_str(" > 0.0) {");
         if line.len() - start <= STATEMENT_WIDTH && layout::is_plain_literal(text) {
             let step = layout::INDENT as usize;
@@ -582,4 +597,38 @@ pub(super) fn formatted(stmt: syn::Stmt) -> String {
     let lines: Vec<&str> = text.lines().collect();
     let stmt = lines[2..lines.len() - 2].join("\n");
     stmt[layout::BODY_INDENT..].to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn writing_counts_the_operations_ops_counts() {
+        let x = || Code::Var(Rc::from("x"));
+        let literal_ratio = || Code::paren(Code::binary(Code::Float(4.0), '/', Code::Float(3.0)));
+        let codes = [
+            Code::binary(literal_ratio(), '*', Code::neg(x())),
+            Code::method(
+                Code::paren(Code::binary(x(), '+', Code::Float(0.5))),
+                "powi",
+                vec![Code::Int(7)],
+            ),
+            Code::Tuple(vec![
+                Code::Array(vec![
+                    Code::method(Code::Typed(2.0), "sqrt", Vec::new()),
+                    Code::binary(x(), '/', Code::binary(x(), '-', Code::Int(-3))),
+                ]),
+                Code::Call("f", vec![Code::method(x(), "atan2", vec![literal_ratio()])]),
+            ]),
+        ];
+        for code in codes {
+            let (mut flat, mut counted) = (String::new(), String::new());
+            code.write_flat(&mut flat);
+            let ops = code.write_counted(&mut counted);
+            assert_eq!(counted, flat);
+            assert_eq!(ops, code.ops(), "{flat}");
+            assert!(ops >= 2, "{flat}");
+        }
+    }
 }

@@ -193,7 +193,7 @@ pub(crate) fn function(spec: &FunctionSpec, error_type: &'static str) -> (String
     roots.extend(&outputs);
 
     let order = post_order(&roots);
-    let mut present = NodeSet::new();
+    let mut present = NodeSet::for_nodes(&order);
     order.iter().for_each(|&e| *present.get_mut(e) = true);
     let walk = Walk::new(&roots, &present, order.len());
     let counts = &walk.counts;
@@ -430,7 +430,7 @@ fn live_temps<'a>(program: &'a Program, outputs: &[Expr]) -> Vec<&'a crate::prog
 /// Operation count of the roots written out as trees (no sharing), saturating; `order` is their
 /// nodes, children first.
 fn tree_ops(roots: &[Expr], order: &[Expr]) -> u64 {
-    let mut memo: NodeMap<u64> = NodeMap::new();
+    let mut memo: NodeMap<u64> = NodeMap::for_nodes(order);
     for &e in order {
         let mut total = node_ops(e);
         e.with_node(|n| {

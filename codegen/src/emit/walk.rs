@@ -16,6 +16,11 @@ impl<T> NodeMap<T> {
         NodeMap { values: Vec::new() }
     }
 
+    /// How many positions the map holds without growing.
+    pub(super) fn room(&self) -> usize {
+        self.values.len()
+    }
+
     /// The value set for `e`, `None` for a node never set.
     pub(super) fn get_ref(&self, e: Expr) -> Option<&T> {
         self.values.get(e.index())
@@ -29,6 +34,19 @@ impl<T: Copy + Default> NodeMap<T> {
 }
 
 impl<T: Clone + Default> NodeMap<T> {
+    /// A map with room for the nodes up to position `room`, so that setting them grows nothing
+    /// (a map grown node by node is reallocated and copied several times over).
+    pub(super) fn with_room(room: usize) -> NodeMap<T> {
+        NodeMap {
+            values: vec![T::default(); room],
+        }
+    }
+
+    /// A map with room for every node of `nodes`.
+    pub(super) fn for_nodes(nodes: &[Expr]) -> NodeMap<T> {
+        NodeMap::with_room(nodes.iter().map(|e| e.index() + 1).max().unwrap_or(0))
+    }
+
     pub(super) fn get_mut(&mut self, e: Expr) -> &mut T {
         let i = e.index();
         if i >= self.values.len() {
@@ -129,10 +147,11 @@ pub(super) struct Walk {
 impl Walk {
     /// The walk, and the use counts it meets on the way (one pass over the nodes, not two).
     pub(super) fn new(roots: &[Expr], present: &NodeSet, size: usize) -> Walk {
-        let mut visited = NodeSet::new();
+        // The walk meets the present nodes, and the few square roots it may make beyond them.
+        let mut visited = NodeSet::with_room(present.room());
         let mut nodes = Vec::with_capacity(size);
         let mut stack = Vec::new();
-        let mut counts = NodeMap::new();
+        let mut counts = NodeMap::with_room(present.room());
         let ends = roots
             .iter()
             .map(|&r| {
