@@ -16,3 +16,9 @@ pub fn rust_name(s: Symbol) -> String {
     name.push_str(suffix);
     name
 }
+
+/// Appends the decimal digits of `n`: temporaries (`s12`, `u_y1_2`), array lengths and integer
+/// literals are written for most nodes, and the formatting machinery costs more than the digits.
+pub(crate) fn push_decimal(out: &mut String, n: u64) {
+    out.push_str(itoa::Buffer::new().format(n));
+}

@@ -15,8 +15,8 @@ use std::rc::Rc;
 
 use rustc_hash::FxHashMap;
 use symbolic::{
-    Expr, Node, Rational, Symbol, SymbolKind, depends_on, expand, free_symbols, num, partial, pow,
-    product, sum, zero,
+    Expr, Node, Rational, Symbol, SymbolKind, depends_on, expand, free_symbols_where, num, partial,
+    pow, product, sum, zero,
 };
 
 use crate::names::rust_name;
@@ -84,6 +84,22 @@ fn is_simple(e: Expr) -> bool {
     })
 }
 
+/// The name `{tag}_{what}` followed by `indices` (decimal, joined by `sep`): `u_y1_2`, `m_l21`.
+/// Spelled without the formatting machinery, which costs more than most binds do otherwise.
+fn indexed_name(tag: &str, what: &str, indices: &[usize], sep: &str) -> String {
+    let mut name = String::with_capacity(tag.len() + what.len() + 8);
+    name.push_str(tag);
+    name.push('_');
+    name.push_str(what);
+    for (k, &i) in indices.iter().enumerate() {
+        if k > 0 {
+            name.push_str(sep);
+        }
+        crate::names::push_decimal(&mut name, i as u64);
+    }
+    name
+}
+
 impl Program {
     /// An empty program whose temporaries are named `{prefix}...`; the prefix keeps them apart from
     /// the model's own names.
@@ -122,7 +138,10 @@ impl Program {
     }
 
     fn push(&mut self, name: &str, value: Expr, positive: bool, nonzero: bool) -> Expr {
-        let symbol = Symbol::free(&format!("{}{}", self.prefix, name));
+        let mut full = String::with_capacity(self.prefix.len() + name.len());
+        full.push_str(&self.prefix);
+        full.push_str(name);
+        let symbol = Symbol::free(&full);
         self.index.insert(symbol, self.temps.len());
         self.temps.push(Temp {
             symbol,
@@ -140,13 +159,13 @@ impl Program {
     pub fn adjugate_solve(&mut self, tag: &str, a: &[Vec<Expr>], b: &[Expr]) -> Vec<Expr> {
         match a.len() {
             1 => {
-                let det = self.bind_nonzero(&format!("{tag}_det"), a[0][0]);
+                let det = self.bind_nonzero(&indexed_name(tag, "det", &[], ""), a[0][0]);
                 vec![b[0] / det]
             }
             2 => {
                 let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
-                let det = self.bind_nonzero(&format!("{tag}_det"), det);
-                let inv = self.bind(|| format!("{tag}_inv_det"), det.recip(), false);
+                let det = self.bind_nonzero(&indexed_name(tag, "det", &[], ""), det);
+                let inv = self.bind(|| indexed_name(tag, "inv_det", &[], ""), det.recip(), false);
                 vec![
                     inv * (a[1][1] * b[0] - a[0][1] * b[1]),
                     inv * (a[0][0] * b[1] - a[1][0] * b[0]),
@@ -187,7 +206,7 @@ impl Program {
             for k in 0..j {
                 dj.push(-(l[j][k].powi(2) * d[k]));
             }
-            d[j] = self.bind(|| format!("{tag}_d{}", j + 1), sum(dj), true);
+            d[j] = self.bind(|| indexed_name(tag, "d", &[j + 1], ""), sum(dj), true);
             for i in j + 1..n {
                 let mut lij = vec![a[i][j]];
                 for k in 0..j {
@@ -197,7 +216,11 @@ impl Program {
                 l[i][j] = if lij.is_zero() {
                     lij
                 } else {
-                    self.bind(|| format!("{tag}_l{}{}", i + 1, j + 1), lij / d[j], false)
+                    self.bind(
+                        || indexed_name(tag, "l", &[i + 1, j + 1], ""),
+                        lij / d[j],
+                        false,
+                    )
                 };
             }
         }
@@ -211,14 +234,18 @@ impl Program {
         };
         let block: Vec<Vec<Expr>> = match n - m {
             1 => {
-                let s11 = self.bind(|| format!("{tag}_d{n}"), schur(m, m), true);
+                let s11 = self.bind(|| indexed_name(tag, "d", &[n], ""), schur(m, m), true);
                 vec![vec![s11.recip()]]
             }
             2 if schur(m + 1, m).is_zero() => {
                 // A diagonal block (point masses, decoupled coordinates) needs no determinant:
                 // two pivots.
-                let s11 = self.bind(|| format!("{tag}_d{}", m + 1), schur(m, m), true);
-                let s22 = self.bind(|| format!("{tag}_d{}", m + 2), schur(m + 1, m + 1), true);
+                let s11 = self.bind(|| indexed_name(tag, "d", &[m + 1], ""), schur(m, m), true);
+                let s22 = self.bind(
+                    || indexed_name(tag, "d", &[m + 2], ""),
+                    schur(m + 1, m + 1),
+                    true,
+                );
                 vec![vec![s11.recip(), zero()], vec![zero(), s22.recip()]]
             }
             2 => {
@@ -228,17 +255,21 @@ impl Program {
                 // every entry.
                 let c = self.common_positive_factor(&entries);
                 let [e11, e21, e22] = entries.map(|e| expand(e / c));
-                let s11 = self.bind(|| format!("{tag}_s{}{}", m + 1, m + 1), e11, true);
-                let s21 = self.bind(|| format!("{tag}_s{}{}", m + 2, m + 1), e21, false);
-                let s22 = self.bind(|| format!("{tag}_s{}{}", m + 2, m + 2), e22, false);
+                let s11 = self.bind(|| indexed_name(tag, "s", &[m + 1, m + 1], ""), e11, true);
+                let s21 = self.bind(|| indexed_name(tag, "s", &[m + 2, m + 1], ""), e21, false);
+                let s22 = self.bind(|| indexed_name(tag, "s", &[m + 2, m + 2], ""), e22, false);
                 // Where the determinant collapses to one term over a common denominator (a
                 // beam's block: `L^2 / h2`), that term is cheaper than the entries' products.
                 let det = match together(expand(e11 * e22 - e21.powi(2)), true) {
                     Some(t) if !t.with_node(|n| matches!(n, Node::Add(_))) => t,
                     _ => s11 * s22 - s21.powi(2),
                 };
-                let det = self.bind(|| format!("{tag}_det"), det, true);
-                let inv = self.bind(|| format!("{tag}_inv_det"), (c * det).recip(), false);
+                let det = self.bind(|| indexed_name(tag, "det", &[], ""), det, true);
+                let inv = self.bind(
+                    || indexed_name(tag, "inv_det", &[], ""),
+                    (c * det).recip(),
+                    false,
+                );
                 // The inverse of the block, by its adjugate.
                 vec![vec![s22 * inv, -(s21 * inv)], vec![-(s21 * inv), s11 * inv]]
             }
@@ -270,13 +301,20 @@ impl Program {
                     for k in 0..i.min(m) {
                         t.push(-(l[i][k] * y[k]));
                     }
-                    y[i] = self.bind(|| format!("{tag}_y{}_{}", r + 1, i + 1), sum(t), false);
+                    y[i] = self.bind(
+                        || indexed_name(tag, "y", &[r + 1, i + 1], "_"),
+                        sum(t),
+                        false,
+                    );
                 }
                 let mut x = vec![zero(); n];
                 for (bi, row) in block.iter().enumerate() {
                     let t = row.iter().enumerate().map(|(bj, &inv)| inv * y[m + bj]);
-                    x[m + bi] =
-                        self.bind(|| format!("{tag}_x{}_{}", r + 1, m + bi + 1), sum(t), false);
+                    x[m + bi] = self.bind(
+                        || indexed_name(tag, "x", &[r + 1, m + bi + 1], "_"),
+                        sum(t),
+                        false,
+                    );
                 }
                 // Back substitution L^T x = D^-1 y over the eliminated part.
                 for i in (0..m).rev() {
@@ -284,7 +322,11 @@ impl Program {
                     for k in i + 1..n {
                         t.push(-(l[k][i] * x[k]));
                     }
-                    x[i] = self.bind(|| format!("{tag}_x{}_{}", r + 1, i + 1), sum(t), false);
+                    x[i] = self.bind(
+                        || indexed_name(tag, "x", &[r + 1, i + 1], "_"),
+                        sum(t),
+                        false,
+                    );
                 }
                 x
             })
@@ -366,9 +408,8 @@ impl Program {
         let chain = match self.chains.get(&e) {
             Some(chain) => Rc::clone(chain),
             None => {
-                let chain: Rc<[(Symbol, Expr)]> = free_symbols(e)
+                let chain: Rc<[(Symbol, Expr)]> = free_symbols_where(e, |&s| self.is_temp(s))
                     .into_iter()
-                    .filter(|&s| self.is_temp(s))
                     .map(|s| (s, partial(e, s)))
                     .collect();
                 self.chains.insert(e, Rc::clone(&chain));
@@ -402,7 +443,13 @@ impl Program {
         let d = self.derivative(value, var);
         // Every temporary's name starts with the prefix, which the derivative's gets anew.
         let prefix = self.prefix.len();
-        let name = move || format!("{}_d{}", &temp.name()[prefix..], rust_name(var));
+        let name = move || {
+            let mut name = temp.name();
+            name.replace_range(..prefix, "");
+            name.push_str("_d");
+            name.push_str(&rust_name(var));
+            name
+        };
         let d = self.bind(name, d, false);
         self.derivatives.insert((temp, var), d);
         d
@@ -422,6 +469,16 @@ mod tests {
             env.insert(t.symbol, v);
         }
         outputs.iter().map(|&o| eval(o, &env).unwrap()).collect()
+    }
+
+    #[test]
+    fn indexed_names_are_spelled_as_formatting_spells_them() {
+        for (a, b) in [(0, 0), (1, 2), (9, 10), (12, 345), (1000, 7)] {
+            assert_eq!(indexed_name("u", "y", &[a, b], "_"), format!("u_y{a}_{b}"));
+            assert_eq!(indexed_name("mm", "l", &[a, b], ""), format!("mm_l{a}{b}"));
+            assert_eq!(indexed_name("h", "d", &[a], ""), format!("h_d{a}"));
+        }
+        assert_eq!(indexed_name("h", "inv_det", &[], ""), "h_inv_det");
     }
 
     #[test]

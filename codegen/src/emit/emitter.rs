@@ -108,7 +108,7 @@ impl Emitter {
         // Room for the digits: growing the string from `s` alone would reallocate it.
         let mut base = String::with_capacity(8);
         base.push('s');
-        super::code::write_digits(n as u64, &mut base);
+        crate::names::push_decimal(&mut base, n as u64);
         self.fresh(&base)
     }
 

@@ -28,6 +28,9 @@ struct Differentiator<F> {
     /// which its remembered symbol set tells without walking it.
     wrt: Option<Symbol>,
     memo: Memo,
+    /// The nonzero derivatives of the operands of the sums and products being differentiated,
+    /// each node's after its ancestors': one list for the whole walk instead of one per node.
+    parts: Vec<Expr>,
 }
 
 /// Derivatives by arena position.
@@ -36,11 +39,11 @@ type Memo = ExprMemo;
 /// The sum of `parts`, canonical derivatives (zeros left out by the caller): most sums and
 /// products depend on the variable through one operand only, and the sum of one part is
 /// nearly always that part, which the general sum would find only after collecting it.
-fn sum_of_derivatives(parts: Vec<Expr>) -> Expr {
-    match parts[..] {
+fn sum_of_derivatives(parts: &[Expr]) -> Expr {
+    match *parts {
         [] => zero(),
         [only] if sums_to_itself(only) => only,
-        _ => sum(parts),
+        _ => sum(parts.iter().copied()),
     }
 }
 
@@ -49,29 +52,30 @@ impl<F: FnMut(Symbol) -> Result<Expr, DiffError>> Differentiator<F> {
         if let Some(r) = self.memo.get(e) {
             return Ok(r);
         }
-        let node = e.shared();
+        // Asked before the node is fetched: most nodes met are free of the symbol (a number or
+        // another symbol among them, whose derivative is zero all the same).
         if let Some(s) = self.wrt
-            && !matches!(*node, Node::Num(_) | Node::Sym(_))
             && !depends_on(e, s)
         {
             self.memo.insert(e, zero());
             return Ok(zero());
         }
+        let node = e.shared();
         let r = match &*node {
             &Node::Num(_) => zero(),
             &Node::Sym(s) => (self.leaf)(s)?,
             Node::Add(ts) => {
-                let mut parts = Vec::with_capacity(ts.len());
+                let start = self.parts.len();
                 for &t in ts.iter() {
                     let dt = self.d(t)?;
                     if !dt.is_zero() {
-                        parts.push(dt);
+                        self.parts.push(dt);
                     }
                 }
-                sum_of_derivatives(parts)
+                self.sum_parts(start)
             }
             Node::Mul(fs) => {
-                let mut terms = Vec::with_capacity(fs.len());
+                let start = self.parts.len();
                 for i in 0..fs.len() {
                     let di = self.d(fs[i])?;
                     if di.is_zero() {
@@ -90,23 +94,25 @@ impl<F: FnMut(Symbol) -> Result<Expr, DiffError>> Differentiator<F> {
                     } else {
                         None
                     };
-                    terms.push(rest.unwrap_or_else(|| product(others().chain([di]))));
+                    self.parts
+                        .push(rest.unwrap_or_else(|| product(others().chain([di]))));
                 }
-                sum_of_derivatives(terms)
+                self.sum_parts(start)
             }
             &Node::Pow(b, x) => {
                 let db = self.d(b)?;
                 let dx = self.d(x)?;
-                let mut terms = Vec::with_capacity(2);
+                let start = self.parts.len();
                 if !db.is_zero() {
                     // d(b^x) = x b^(x-1) db
-                    terms.push(product([x, pow(b, sum([x, num(Rational::MINUS_ONE)])), db]));
+                    let t = product([x, pow(b, sum([x, num(Rational::MINUS_ONE)])), db]);
+                    self.parts.push(t);
                 }
                 if !dx.is_zero() {
                     // d(b^x) = b^x ln(b) dx
-                    terms.push(product([e, b.ln(), dx]));
+                    self.parts.push(product([e, b.ln(), dx]));
                 }
-                sum_of_derivatives(terms)
+                self.sum_parts(start)
             }
             &Node::Call(f, x) => {
                 let dx = self.d(x)?;
@@ -140,6 +146,13 @@ impl<F: FnMut(Symbol) -> Result<Expr, DiffError>> Differentiator<F> {
         self.memo.insert(e, r);
         Ok(r)
     }
+
+    /// The sum of the parts from `start` on, which are then taken off the list.
+    fn sum_parts(&mut self, start: usize) -> Expr {
+        let r = sum_of_derivatives(&self.parts[start..]);
+        self.parts.truncate(start);
+        r
+    }
 }
 
 /// The partial derivative `d e / d s`, every other symbol held fixed.
@@ -156,6 +169,7 @@ pub fn partial(e: Expr, s: Symbol) -> Expr {
         leaf: |x: Symbol| Ok(if x == s { one() } else { zero() }),
         wrt: Some(s),
         memo,
+        parts: Vec::new(),
     };
     let r = match d.d(e) {
         Ok(r) => r,
@@ -193,6 +207,7 @@ pub fn time_derivative(e: Expr) -> Result<Expr, DiffError> {
         leaf,
         wrt: None,
         memo: Memo::default(),
+        parts: Vec::new(),
     }
     .d(e)
 }
@@ -238,6 +253,7 @@ mod tests {
                 leaf: |s: Symbol| Ok(if s == x { one() } else { zero() }),
                 wrt: None,
                 memo: Memo::default(),
+                parts: Vec::new(),
             }
             .d(e);
             assert_eq!(partial(e, x), walked.unwrap_or_else(|_| zero()), "{e}");

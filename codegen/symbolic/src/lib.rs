@@ -44,6 +44,6 @@ pub use poly::sum_expanded;
 pub use print::symbol_text;
 pub use rational::{Rational, gcd};
 pub use subs::{
-    changed_operands, children, dag_size, depends_on, for_each_child, free_symbols, post_order,
-    rewrite, substitute,
+    changed_operands, children, dag_size, depends_on, for_each_child, free_symbols,
+    free_symbols_where, post_order, rewrite, substitute,
 };

@@ -117,7 +117,14 @@ pub fn children(e: Expr) -> Vec<Expr> {
 
 /// The symbols `e` depends on, in canonical symbol order.
 pub fn free_symbols(e: Expr) -> Vec<Symbol> {
-    let mut v = symbol_set(e).to_vec();
+    free_symbols_where(e, |_| true)
+}
+
+/// The symbols `e` depends on that `keep` accepts, in canonical symbol order: filtered before
+/// they are sorted, so that a caller after a few of many symbols (a program's temporaries) does
+/// not pay for ordering the rest.
+pub fn free_symbols_where(e: Expr, keep: impl FnMut(&Symbol) -> bool) -> Vec<Symbol> {
+    let mut v: Vec<Symbol> = symbol_set(e).iter().copied().filter(keep).collect();
     crate::order::sort_symbols(&mut v);
     v
 }
