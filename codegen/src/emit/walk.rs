@@ -2,69 +2,7 @@
 //! and how often each node is used.
 
 use symbolic::{Expr, Node, Rational};
-
-/// A value per node, in a vector indexed by arena position (`T::default()` for a node never set):
-/// the arena is dense and small next to the walks emission makes over a function's nodes, several
-/// per node, so each question costs an index where a hash map would hash and probe. Positions
-/// only identify nodes here; nothing is ordered by them.
-pub(super) struct NodeMap<T> {
-    values: Vec<T>,
-}
-
-impl<T> NodeMap<T> {
-    pub(super) fn new() -> NodeMap<T> {
-        NodeMap { values: Vec::new() }
-    }
-
-    /// How many positions the map holds without growing.
-    pub(super) fn room(&self) -> usize {
-        self.values.len()
-    }
-
-    /// The value set for `e`, `None` for a node never set.
-    pub(super) fn get_ref(&self, e: Expr) -> Option<&T> {
-        self.values.get(e.index())
-    }
-}
-
-impl<T: Copy + Default> NodeMap<T> {
-    pub(super) fn get(&self, e: Expr) -> T {
-        self.get_ref(e).copied().unwrap_or_default()
-    }
-}
-
-impl<T: Clone + Default> NodeMap<T> {
-    /// A map with room for the nodes up to position `room`, so that setting them grows nothing
-    /// (a map grown node by node is reallocated and copied several times over).
-    pub(super) fn with_room(room: usize) -> NodeMap<T> {
-        NodeMap {
-            values: vec![T::default(); room],
-        }
-    }
-
-    /// A map with room for every node of `nodes`.
-    pub(super) fn for_nodes(nodes: &[Expr]) -> NodeMap<T> {
-        NodeMap::with_room(nodes.iter().map(|e| e.index() + 1).max().unwrap_or(0))
-    }
-
-    pub(super) fn get_mut(&mut self, e: Expr) -> &mut T {
-        let i = e.index();
-        if i >= self.values.len() {
-            self.values.resize(i + 1, T::default());
-        }
-        &mut self.values[i]
-    }
-}
-
-/// A set of nodes.
-pub(super) type NodeSet = NodeMap<bool>;
-
-impl NodeSet {
-    /// Adds `e`; whether it was new.
-    pub(super) fn insert(&mut self, e: Expr) -> bool {
-        !std::mem::replace(self.get_mut(e), true)
-    }
-}
+pub(super) use symbolic::{NodeMap, NodeSet};
 
 /// Calls `f` on the operands of a node as the emitted code uses them: a half-integer power
 /// `b^(k/2)` is computed from the node `sqrt(b)`, so that all powers of one square root share it.

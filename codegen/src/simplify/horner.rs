@@ -149,27 +149,38 @@ impl Identities {
     }
 }
 
-/// Greedy multivariate Horner form of a sum: pull out the factor shared by the most terms, recurse
-/// on the terms that had it and on the others. Only integer powers are pulled out (a fractional
-/// one would assume its base non-negative), and only powers of one sign, so that nothing is divided
-/// by what was a numerator.
-fn horner_terms(terms: Vec<Term>, identities: Identities, counts: &mut Counts) -> Expr {
-    let step = first_step(&terms, identities, counts);
-    horner_from(terms, step, counts)
+/// Greedy multivariate Horner form of the sum of `terms`, whose first move is `step`: pull out the
+/// factor shared by the most terms, recurse on the terms that had it and on the others. Only
+/// integer powers are pulled out (a fractional one would assume its base non-negative), and only
+/// powers of one sign, so that nothing is divided by what was a numerator. `addends` is scratch:
+/// the form's addends are collected on top of it, and taken off.
+fn horner(terms: Vec<Term>, step: Step, counts: &mut Counts, addends: &mut Vec<Expr>) -> Expr {
+    let start = addends.len();
+    horner_addends(terms, step, counts, addends);
+    match addends[start..] {
+        [one] => addends.pop().unwrap_or(one),
+        _ => sum(addends.drain(start..)),
+    }
 }
 
-/// [`horner_terms`] with its first step chosen.
-fn horner_from(terms: Vec<Term>, step: Step, counts: &mut Counts) -> Expr {
+/// Pushes the addends of [`horner`] onto `addends`: the terms that lack the factor pulled out go
+/// on as addends of the same sum, so that no sum of them is built only to be flattened into it.
+fn horner_addends(terms: Vec<Term>, step: Step, counts: &mut Counts, addends: &mut Vec<Expr>) {
     let (base, exponent) = match step {
-        Step::Keep => return sum(terms.iter().map(Term::expr)),
-        Step::Fewer(fewer) => return horner_terms(fewer, Identities::ANY, counts),
+        Step::Keep => return addends.extend(terms.iter().map(Term::expr)),
+        Step::Fewer(fewer) => {
+            let step = first_step(&fewer, Identities::ANY, counts);
+            return horner_addends(fewer, step, counts, addends);
+        }
         Step::Scale(g, coefficients) => {
-            let scaled = terms
+            let scaled: Vec<Term> = terms
                 .into_iter()
                 .zip(coefficients)
                 .map(|(t, c)| Term::new(c, t.factors))
                 .collect();
-            return product([num(g), horner_terms(scaled, Identities::NONE, counts)]);
+            let step = first_step(&scaled, Identities::NONE, counts);
+            let scaled = horner(scaled, step, counts, addends);
+            return addends.push(product([num(g), scaled]));
         }
         Step::Factor(base, exponent) => (base, exponent),
     };
@@ -187,18 +198,16 @@ fn horner_from(terms: Vec<Term>, step: Step, counts: &mut Counts) -> Expr {
         rest.extract_if(.., |t| has(t))
             .filter_map(|t| t.times(base, divide)),
     );
-    let factored = product([
-        pow(base, num(exponent)),
-        horner_terms(inner, Identities::divided(exponent), counts),
-    ]);
-    if rest.is_empty() {
-        factored
-    } else {
-        sum([factored, horner_terms(rest, Identities::NONE, counts)])
+    let step = first_step(&inner, Identities::divided(exponent), counts);
+    let inner = horner(inner, step, counts, addends);
+    addends.push(product([pow(base, num(exponent)), inner]));
+    if !rest.is_empty() {
+        let step = first_step(&rest, Identities::NONE, counts);
+        horner_addends(rest, step, counts, addends);
     }
 }
 
-/// What [`horner_terms`] does first with `terms`, which may hold `identities`; `counts` is
+/// What [`horner`] does first with `terms`, which may hold `identities`; `counts` is
 /// scratch.
 fn first_step(terms: &[Term], identities: Identities, counts: &mut Counts) -> Step {
     if terms.len() < 2 {
@@ -312,7 +321,7 @@ pub(super) fn factor_sum(terms: &[Expr], monomials: Vec<Monomial>) -> Option<Exp
         Step::Keep => return None,
         step => step,
     };
-    let h = horner_from(terms, step, &mut counts);
+    let h = horner(terms, step, &mut counts, &mut Vec::new());
     h.with_node(|n| !matches!(n, Node::Add(ts) if ts.len() == len))
         .then_some(h)
 }

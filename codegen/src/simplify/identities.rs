@@ -8,26 +8,26 @@ use super::horner::Term;
 /// The terms with one pair `c R sin(u)^2 + c R cos(u)^2` among them written as `c R` (a rod's
 /// kinetic energy, `(l θ' cos θ)^2 + (l θ' sin θ)^2`, has one). `None` if there is no such pair.
 pub(super) fn pythagorean(terms: &[Term]) -> Option<Vec<Term>> {
-    // Each factor `f(u)^k`, `k >= 2`, `f` sine or cosine: its term, its place there and `u`.
-    let squares = |func: Func| {
-        terms.iter().enumerate().flat_map(move |(j, t)| {
-            t.factors
-                .iter()
-                .enumerate()
-                .filter_map(move |(at, &(b, e))| {
-                    // The exponent first: it is at hand, the call is looked up in the arena.
-                    if e.as_integer().is_none_or(|k| k < 2) {
-                        return None;
-                    }
-                    Some((j, at, b.as_call().filter(|c| c.0 == func)?.1))
-                })
-        })
-    };
-    let cosines: Vec<(usize, usize, Expr)> = squares(Func::Cos).collect();
+    // Each factor `f(u)^k`, `k >= 2`, `f` sine or cosine: its term, its place there and `u`. One
+    // pass over the factors for both (a plain loop: most sums have neither).
+    let (mut sines, mut cosines): (Vec<(usize, usize, Expr)>, Vec<_>) = (Vec::new(), Vec::new());
+    for (j, t) in terms.iter().enumerate() {
+        for (at, &(b, e)) in t.factors.iter().enumerate() {
+            // The exponent first: it is at hand, the call is looked up in the arena.
+            if e.as_integer().is_none_or(|k| k < 2) {
+                continue;
+            }
+            match b.as_call() {
+                Some((Func::Sin, u)) => sines.push((j, at, u)),
+                Some((Func::Cos, u)) => cosines.push((j, at, u)),
+                _ => {}
+            }
+        }
+    }
     if cosines.is_empty() {
         return None;
     }
-    for (i, s, u) in squares(Func::Sin) {
+    for (i, s, u) in sines {
         // Compared as they stand, each divided by its square in place: only the pair found is
         // divided for real.
         let partner = cosines.iter().find(|&&(j, c, v)| {

@@ -8,8 +8,7 @@ mod horner;
 mod identities;
 mod together;
 
-use rustc_hash::FxHashMap;
-use symbolic::{Expr, Node, Rational, expand, pow, product, sum};
+use symbolic::{Expr, ExprMemo, Node, Rational, expand, pow, product, sum};
 
 pub(crate) use horner::coefficient_gcd;
 use horner::factor_sum;
@@ -22,9 +21,9 @@ pub fn for_emission(e: Expr) -> Expr {
     // The functions of one model share most of their expressions (the same pivots, the same
     // forces), so the result is cached for the thread, like the arena it refers to.
     thread_local! {
-        static CACHE: std::cell::RefCell<FxHashMap<Expr, Expr>> = std::cell::RefCell::new(FxHashMap::default());
+        static CACHE: std::cell::RefCell<ExprMemo> = std::cell::RefCell::default();
     }
-    if let Some(r) = CACHE.with(|c| c.borrow().get(&e).copied()) {
+    if let Some(r) = CACHE.with(|c| c.borrow().get(e)) {
         return r;
     }
     let r = factored(expand(e));
@@ -87,9 +86,9 @@ pub fn factor(e: Expr) -> Expr {
 
 /// Runs `f` with the thread's memo of [`factor`]: like `for_emission`'s cache, since the
 /// functions of a model share subexpressions, the memo lives with the thread's arena.
-fn with_memo<R>(f: impl FnOnce(&mut FxHashMap<Expr, Expr>) -> R) -> R {
+fn with_memo<R>(f: impl FnOnce(&mut ExprMemo) -> R) -> R {
     thread_local! {
-        static MEMO: std::cell::RefCell<FxHashMap<Expr, Expr>> = std::cell::RefCell::new(FxHashMap::default());
+        static MEMO: std::cell::RefCell<ExprMemo> = std::cell::RefCell::default();
     }
     let mut memo = MEMO.with(|m| std::mem::take(&mut *m.borrow_mut()));
     let r = f(&mut memo);
@@ -99,8 +98,8 @@ fn with_memo<R>(f: impl FnOnce(&mut FxHashMap<Expr, Expr>) -> R) -> R {
 
 /// [`factor`] on `memo`; `monomials` are those of the terms of `e`, a sum, if the caller has
 /// them at hand.
-fn factor_in(e: Expr, monomials: Option<Vec<Monomial>>, memo: &mut FxHashMap<Expr, Expr>) -> Expr {
-    if let Some(&r) = memo.get(&e) {
+fn factor_in(e: Expr, monomials: Option<Vec<Monomial>>, memo: &mut ExprMemo) -> Expr {
+    if let Some(r) = memo.get(e) {
         return r;
     }
     let r = e.with_node(|n| match n {
@@ -146,6 +145,7 @@ fn factor_in(e: Expr, monomials: Option<Vec<Monomial>>, memo: &mut FxHashMap<Exp
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rustc_hash::FxHashMap;
     use symbolic::{Rational, Symbol, num};
 
     pub(super) fn vars() -> (Expr, Expr, Expr) {

@@ -342,6 +342,11 @@ fn numerator_terms(monomials: &[Monomial], scale: &[(Expr, i128)], limit: usize)
                 }
             }
         }
+    }
+    // Sorted by reference: a plan is large to move (sorting the plans themselves measured 14 000
+    // instructions more over the pendulum).
+    let mut plans: Vec<&Plan> = plans.iter().collect();
+    if !recombines {
         // Comparing in place: the key copied out for each comparison (`sort_by_key`) measured
         // 28 000 instructions more over the pendulum.
         #[allow(clippy::unnecessary_sort_by)]
@@ -395,7 +400,7 @@ fn numerator_terms(monomials: &[Monomial], scale: &[(Expr, i128)], limit: usize)
             }
             _ => {
                 collected.clear();
-                for plan in group {
+                for &plan in group {
                     expand(plan, &mut stage, &mut next)?;
                     for &(e, c) in stage.terms() {
                         collected.add(e, c)?;

@@ -293,25 +293,85 @@ pub(crate) fn memo_map<K, V>() -> FxHashMap<K, V> {
     FxHashMap::with_capacity_and_hasher(1 << 10, Default::default())
 }
 
-/// Results of a pure function of expressions, by arena position: the nodes a pass meets sit
-/// close together in the arena, so the memo is dense, and indexing costs less than hashing.
-#[derive(Default)]
-pub(crate) struct ExprMemo(Vec<Option<Expr>>);
+/// A value per node, in a vector indexed by arena position (`T::default()` for a node never set):
+/// the nodes a pass meets sit close together in the arena, so the map is dense, and a look-up is
+/// an index where a hash map would hash and probe. Positions only identify nodes here; nothing is
+/// ordered by them.
+#[derive(Clone, Debug, Default)]
+pub struct NodeMap<T> {
+    values: Vec<T>,
+}
 
-impl ExprMemo {
-    /// The result remembered for `e`.
-    #[inline]
-    pub(crate) fn get(&self, e: Expr) -> Option<Expr> {
-        self.0.get(e.id as usize).copied().flatten()
+impl<T> NodeMap<T> {
+    /// An empty map.
+    pub fn new() -> NodeMap<T> {
+        NodeMap { values: Vec::new() }
     }
 
-    /// Remembers `r` as the result for `e`.
-    pub(crate) fn insert(&mut self, e: Expr, r: Expr) {
-        let i = e.id as usize;
-        if self.0.len() <= i {
-            self.0.resize(i + 1, None);
+    /// How many positions the map holds without growing.
+    #[inline]
+    pub fn room(&self) -> usize {
+        self.values.len()
+    }
+
+    /// The value set for `e`, `None` for a node past the map's room.
+    #[inline]
+    pub fn get_ref(&self, e: Expr) -> Option<&T> {
+        self.values.get(e.id as usize)
+    }
+}
+
+impl<T: Copy + Default> NodeMap<T> {
+    /// The value set for `e`, `T::default()` for a node never set.
+    #[inline]
+    pub fn get(&self, e: Expr) -> T {
+        self.get_ref(e).copied().unwrap_or_default()
+    }
+}
+
+impl<T: Clone + Default> NodeMap<T> {
+    /// A map with room for the nodes up to position `room`, so that setting them grows nothing
+    /// (a map grown node by node is reallocated and copied several times over).
+    pub fn with_room(room: usize) -> NodeMap<T> {
+        NodeMap {
+            values: vec![T::default(); room],
         }
-        self.0[i] = Some(r);
+    }
+
+    /// A map with room for every node of `nodes`.
+    pub fn for_nodes(nodes: &[Expr]) -> NodeMap<T> {
+        NodeMap::with_room(nodes.iter().map(|e| e.index() + 1).max().unwrap_or(0))
+    }
+
+    /// The value for `e`, to set.
+    pub fn get_mut(&mut self, e: Expr) -> &mut T {
+        let i = e.id as usize;
+        if i >= self.values.len() {
+            self.values.resize(i + 1, T::default());
+        }
+        &mut self.values[i]
+    }
+}
+
+/// A set of nodes.
+pub type NodeSet = NodeMap<bool>;
+
+impl NodeSet {
+    /// Adds `e`; whether it was new.
+    #[inline]
+    pub fn insert(&mut self, e: Expr) -> bool {
+        !std::mem::replace(self.get_mut(e), true)
+    }
+}
+
+/// The results of a pure function of expressions, by node.
+pub type ExprMemo = NodeMap<Option<Expr>>;
+
+impl ExprMemo {
+    /// Remembers `r` as the result for `e`.
+    #[inline]
+    pub fn insert(&mut self, e: Expr, r: Expr) {
+        *self.get_mut(e) = Some(r);
     }
 }
 
