@@ -8,6 +8,7 @@
 //! The ported part is David Tolnay's, used under the MIT license; its text, prettyplease's
 //! `LICENSE-MIT`, is `LICENSE-prettyplease-MIT` beside this file.
 
+use std::cell::Cell;
 use std::rc::Rc;
 
 use super::code::{Binding, Code, Type};
@@ -35,7 +36,7 @@ enum Breaks {
 }
 
 // Narrower than prettyplease's fields (a statement's offsets and spaces are a few hundred at
-// most), so that a queue entry is 32 bytes rather than 48: the queue moves every token twice.
+// most), to keep a token entry small.
 #[derive(Clone, Copy, Default)]
 struct Break {
     offset: i32,
@@ -51,8 +52,34 @@ enum Token {
     /// A word: a range of [`Printer::words`].
     Word(u32, u32),
     Break(Break),
-    Begin(isize, Breaks),
+    Begin(Begin),
     End,
+}
+
+/// The start of a box.
+#[derive(Clone, Copy)]
+struct Begin {
+    offset: i32,
+    breaks: Breaks,
+    /// The index of the begin token of the box it is in, `u32::MAX` for none: the boxes still
+    /// open are a stack linked through their tokens.
+    parent: u32,
+    flat: Flat,
+}
+
+/// A box as printed on one line, where it fits: a range of [`Printer::words`], which holds every
+/// break's spaces as well as the words.
+#[derive(Clone, Copy)]
+struct Flat {
+    start: u32,
+    /// The end of its last word: the spaces of breaks after it are pending, as a fitting break's
+    /// are, and dropped if the next break outside the box breaks its line.
+    printed: u32,
+    end: u32,
+    /// The index of its end token; `u32::MAX` for a box still open, or one whose last text is a
+    /// break's `no_break` (written at once, where the spaces before it are still pending), which
+    /// are printed token by token.
+    end_token: u32,
 }
 
 #[derive(Clone, Copy)]
@@ -67,103 +94,44 @@ struct Entry {
     size: isize,
 }
 
-/// A queue as the printer uses its two, pushed and popped at the back, popped at the front: a
-/// vector and the position of its front. A statement's tokens are a few thousand at most, so the
-/// space before the front is not worth reclaiming but when the queue empties, and no access pays
-/// for a ring buffer's wrapping, as a `VecDeque`'s does.
-struct Queue<T> {
-    items: Vec<T>,
-    head: usize,
+/// The printer's buffers but its output, kept for the thread between statements: a module's
+/// broken statements are printed one after another, each of which would otherwise allocate and
+/// grow them afresh.
+#[derive(Default)]
+struct Buffers {
+    words: String,
+    tokens: Vec<Entry>,
+    scan_stack: Vec<usize>,
+    print_stack: Vec<Frame>,
 }
 
-impl<T: Copy> Queue<T> {
-    fn with_capacity(capacity: usize) -> Queue<T> {
-        Queue {
-            items: Vec::with_capacity(capacity),
-            head: 0,
-        }
-    }
-
-    fn live(&self) -> &[T] {
-        &self.items[self.head..]
-    }
-
-    fn len(&self) -> usize {
-        self.items.len() - self.head
-    }
-
-    fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    fn clear(&mut self) {
-        self.items.clear();
-        self.head = 0;
-    }
-
-    fn push_back(&mut self, item: T) {
-        self.items.push(item);
-    }
-
-    fn pop_back(&mut self) -> Option<T> {
-        if self.is_empty() {
-            None
-        } else {
-            self.items.pop()
-        }
-    }
-
-    fn back(&self) -> Option<&T> {
-        self.live().last()
-    }
-
-    fn back_mut(&mut self) -> Option<&mut T> {
-        self.items[self.head..].last_mut()
-    }
-
-    fn front(&self) -> Option<&T> {
-        self.items.get(self.head)
-    }
-
-    fn front_mut(&mut self) -> Option<&mut T> {
-        self.items.get_mut(self.head)
-    }
-
-    fn pop_front(&mut self) -> Option<T> {
-        let item = *self.items.get(self.head)?;
-        self.head += 1;
-        if self.head == self.items.len() {
-            self.clear();
-        }
-        Some(item)
-    }
+thread_local! {
+    static BUFFERS: Cell<Buffers> = Cell::default();
 }
 
-impl<T> std::ops::Index<usize> for Queue<T> {
-    type Output = T;
-
-    fn index(&self, i: usize) -> &T {
-        &self.items[self.head + i]
-    }
-}
-
-impl<T> std::ops::IndexMut<usize> for Queue<T> {
-    fn index_mut(&mut self, i: usize) -> &mut T {
-        &mut self.items[self.head + i]
-    }
-}
-
-/// The printer: a queue of tokens whose sizes are not yet known (`offset` is the
-/// position of its first in the stream), as prettyplease's.
+/// The printer. Where prettyplease streams its tokens through a ring buffer, printing each as soon
+/// as its size is known or the pending ones overflow the line, this one scans the whole statement
+/// first (a statement is a few hundred tokens) and prints it in one pass afterwards: every size is
+/// then the true one, which decides every box and break as the infinite size prettyplease gives
+/// a token whose pending text already overflows its line (the decisions only compare a size with
+/// the room left on the line, and such a token's true size is larger still), and no token is moved
+/// through a queue or tested against the line while it is scanned.
 struct Printer {
     out: String,
+    /// The statement on one line: its words, and the spaces of its breaks between them.
     words: String,
     space: isize,
-    buf: Queue<Entry>,
-    offset: usize,
-    left_total: isize,
+    /// The statement's tokens, with their sizes: while scanning, minus the stream's width where
+    /// the token began for a token on the scan stack.
+    tokens: Vec<Entry>,
+    /// The index of the begin token of the innermost box not yet ended, `u32::MAX` for none.
+    open: u32,
+    /// The end of the last word in [`Printer::words`].
+    word_end: u32,
+    /// Whether a break with a `no_break` came after the last word.
+    no_break_since_word: bool,
     right_total: isize,
-    scan_stack: Queue<usize>,
+    scan_stack: Vec<usize>,
     print_stack: Vec<Frame>,
     indent: usize,
     pending_indentation: usize,
@@ -172,6 +140,11 @@ struct Printer {
 /// `let {name} = {value};` as prettyplease prints it in a function's body of the module, its
 /// first line without the indentation; `None` for a construct it has not been taught.
 pub(super) fn let_statement(name: &str, value: &Code) -> Option<String> {
+    Some(scan_let(name, value)?.finish())
+}
+
+/// The printer with the tokens of `let {name} = {value};` scanned.
+fn scan_let(name: &str, value: &Code) -> Option<Printer> {
     let mut p = Printer::new();
     p.ibox(0);
     p.word("let ");
@@ -181,7 +154,7 @@ pub(super) fn let_statement(name: &str, value: &Code) -> Option<String> {
     p.expr(value)?;
     p.end();
     p.word(";");
-    Some(p.finish())
+    Some(p)
 }
 
 /// The tail expression `{value}` of a function's body.
@@ -301,12 +274,11 @@ pub(super) fn signature(name: &str, inputs: &[(Rc<str>, Type)], output: &Type) -
     p.end();
     p.word(" ");
     p.word("{");
-    // The box of the whole function stays open: the hard break before the first statement, and
-    // the flush of the stream that statement's first word causes, settle every break before it.
+    // The box of the whole function stays open: prettyplease settles every break before the
+    // hard break at the first statement's first word, which overflows the line, and finds those
+    // not settled by a later break as wide as the stream is, as `print` takes them.
     p.hardbreak();
-    p.check_stream();
-    p.out.truncate(p.out.trim_end_matches('\n').len());
-    p.out
+    p.print()
 }
 
 /// `let {ty} { fields.., .. } = *{from};` (`stmt.rs`, `pat_struct`).
@@ -363,16 +335,22 @@ impl Printer {
 
     /// A printer at the start of a line indented by `indent`, after a hard break.
     fn at(indent: usize) -> Printer {
+        let mut buffers = BUFFERS.take();
+        buffers.words.clear();
+        buffers.tokens.clear();
+        buffers.scan_stack.clear();
+        buffers.print_stack.clear();
         Printer {
-            out: String::with_capacity(128),
-            words: String::with_capacity(128),
+            out: String::new(),
+            words: buffers.words,
             space: MARGIN - indent as isize,
-            buf: Queue::with_capacity(64),
-            offset: 0,
-            left_total: 0,
+            tokens: buffers.tokens,
+            open: u32::MAX,
+            word_end: 0,
+            no_break_since_word: false,
             right_total: 0,
-            scan_stack: Queue::with_capacity(32),
-            print_stack: Vec::with_capacity(16),
+            scan_stack: buffers.scan_stack,
+            print_stack: buffers.print_stack,
             indent,
             pending_indentation: 0,
         }
@@ -382,9 +360,7 @@ impl Printer {
     fn finish(mut self) -> String {
         self.hardbreak();
         self.check_stack(0);
-        self.advance_left();
-        self.out.truncate(self.out.trim_end_matches('\n').len());
-        self.out
+        self.print()
     }
 
     // The emitted constructs, as prettyplease prints them (`expr.rs`).
@@ -405,15 +381,15 @@ impl Printer {
                 self.subexpr(left, left.binding() < own)?;
                 self.end();
                 self.space();
+                // The operator and the space after it, which nothing comes between.
                 let op = match op {
-                    '+' => "+",
-                    '-' => "-",
-                    '*' => "*",
-                    '/' => "/",
+                    '+' => "+ ",
+                    '-' => "- ",
+                    '*' => "* ",
+                    '/' => "/ ",
                     _ => return None,
                 };
                 self.word(op);
-                self.word(" ");
                 self.subexpr(right, right.binding() <= own)?;
                 self.end();
             }
@@ -624,6 +600,9 @@ impl Printer {
         self.scan_end();
     }
 
+    // Inlined (measured: 30 k instructions a run fewer): most words are literals, whose copy
+    // then takes no call.
+    #[inline]
     fn word(&mut self, w: &str) {
         let start = self.words.len();
         self.words.push_str(w);
@@ -676,81 +655,115 @@ impl Printer {
     // prettyplease's `algorithm.rs`.
 
     fn ends_with_dot(&self) -> bool {
-        for entry in self.buf.live().iter().rev() {
+        for entry in self.tokens.iter().rev() {
             if let Token::Word(start, end) = entry.token {
                 return self.words[start as usize..end as usize].ends_with('.');
             }
         }
-        self.out.ends_with('.')
+        false
     }
 
-    fn push(&mut self, entry: Entry) -> usize {
-        let index = self.offset + self.buf.len();
-        self.buf.push_back(entry);
-        index
-    }
-
-    fn entry(&mut self, index: usize) -> &mut Entry {
-        &mut self.buf[index - self.offset]
+    /// Queues a token whose size is not known yet.
+    fn push_open(&mut self, token: Token) {
+        self.scan_stack.push(self.tokens.len());
+        self.tokens.push(Entry {
+            token,
+            size: -self.right_total,
+        });
     }
 
     fn scan_begin(&mut self, offset: isize, breaks: Breaks) {
-        if self.scan_stack.is_empty() {
-            self.left_total = 1;
-            self.right_total = 1;
-            self.buf.clear();
-        }
-        let right = self.push(Entry {
-            token: Token::Begin(offset, breaks),
-            size: -self.right_total,
-        });
-        self.scan_stack.push_back(right);
+        let start = self.words.len() as u32;
+        let parent = self.open;
+        self.open = self.tokens.len() as u32;
+        self.push_open(Token::Begin(Begin {
+            offset: offset as i32,
+            breaks,
+            parent,
+            flat: Flat {
+                start,
+                printed: start,
+                end: start,
+                end_token: u32::MAX,
+            },
+        }));
     }
 
     fn scan_end(&mut self) {
-        if self.scan_stack.is_empty() {
-            self.print_end();
-            return;
-        }
-        if let Some(Entry {
+        let begin = self.open as usize;
+        let Token::Begin(Begin { parent, .. }) = self.tokens[begin].token else {
+            unreachable!("a box ended that was not begun");
+        };
+        self.open = parent;
+        if let Some(&Entry {
             token: Token::Break(b),
             ..
-        }) = self.buf.back()
+        }) = self.tokens.last()
         {
-            let b = *b;
-            if self.buf.len() >= 2 && matches!(self.buf[self.buf.len() - 2].token, Token::Begin(..))
-            {
-                self.buf.pop_back();
-                self.buf.pop_back();
-                self.scan_stack.pop_back();
-                self.scan_stack.pop_back();
+            let n = self.tokens.len();
+            if n >= 2 && matches!(self.tokens[n - 2].token, Token::Begin(..)) {
+                self.tokens.truncate(n - 2);
+                self.scan_stack.truncate(self.scan_stack.len() - 2);
                 self.right_total -= b.blank_space as isize;
+                self.unwrite_break(b);
                 return;
             }
             if b.if_nonempty {
-                self.buf.pop_back();
-                self.scan_stack.pop_back();
+                self.tokens.pop();
+                self.scan_stack.pop();
                 self.right_total -= b.blank_space as isize;
+                self.unwrite_break(b);
             }
         }
-        let right = self.push(Entry {
-            token: Token::End,
-            size: -1,
-        });
-        self.scan_stack.push_back(right);
+        // A box with no break in it (its begin still on top of the scan stack: a break in it
+        // would be above) decides nothing, its size and indentation being read only by its
+        // breaks: it is dropped, and with it two tokens to scan and to print.
+        if let Some(&begin) = self.scan_stack.last()
+            && matches!(self.tokens[begin].token, Token::Begin(..))
+        {
+            self.scan_stack.pop();
+            self.tokens.remove(begin);
+            return;
+        }
+        let (end, end_token) = (self.words.len() as u32, self.tokens.len() as u32);
+        if !self.no_break_since_word
+            && let Token::Begin(Begin { flat, .. }) = &mut self.tokens[begin].token
+        {
+            flat.printed = flat.start.max(self.word_end);
+            flat.end = end;
+            flat.end_token = end_token;
+        }
+        self.push_open(Token::End);
+    }
+
+    /// A break's text on one line: its `no_break`, and its spaces but a hard break's.
+    fn break_len(b: Break) -> usize {
+        let spaces = if b.blank_space as isize == SIZE_INFINITY {
+            0
+        } else {
+            b.blank_space as usize
+        };
+        b.no_break.map_or(0, char::len_utf8) + spaces
+    }
+
+    /// Takes back the text of the last break scanned.
+    fn unwrite_break(&mut self, b: Break) {
+        self.words
+            .truncate(self.words.len() - Printer::break_len(b));
+        self.word_end = self.word_end.min(self.words.len() as u32);
     }
 
     /// Ends a box that breaks if it is wider than `max`, whatever the room on its line.
     fn end_with_max_width(&mut self, max: isize) {
         let mut depth = 1;
-        for &index in self.scan_stack.live().iter().rev() {
-            let entry = &self.buf[index - self.offset];
+        for &index in self.scan_stack.iter().rev() {
+            let entry = &self.tokens[index];
             match entry.token {
                 Token::Begin(..) => {
                     depth -= 1;
                     if depth == 0 {
                         if entry.size < 0 && entry.size + self.right_total > max {
-                            self.push(Entry {
+                            self.tokens.push(Entry {
                                 token: Token::Word(0, 0),
                                 size: SIZE_INFINITY,
                             });
@@ -767,118 +780,117 @@ impl Printer {
     }
 
     fn scan_break(&mut self, token: Break) {
-        if self.scan_stack.is_empty() {
-            self.left_total = 1;
-            self.right_total = 1;
-            self.buf.clear();
-        } else {
-            self.check_stack(0);
-        }
-        let right = self.push(Entry {
-            token: Token::Break(token),
-            size: -self.right_total,
-        });
-        self.scan_stack.push_back(right);
+        self.check_stack(0);
+        self.push_open(Token::Break(token));
         self.right_total += token.blank_space as isize;
+        if let Some(c) = token.no_break {
+            self.words.push(c);
+            self.no_break_since_word = true;
+        }
+        match Printer::break_len(token) - token.no_break.map_or(0, char::len_utf8) {
+            // Most breaks are a space, which is cheaper pushed than copied.
+            1 => self.words.push(' '),
+            n => push_spaces(&mut self.words, n),
+        }
     }
 
     fn scan_string(&mut self, (start, end): (u32, u32)) {
         let len = (end - start) as isize;
-        if self.scan_stack.is_empty() {
-            self.print_string(start, end);
-        } else {
-            // A word that follows a waiting word with nothing between them is printed with it
-            // whatever the breaks decide (a word's size is known the moment it is queued, so
-            // `advance_left` never stops between the two): it joins it, and the queue moves a
-            // token less for each. The contiguous range tells a scanned word from the
-            // infinite filler of `end_with_max_width`, whose size is not its length.
-            match self.buf.back_mut() {
-                Some(Entry {
-                    token: Token::Word(first, last),
-                    size,
-                }) if *last == start && *size == (*last - *first) as isize => {
-                    *last = end;
-                    *size += len;
-                }
-                _ => {
-                    self.push(Entry {
-                        token: Token::Word(start, end),
-                        size: len,
-                    });
-                }
+        // A word that follows a word with nothing between them is printed with it whatever the
+        // breaks decide: it joins it, and the printing handles a token less for each. The
+        // contiguous range tells a scanned word from the infinite filler of
+        // `end_with_max_width`, whose size is not its length.
+        match self.tokens.last_mut() {
+            Some(Entry {
+                token: Token::Word(first, last),
+                size,
+            }) if *last == start && *size == (*last - *first) as isize => {
+                *last = end;
+                *size += len;
             }
-            self.right_total += len;
-            self.check_stream();
+            _ => self.tokens.push(Entry {
+                token: Token::Word(start, end),
+                size: len,
+            }),
         }
+        self.right_total += len;
+        self.word_end = end;
+        self.no_break_since_word = false;
     }
 
     fn offset(&mut self, offset: isize) {
         if let Some(Entry {
             token: Token::Break(b),
             ..
-        }) = self.buf.back_mut()
+        }) = self.tokens.last_mut()
         {
             b.offset += offset as i32;
         }
     }
 
-    fn check_stream(&mut self) {
-        while self.right_total - self.left_total > self.space {
-            if self.scan_stack.front() == Some(&self.offset) {
-                self.scan_stack.pop_front();
-                if let Some(first) = self.buf.front_mut() {
-                    first.size = SIZE_INFINITY;
-                }
-            }
-            self.advance_left();
-            if self.buf.is_empty() {
-                break;
-            }
+    /// Prints the scanned tokens, up to the newlines of the last hard break; a token whose size is
+    /// still unknown (a box left open, and the breaks in it that no later break settled) is as
+    /// wide as the rest of the stream can be.
+    fn print(&mut self) -> String {
+        for &index in &self.scan_stack {
+            self.tokens[index].size = SIZE_INFINITY;
         }
-    }
-
-    fn advance_left(&mut self) {
-        while self.buf.front().is_some_and(|e| e.size >= 0) {
-            let Some(left) = self.buf.pop_front() else {
-                break;
-            };
-            self.offset += 1;
-            match left.token {
-                Token::Word(start, end) => {
-                    self.left_total += left.size;
-                    self.print_string(start, end);
+        // The statement on one line, and the indentation of its broken lines.
+        self.out.reserve(2 * self.words.len() + 64);
+        let tokens = std::mem::take(&mut self.tokens);
+        let mut i = 0;
+        while let Some(entry) = tokens.get(i) {
+            i += 1;
+            match entry.token {
+                Token::Word(start, end) => self.print_string(start, end),
+                Token::Break(token) => self.print_break(token, entry.size),
+                Token::Begin(Begin {
+                    offset,
+                    breaks,
+                    flat,
+                    ..
+                }) => {
+                    if entry.size <= self.space && flat.end_token != u32::MAX {
+                        // A box that fits prints every break in it as its spaces, and so is its
+                        // text on one line, printed at once.
+                        self.print_string(flat.start, flat.printed);
+                        self.pending_indentation += (flat.end - flat.printed) as usize;
+                        self.space -= (flat.end - flat.printed) as isize;
+                        i = flat.end_token as usize + 1;
+                    } else {
+                        self.print_begin(offset as isize, breaks, entry.size);
+                    }
                 }
-                Token::Break(token) => {
-                    self.left_total += token.blank_space as isize;
-                    self.print_break(token, left.size);
-                }
-                Token::Begin(offset, breaks) => self.print_begin(offset, breaks, left.size),
                 Token::End => self.print_end(),
             }
         }
+        self.tokens = tokens;
+        let mut out = std::mem::take(&mut self.out);
+        out.truncate(out.trim_end_matches('\n').len());
+        out
     }
 
     fn check_stack(&mut self, mut depth: usize) {
-        while let Some(&index) = self.scan_stack.back() {
+        while let Some(&index) = self.scan_stack.last() {
             let right_total = self.right_total;
-            let entry = self.entry(index);
+            let entry = &mut self.tokens[index];
             match entry.token {
                 Token::Begin(..) => {
                     if depth == 0 {
                         break;
                     }
                     entry.size += right_total;
-                    self.scan_stack.pop_back();
+                    self.scan_stack.pop();
                     depth -= 1;
                 }
                 Token::End => {
                     entry.size = 1;
-                    self.scan_stack.pop_back();
+                    self.scan_stack.pop();
                     depth += 1;
                 }
                 Token::Break(_) => {
                     entry.size += right_total;
-                    self.scan_stack.pop_back();
+                    self.scan_stack.pop();
                     if depth == 0 {
                         break;
                     }
@@ -938,6 +950,17 @@ impl Printer {
     fn print_indent(&mut self) {
         push_spaces(&mut self.out, self.pending_indentation);
         self.pending_indentation = 0;
+    }
+}
+
+impl Drop for Printer {
+    fn drop(&mut self) {
+        BUFFERS.set(Buffers {
+            words: std::mem::take(&mut self.words),
+            tokens: std::mem::take(&mut self.tokens),
+            scan_stack: std::mem::take(&mut self.scan_stack),
+            print_stack: std::mem::take(&mut self.print_stack),
+        });
     }
 }
 
@@ -1107,6 +1130,28 @@ mod tests {
             assert_eq!(ours, formatter, "{value:?}");
         }
         assert!(broken > 300, "{broken} statements broken");
+    }
+
+    /// The boxes that fit, printed whole from the statement's text on one line, print as their
+    /// tokens do one by one.
+    #[test]
+    fn boxes_that_fit_print_as_their_tokens() {
+        let mut rng = Rng(3);
+        let mut whole = 0;
+        for _ in 0..2000 {
+            let depth = 1 + rng.next() % 5;
+            let value = random_code(&mut rng, depth);
+            let fast = super::scan_let("u_x1_1_dX_dot", &value).expect("a statement");
+            let mut slow = super::scan_let("u_x1_1_dX_dot", &value).expect("a statement");
+            for entry in &mut slow.tokens {
+                if let super::Token::Begin(begin) = &mut entry.token {
+                    whole += usize::from(begin.flat.end_token != u32::MAX);
+                    begin.flat.end_token = u32::MAX;
+                }
+            }
+            assert_eq!(fast.finish(), slow.finish(), "{value:?}");
+        }
+        assert!(whole > 5000, "{whole} boxes to print whole");
     }
 
     #[test]
