@@ -190,12 +190,12 @@ impl Model {
                             ModelError::plain(format!("body `{}`: {e}", body.name()))
                         })?);
                     }
-                    let speed2 = sum(velocity.iter().map(|v| v.powi(2)));
-                    let g_dot_r = sum(gravity.iter().zip(position).map(|(&g, &r)| g * r));
-                    let half = Rational::HALF;
+                    let half: Expr = Rational::HALF.into();
                     match body {
                         Body::Point { mass, .. } => {
-                            t_terms.push(product([half.into(), *mass, speed2]));
+                            let speed2 = sum(velocity.iter().map(|v| v.powi(2)));
+                            let g_dot_r = sum(gravity.iter().zip(position).map(|(&g, &r)| g * r));
+                            t_terms.push(product([half, *mass, speed2]));
                             v_terms.push(-(*mass * g_dot_r));
                         }
                         Body::Line {
@@ -206,16 +206,32 @@ impl Model {
                             name,
                             ..
                         } => {
-                            let integrate = |f: Expr| {
-                                integrate_polynomial(f, *var, *lower, *upper).map_err(|e| {
-                                    ModelError::plain(format!(
-                                        "body `{name}`: the integrand along `{}` must be a polynomial in it: {e}",
-                                        var.name()
-                                    ))
-                                })
+                            // Integrated term by term, into the expanded form the derivation
+                            // wants: T of the sum of density v_i^2 / 2, V of that of
+                            // -density g_i r_i.
+                            let integrate = |integrands: Vec<Expr>| {
+                                integrate_polynomial(&integrands, *var, *lower, *upper)
+                                    .map_err(|e| {
+                                        ModelError::plain(format!(
+                                            "body `{name}`: the integrand along `{}` must be a polynomial in it: {e}",
+                                            var.name()
+                                        ))
+                                    })
                             };
-                            t_terms.push(product([half.into(), integrate(*density * speed2)?]));
-                            v_terms.push(-integrate(*density * g_dot_r)?);
+                            let minus_density = -*density;
+                            t_terms.push(integrate(
+                                velocity
+                                    .iter()
+                                    .map(|v| product([half, *density, v.powi(2)]))
+                                    .collect(),
+                            )?);
+                            v_terms.push(integrate(
+                                gravity
+                                    .iter()
+                                    .zip(position)
+                                    .map(|(&g, &r)| product([minus_density, g, r]))
+                                    .collect(),
+                            )?);
                         }
                     }
                 }

@@ -212,75 +212,98 @@ fn distribute_by_constructors(factors: &[Expr], memo: &mut ExprMemo) -> Expr {
 /// `e = sum c_k var^k` and no `c_k` depending on `var`.
 pub fn polynomial_coefficients(e: Expr, var: Symbol) -> Result<Vec<Expr>, PolyError> {
     let mut by_degree: Vec<Vec<Expr>> = Vec::new();
-    let v = var.expr();
     for term in terms_of(expand(e)) {
-        let node = term.shared();
-        let factors = match &*node {
-            Node::Mul(fs) => fs,
-            _ => std::slice::from_ref(&term),
-        };
-        let mut degree = 0usize;
-        let mut rest = Vec::with_capacity(factors.len());
-        for &f in factors {
-            let power = if f == v {
-                Some(1)
-            } else {
-                f.peek(|n| match n {
-                    Node::Pow(b, x) if *b == v => x.as_num().and_then(Rational::as_integer),
-                    _ => None,
-                })
-            };
-            match power {
-                Some(k) if k >= 0 => {
-                    let total = u128::try_from(k)
-                        .unwrap_or(0)
-                        .saturating_add(degree as u128);
-                    if total > MAX_POLYNOMIAL_DEGREE as u128 {
-                        return Err(PolyError::DegreeTooHigh {
-                            term: term.to_string(),
-                            var: var.name(),
-                            degree: total,
-                        });
-                    }
-                    degree = total as usize;
-                }
-                _ if !depends_on(f, var) => rest.push(f),
-                _ => {
-                    return Err(PolyError::NotPolynomial {
-                        term: term.to_string(),
-                        var: var.name(),
-                    });
-                }
-            }
-        }
+        let (degree, coefficient) = split_degree(term, var)?;
         if by_degree.len() <= degree {
             by_degree.resize(degree + 1, Vec::new());
         }
-        let coefficient = sub_product(factors, rest.iter().copied());
-        by_degree[degree].push(coefficient.unwrap_or_else(|| product(rest)));
+        by_degree[degree].push(coefficient);
     }
     Ok(by_degree.into_iter().map(sum).collect())
 }
 
-/// The exact definite integral of `e`, a polynomial in `var`, from `lower` to `upper`.
+/// The expanded term `term` as `c var^k`: its degree `k` and the coefficient `c`, which does not
+/// depend on `var`.
+fn split_degree(term: Expr, var: Symbol) -> Result<(usize, Expr), PolyError> {
+    let v = var.expr();
+    let node = term.shared();
+    let factors = match &*node {
+        Node::Mul(fs) => fs,
+        _ => std::slice::from_ref(&term),
+    };
+    let mut degree = 0usize;
+    let mut rest = Vec::with_capacity(factors.len());
+    for &f in factors {
+        let power = if f == v {
+            Some(1)
+        } else {
+            f.peek(|n| match n {
+                Node::Pow(b, x) if *b == v => x.as_num().and_then(Rational::as_integer),
+                _ => None,
+            })
+        };
+        match power {
+            Some(k) if k >= 0 => {
+                let total = u128::try_from(k)
+                    .unwrap_or(0)
+                    .saturating_add(degree as u128);
+                if total > MAX_POLYNOMIAL_DEGREE as u128 {
+                    return Err(PolyError::DegreeTooHigh {
+                        term: term.to_string(),
+                        var: var.name(),
+                        degree: total,
+                    });
+                }
+                degree = total as usize;
+            }
+            _ if !depends_on(f, var) => rest.push(f),
+            _ => {
+                return Err(PolyError::NotPolynomial {
+                    term: term.to_string(),
+                    var: var.name(),
+                });
+            }
+        }
+    }
+    let coefficient = sub_product(factors, rest.iter().copied());
+    Ok((degree, coefficient.unwrap_or_else(|| product(rest))))
+}
+
+/// The exact definite integral of the sum of `integrands`, a polynomial in `var`, from `lower`
+/// to `upper`, expanded. It is made term by term: each term `c var^k` of the expanded integrand
+/// becomes `c (upper^(k+1) - lower^(k+1)) / (k + 1)`, and these are multiplied out into one
+/// collection, so that neither the integral's coefficients nor an unexpanded form are built only
+/// to be expanded again (a line body's energy is expanded before it is differentiated).
 pub fn integrate_polynomial(
-    e: Expr,
+    integrands: &[Expr],
     var: Symbol,
     lower: Expr,
     upper: Expr,
 ) -> Result<Expr, PolyError> {
-    let coefficients = polynomial_coefficients(e, var)?;
-    let mut terms = Vec::with_capacity(coefficients.len());
-    for (k, c) in coefficients.into_iter().enumerate() {
-        if c.is_zero() {
-            continue;
+    // No limit: the collections cannot be turned down.
+    let expanded = |parts: &[Expr]| {
+        expanded_sum_below(parts, usize::MAX).unwrap_or_else(|| expand(sum(parts.iter().copied())))
+    };
+    let mut integrals: Vec<Option<(Expr, Expr)>> = Vec::new();
+    let mut terms = Vec::new();
+    for term in terms_of(expanded(integrands)) {
+        let (k, c) = split_degree(term, var)?;
+        if integrals.len() <= k {
+            integrals.resize(k + 1, None);
         }
-        let k1 = (k + 1) as i64;
-        let antiderivative_span = sum([upper.powi(k1), -lower.powi(k1)]);
-        let scale = Rational::new(1, k1 as i128).map(num).unwrap_or_else(zero);
-        terms.push(product([scale, c, antiderivative_span]));
+        let (scale, span) = *integrals[k].get_or_insert_with(|| integral_of_power(k, lower, upper));
+        terms.push(product([scale, c, span]));
     }
-    Ok(sum(terms))
+    Ok(expanded(&terms))
+}
+
+/// The integral of `var^k` from `lower` to `upper` as the scale `1 / (k + 1)` and the span
+/// `upper^(k+1) - lower^(k+1)`.
+fn integral_of_power(k: usize, lower: Expr, upper: Expr) -> (Expr, Expr) {
+    let k1 = (k + 1) as i64;
+    let antiderivative_span = sum([upper.powi(k1), -lower.powi(k1)]);
+    let scale = Rational::new(1, k1 as i128).map(num).unwrap_or_else(zero);
+    (scale, antiderivative_span)
 }
 
 #[cfg(test)]
@@ -385,6 +408,62 @@ mod tests {
             }
         }
         assert!(kept > 1000, "{kept}");
+    }
+
+    #[test]
+    fn integrals_term_by_term_are_those_of_the_coefficients() {
+        let mut rng = Lcg(37);
+        let s = Symbol::free("s");
+        let (m, x) = (
+            Symbol::parameter("m").expr(),
+            Symbol::coordinate("x").expr(),
+        );
+        let mut compared = 0;
+        for _ in 0..300 {
+            // Products of sums linear in s and of powers of s, as a body's integrands are.
+            let integrands: Vec<Expr> = (0..1 + rng.below(3))
+                .map(|_| {
+                    let linear = sum([rng.term(), product([rng.term(), s.expr()])]);
+                    product([
+                        rng.term(),
+                        s.expr().powi(rng.below(3) as i64),
+                        linear.powi(2),
+                    ])
+                })
+                .collect();
+            let (lower, upper) = match rng.below(3) {
+                0 => (zero(), product([num(Rational::int(2)), m])),
+                1 => (x, sum([x, m])),
+                _ => (-m, rng.term()),
+            };
+            // The integral from the coefficients of the whole integrand, expanded.
+            let general = polynomial_coefficients(sum(integrands.clone()), s).map(|cs| {
+                let terms = cs.into_iter().enumerate().map(|(k, c)| {
+                    let (scale, span) = integral_of_power(k, lower, upper);
+                    product([scale, c, span])
+                });
+                expand(sum(terms))
+            });
+            let direct = integrate_polynomial(&integrands, s, lower, upper);
+            // Constants left unfolded by an overflow are collected in an order of their own.
+            let unfolded = |e: Expr| {
+                crate::post_order(&[e]).iter().any(|n| {
+                    n.peek(|n| match n {
+                        Node::Mul(fs) => fs.iter().filter(|f| f.as_num().is_some()).count() > 1,
+                        _ => false,
+                    })
+                })
+            };
+            if [&general, &direct]
+                .iter()
+                .any(|r| r.as_ref().is_ok_and(|&g| unfolded(g)))
+            {
+                continue;
+            }
+            compared += 1;
+            assert_eq!(direct, general, "{integrands:?} from {lower} to {upper}");
+        }
+        assert!(compared > 30, "{compared}");
     }
 
     #[test]

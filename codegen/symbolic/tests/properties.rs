@@ -429,7 +429,7 @@ proptest! {
         let (Some(lo), Some(hi)) = (naive(&lower, &p), naive(&upper, &p)) else {
             return Err(TestCaseError::reject("bound undefined"))
         };
-        let integral = integrate_polynomial(e, s, build(&lower, &vars), build(&upper, &vars)).expect("a polynomial");
+        let integral = integrate_polynomial(&[e], s, build(&lower, &vars), build(&upper, &vars)).expect("a polynomial");
         prop_assert!(!depends_on(integral, s));
         let (mid, half) = ((hi.v + lo.v) / 2.0, (hi.v - lo.v) / 2.0);
         let mut quad = 0.0;
