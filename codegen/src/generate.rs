@@ -9,6 +9,7 @@ use symbolic::{Expr, Symbol};
 
 use crate::derive::Equations;
 use crate::emit::{Arg, FunctionSpec, OpStats, Output, ast, function};
+use crate::names::push_decimal;
 use crate::program::Program;
 
 /// The generated source of one model, and the operation counts of its functions.
@@ -110,16 +111,16 @@ pub(crate) fn assemble(name: &str, source: &str, pieces: Vec<PieceText>) -> Gene
          readable copy.\n\n",
         env!("CARGO_PKG_VERSION")
     );
-    // The functions are items the emitter printed whole: a blank line before each, as before the
-    // tail; only the formatter's parts of the scaffold need their blank lines found.
+    // The scaffold's parts come with their blank lines; a blank line goes before each function,
+    // and before the tail.
     code.reserve(head.len() + tail.len() + functions.iter().map(|f| f.1.len() + 1).sum::<usize>());
-    separate_items(&head, &mut code);
+    code.push_str(&head);
     for (_, text, _) in &functions {
         code.push('\n');
         code.push_str(text);
     }
     code.push('\n');
-    separate_items(&tail, &mut code);
+    code.push_str(&tail);
     code.push_str("}\n");
     Generated {
         name: name.to_string(),
@@ -150,6 +151,14 @@ pub(crate) fn emit_piece(eq: &Equations, source: &str, piece: Piece) -> PieceTex
         scaffold: None,
         functions,
     }
+}
+
+/// `items` formatted as the body of a module, at the module's indentation, with a blank line
+/// between items as the module has them.
+fn module_items(items: Vec<syn::Item>) -> String {
+    let mut out = String::new();
+    separate_items(&module_body(items), &mut out);
+    out
 }
 
 /// `items` formatted as the body of a module, at the module's indentation.
@@ -384,11 +393,16 @@ fn scaffold(eq: &Equations, source: &str) -> (String, String) {
     } else {
         model.doc.clone()
     };
+    // Every part of the head ends with an item's closing line, and the next opens one: a blank
+    // line between them.
     let mut head = prelude_text(&model.name, &doc, (n, k, nu));
-    match params_text(&model.params) {
+    head.push('\n');
+    let defaults = default_texts(&model.params);
+    match params_text(&model.params, &defaults) {
         Some(text) => head.push_str(&text),
-        None => head.push_str(&module_body(params_items(&model.params).into())),
+        None => head.push_str(&module_items(params_items(&model.params).into())),
     }
+    head.push('\n');
     let domain: Vec<String> = eq
         .domain_constraints()
         .iter()
@@ -399,10 +413,10 @@ fn scaffold(eq: &Equations, source: &str) -> (String, String) {
         .into_iter()
         .map(|s| s.name())
         .collect();
-    let info = info_fields(eq, source, &domain, &dissipation);
+    let info = info_fields(eq, source, &domain, &dissipation, &defaults);
     match info_text(&info) {
         Some(text) => head.push_str(&text),
-        None => head.push_str(&module_body(vec![info_item(&info)])),
+        None => head.push_str(&module_items(vec![info_item(&info)])),
     }
     (head, tail_text(n, k, nu))
 }
@@ -412,17 +426,29 @@ fn prelude_text(name: &str, doc: &str, (n, k, nu): (usize, usize, usize)) -> Str
     let mut head = String::with_capacity(8192);
     ast::push_doc(&mut head, "", doc);
     head.push_str("#[allow(non_snake_case, unused_parens, clippy::all)]\n");
-    head.push_str(&format!(
-        "pub mod {name} {{\n    use runtime::{{EvalError, ModelInfo, ParameterInfo}};\n"
-    ));
-    for (doc, name, value) in [
+    for part in [
+        "pub mod ",
+        name,
+        " {\n    use runtime::{EvalError, ModelInfo, ParameterInfo};\n",
+    ] {
+        head.push_str(part);
+    }
+    for (i, (doc, name, value)) in [
         (" Number of generalized coordinates.", "N", n),
         (" Number of inputs (actuated coordinates).", "K", k),
         (" Number of unactuated coordinates.", "U", nu),
-    ] {
-        head.push_str(&format!(
-            "    ///{doc}\n    pub const {name}: usize = {value};\n"
-        ));
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        if i > 0 {
+            head.push('\n');
+        }
+        for part in ["    ///", doc, "\n    pub const ", name, ": usize = "] {
+            head.push_str(part);
+        }
+        push_decimal(&mut head, value as u64);
+        head.push_str(";\n");
     }
     head
 }
@@ -435,7 +461,7 @@ fn tail_text(n: usize, k: usize, nu: usize) -> String {
          pub struct Model {{\n        \
          /// The parameter values in use.\n        \
          pub params: Params,\n    \
-         }}\n    \
+         }}\n\n    \
          runtime::mechanical_model!(n = {n}, k = {k}, zeta = {}, xi = {});\n",
         2 * nu,
         2 * k
@@ -447,18 +473,23 @@ fn default_literal(p: &model_dsl::Parameter) -> Literal {
     Literal::f64_unsuffixed(p.default.to_f64())
 }
 
+/// The parameters' defaults as written, for the direct printers of `Params` and `INFO` both.
+fn default_texts(ps: &[model_dsl::Parameter]) -> Vec<String> {
+    ps.iter().map(|p| default_literal(p).to_string()).collect()
+}
+
 /// `Params`, its `Default` and its access by name as [`params_items`] formatted at the module's
 /// indentation; `None` where the formatter might print them otherwise than line by line as here:
 /// no parameters, a name that is not plain ASCII, a line near the margin, or a `Default` short
 /// enough to stay on one line.
-fn params_text(ps: &[model_dsl::Parameter]) -> Option<String> {
+/// `defaults` are the parameters' [`default_texts`].
+fn params_text(ps: &[model_dsl::Parameter], defaults: &[String]) -> Option<String> {
     let plain = |name: &str| name.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_');
-    let defaults: Vec<String> = ps.iter().map(|p| default_literal(p).to_string()).collect();
     // The formatter breaks a struct literal longer than 34 columns whether or not it fits; 40
     // on the fields' widths alone is a cautious bound on that (the test holds it to the formatter).
     let flat_default: usize = ps
         .iter()
-        .zip(&defaults)
+        .zip(defaults)
         .map(|(p, d)| p.name.len() + d.len() + 4)
         .sum();
     if ps.is_empty() || flat_default <= 40 || !ps.iter().all(|p| plain(&p.name)) {
@@ -470,61 +501,69 @@ fn params_text(ps: &[model_dsl::Parameter]) -> Option<String> {
          #[derive(Clone, Copy, Debug, PartialEq)]\n    \
          pub struct Params {\n",
     );
+    // The widest of the lines that depend on the parameters; the others are well inside the
+    // margin.
+    let mut widest = 0;
+    let line = |out: &mut String, parts: &[&str]| {
+        let start = out.len();
+        for part in parts {
+            out.push_str(part);
+        }
+        out.push('\n');
+        out.len() - 1 - start
+    };
+    let mut doc = String::new();
     for p in ps {
-        ast::push_doc(
-            &mut out,
-            "        ",
-            &format!(" {} [{}]", p.description, p.unit),
-        );
-        for part in ["        pub ", &p.name, ": f64,\n"] {
-            out.push_str(part);
+        doc.clear();
+        for part in [" ", &p.description, " [", &p.unit, "]"] {
+            doc.push_str(part);
         }
+        let start = out.len();
+        ast::push_doc(&mut out, "        ", &doc);
+        widest = widest.max(out[start..].lines().map(str::len).max().unwrap_or(0));
+        widest = widest.max(line(&mut out, &["        pub ", &p.name, ": f64,"]));
     }
     out.push_str(
-        "    }\n    impl Default for Params {\n        fn default() -> Self {\n            Params {\n",
+        "    }\n\n    impl Default for Params {\n        fn default() -> Self {\n            Params {\n",
     );
-    for (p, d) in ps.iter().zip(&defaults) {
-        for part in ["                ", &p.name, ": ", d, ",\n"] {
-            out.push_str(part);
-        }
+    for (p, d) in ps.iter().zip(defaults) {
+        widest = widest.max(line(&mut out, &["                ", &p.name, ": ", d, ","]));
     }
     out.push_str(
-        "            }\n        }\n    }\n    impl Params {\n        \
+        "            }\n        }\n    }\n\n    impl Params {\n        \
          /// The parameter called `name`, if there is one.\n        \
          pub fn get(&self, name: &str) -> Option<f64> {\n            match name {\n",
     );
     for p in ps {
-        for part in [
+        let parts = [
             "                \"",
             &p.name,
             "\" => Some(self.",
             &p.name,
-            "),\n",
-        ] {
-            out.push_str(part);
-        }
+            "),",
+        ];
+        widest = widest.max(line(&mut out, &parts));
     }
     out.push_str(
-        "                _ => None,\n            }\n        }\n        \
+        "                _ => None,\n            }\n        }\n\n        \
          /// Sets the parameter called `name`; `false` if there is none.\n        \
          pub fn set(&mut self, name: &str, value: f64) -> bool {\n            match name {\n",
     );
     for p in ps {
-        for part in [
+        let parts = [
             "                \"",
             &p.name,
             "\" => self.",
             &p.name,
-            " = value,\n",
-        ] {
-            out.push_str(part);
-        }
+            " = value,",
+        ];
+        widest = widest.max(line(&mut out, &parts));
     }
     out.push_str(
         "                _ => return false,\n            }\n            true\n        }\n    }\n",
     );
     // Well inside the margin, no line the formatter could break is long enough to be.
-    out.lines().all(|l| l.len() <= 80).then_some(out)
+    (widest <= 80).then_some(out)
 }
 
 /// Appends `code` to `out` with a blank line between items, which the formatter does not put: a
@@ -668,16 +707,19 @@ enum InfoValue<'a> {
     Strs(Vec<&'a str>),
     Indices(&'a [usize]),
     Bool(bool),
-    Params(&'a [model_dsl::Parameter]),
+    /// The parameters, and their [`default_texts`].
+    Params(&'a [model_dsl::Parameter], &'a [String]),
 }
 
 /// The fields of `INFO`, the model's names, dimensions and structure, in order; `domain` and
-/// `dissipation` are the texts of its constraints and the names of its dissipation parameters.
+/// `dissipation` are the texts of its constraints and the names of its dissipation parameters,
+/// `defaults` the parameters' [`default_texts`].
 fn info_fields<'a>(
     eq: &'a Equations,
     source: &'a str,
     domain: &'a [String],
     dissipation: &'a [String],
+    defaults: &'a [String],
 ) -> Vec<(&'static str, InfoValue<'a>)> {
     let m = &eq.model;
     let strs = |names: &'a [String]| InfoValue::Strs(names.iter().map(String::as_str).collect());
@@ -705,7 +747,7 @@ fn info_fields<'a>(
         ("actuated", InfoValue::Indices(&eq.actuated)),
         ("collocated", InfoValue::Bool(eq.collocated)),
         ("unactuated", InfoValue::Indices(&eq.unactuated)),
-        ("parameters", InfoValue::Params(&m.params)),
+        ("parameters", InfoValue::Params(&m.params, defaults)),
         ("domain", strs(domain)),
         ("dissipation", strs(dissipation)),
     ]
@@ -721,7 +763,7 @@ fn info_item(fields: &[(&'static str, InfoValue<'_>)]) -> syn::Item {
             ast::borrow(ast::array(is.collect()))
         }
         InfoValue::Bool(b) => ast::boolean(*b),
-        InfoValue::Params(ps) => {
+        InfoValue::Params(ps, _) => {
             let params = ps
                 .iter()
                 .map(|p| {
@@ -788,14 +830,14 @@ fn info_text(fields: &[(&'static str, InfoValue<'_>)]) -> Option<String> {
                 out.push(']');
             }
             InfoValue::Bool(b) => out.push_str(if *b { "true" } else { "false" }),
-            InfoValue::Params([]) => out.push_str("&[]"),
-            InfoValue::Params(ps) => {
+            InfoValue::Params([], _) => out.push_str("&[]"),
+            InfoValue::Params(ps, defaults) => {
                 out.push_str("&[\n");
-                for p in ps.iter() {
+                for (p, default) in ps.iter().zip(*defaults) {
                     out.push_str("            ParameterInfo {\n                name: ");
                     push_string(&mut out, &p.name)?;
                     out.push_str(",\n                default: ");
-                    out.push_str(&default_literal(p).to_string());
+                    out.push_str(default);
                     out.push_str(",\n                unit: ");
                     push_string(&mut out, &p.unit)?;
                     out.push_str(",\n                description: ");
@@ -898,7 +940,9 @@ mod tests {
             attrs: Vec::new(),
             items: vec![ast::item_mod(attrs, name, items)],
         });
-        text.strip_suffix("}\n").unwrap_or(&text).to_string()
+        let mut out = String::new();
+        separate_items(text.strip_suffix("}\n").unwrap_or(&text), &mut out);
+        out
     }
 
     /// A small deterministic generator (xorshift), so that failures reproduce.
@@ -947,8 +991,8 @@ mod tests {
                     }
                 })
                 .collect();
-            let reference = module_body(params_items(&ps).into());
-            if let Some(text) = params_text(&ps) {
+            let reference = module_items(params_items(&ps).into());
+            if let Some(text) = params_text(&ps, &default_texts(&ps)) {
                 direct += 1;
                 assert_eq!(text, reference, "{case}");
             }
@@ -1008,6 +1052,7 @@ mod tests {
                     }
                 })
                 .collect();
+            let defaults = default_texts(&ps);
             let strs = |i: usize| InfoValue::Strs(texts[i].iter().map(String::as_str).collect());
             let fields = vec![
                 (
@@ -1022,11 +1067,11 @@ mod tests {
                 ("actuated", InfoValue::Indices(&indices[1])),
                 ("collocated", InfoValue::Bool(case % 2 == 0)),
                 ("unactuated", InfoValue::Indices(&indices[2])),
-                ("parameters", InfoValue::Params(&ps)),
+                ("parameters", InfoValue::Params(&ps, &defaults)),
                 ("domain", strs(4)),
                 ("dissipation", strs(5)),
             ];
-            let reference = module_body(vec![info_item(&fields)]);
+            let reference = module_items(vec![info_item(&fields)]);
             if let Some(text) = info_text(&fields) {
                 direct += 1;
                 assert_eq!(text, reference, "{case}");
@@ -1038,7 +1083,7 @@ mod tests {
     #[test]
     fn the_rest_of_the_scaffold_is_as_the_formatter_prints_it() {
         for counts @ (n, k, nu) in [(4, 2, 2), (1, 1, 0), (12, 3, 9), (100, 40, 60)] {
-            assert_eq!(tail_text(n, k, nu), module_body(trait_items(n, k, nu)));
+            assert_eq!(tail_text(n, k, nu), module_items(trait_items(n, k, nu)));
             for doc in [
                 "The `m` model.",
                 "A model.\n\nIts  lines,   trailing spaces. \n x",

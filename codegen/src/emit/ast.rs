@@ -231,7 +231,7 @@ pub fn reference(elem: syn::Type) -> syn::Type {
 /// none, so that the comment reads `/// line`.
 pub fn doc_lines(text: &str) -> impl Iterator<Item = Cow<'_, str>> {
     text.lines().map(|l| {
-        if l.starts_with(' ') || l.is_empty() {
+        if !needs_space(l) {
             Cow::Borrowed(l)
         } else {
             Cow::Owned(format!(" {l}"))
@@ -239,12 +239,21 @@ pub fn doc_lines(text: &str) -> impl Iterator<Item = Cow<'_, str>> {
     })
 }
 
+/// Whether a line of a doc comment gets a leading space (see [`doc_lines`]).
+fn needs_space(line: &str) -> bool {
+    !(line.starts_with(' ') || line.is_empty())
+}
+
 /// Appends the doc comment `text` at `indent` as the formatter writes its attributes (see
 /// [`doc`]): `///` and each line, trailing spaces trimmed.
 pub fn push_doc(out: &mut String, indent: &str, text: &str) {
-    for line in doc_lines(text) {
+    // The lines of `doc_lines`, written in place rather than made each a string of its own.
+    for line in text.lines() {
         out.push_str(indent);
         out.push_str("///");
+        if needs_space(line) {
+            out.push(' ');
+        }
         out.push_str(line.trim_end_matches(' '));
         out.push('\n');
     }
