@@ -10,22 +10,28 @@ use symbolic::{Expr, Func, Node, Rational, Symbol, SymbolKind, num};
 
 use super::code::{Body, Code};
 use super::pairs::replace_pair;
-use super::walk::{NodeSet, reciprocal_partner};
+use super::walk::{NodeMap, NodeSet, give_back, reciprocal_partner, zeroed};
 use crate::names::rust_name;
 
 /// One function's emission: the names given so far, and the pairs its products share.
 pub(super) struct Emitter {
-    /// Names of the shared subexpressions bound so far (asked of every node written).
-    names: FxHashMap<Expr, Rc<str>>,
-    /// The identifier of every symbol the function mentions.
-    pub(super) symbols: FxHashMap<Symbol, Rc<str>>,
+    /// The name of every node written as a variable, asked of every node written: the symbols
+    /// the function mentions (by their nodes, so that a symbol is written without a look-up of
+    /// its node) and the shared subexpressions bound so far. By node, the position in
+    /// `name_list` plus one (0 for none); from the thread's pool of maps.
+    names: NodeMap<u32>,
+    /// The names `names` points to, with their nodes.
+    name_list: Vec<(Expr, Rc<str>)>,
     /// Every identifier in use, so that generated names never shadow the model's.
     taken: RefCell<FxHashSet<Rc<str>>>,
     /// Every node of the function, to know which powers are computed anyway.
     present: NodeSet,
     /// Products of two factors that several products share, in the order they were chosen:
     /// `(key, a, b)`, `key` standing for `a * b` in later pairs.
-    pub(super) pairs: Vec<(Expr, Expr, Expr)>,
+    pairs: Vec<(Expr, Expr, Expr)>,
+    /// By node, what it is to the pairs ([`IN_PAIR`], [`PAIR_KEY`]): most factors are in none,
+    /// and a product holding fewer than two factors of pairs holds none of them.
+    pair_roles: NodeMap<u8>,
     /// The names of the pairs bound so far.
     pair_names: RefCell<FxHashMap<Expr, Rc<str>>>,
     /// `let`s of pairs first needed by the statement being built, to go before it: `(name, value)`.
@@ -37,18 +43,18 @@ pub(super) struct Emitter {
 impl Emitter {
     /// Names the symbols (repeats allowed): the model's own (parameters, coordinates, inputs,
     /// disturbances) keep their names; generated ones (temporaries, commanded accelerations) give
-    /// way with a `_`, in canonical order, the only order a name depends on. `names` is room for
-    /// the names of nodes to come.
-    pub(super) fn new(symbols: &[Symbol], present: NodeSet, names: usize) -> Emitter {
+    /// way with a `_`, in canonical order, the only order a name depends on.
+    pub(super) fn new(symbols: &[Symbol], present: NodeSet) -> Emitter {
         let mut em = Emitter {
-            names: FxHashMap::with_capacity_and_hasher(names, Default::default()),
-            symbols: FxHashMap::with_capacity_and_hasher(symbols.len(), Default::default()),
+            names: zeroed(),
+            name_list: Vec::with_capacity(symbols.len() + present.room() / 8),
             taken: RefCell::new(FxHashSet::with_capacity_and_hasher(
                 symbols.len(),
                 Default::default(),
             )),
             present,
             pairs: Vec::new(),
+            pair_roles: NodeMap::new(),
             pair_names: RefCell::default(),
             pending: RefCell::default(),
             next: Cell::new(1),
@@ -56,10 +62,11 @@ impl Emitter {
         let (generated, model): (Vec<Symbol>, Vec<Symbol>) =
             symbols.iter().partition(|s| s.kind() == SymbolKind::Free);
         for s in model {
-            if let std::collections::hash_map::Entry::Vacant(slot) = em.symbols.entry(s) {
+            let e = s.expr();
+            if !em.is_named(e) {
                 let name = identifier(s);
-                slot.insert(name.clone());
-                em.taken.borrow_mut().insert(name);
+                em.taken.borrow_mut().insert(name.clone());
+                em.set_name(e, name);
             }
         }
         // All of one kind, the generated symbols are in canonical order by name alone (one
@@ -70,7 +77,7 @@ impl Emitter {
         generated.dedup_by(|a, b| a.1 == b.1);
         for (name, s) in generated {
             let id = em.claim(name);
-            em.symbols.insert(s, id);
+            em.set_name(s.expr(), id);
         }
         em
     }
@@ -119,35 +126,67 @@ impl Emitter {
         }
     }
 
+    /// Takes the pairs the function's products share (as [`super::pairs::shared_pairs`] chose
+    /// them).
+    pub(super) fn set_pairs(&mut self, pairs: Vec<(Expr, Expr, Expr)>) {
+        self.pair_roles = NodeMap::with_room(self.present.room());
+        for &(key, a, b) in &pairs {
+            *self.pair_roles.get_mut(key) |= PAIR_KEY;
+            *self.pair_roles.get_mut(a) |= IN_PAIR;
+            *self.pair_roles.get_mut(b) |= IN_PAIR;
+        }
+        self.pairs = pairs;
+    }
+
+    /// How many pairs the function's products share.
+    pub(super) fn pair_count(&self) -> usize {
+        self.pairs.len()
+    }
+
     /// Every node of the function.
     pub(super) fn present(&self) -> &NodeSet {
         &self.present
     }
 
-    /// The name bound to `e`, if any.
+    /// The name bound to `e`, if any: a symbol's, or a shared subexpression's.
     fn name(&self, e: Expr) -> Option<&Rc<str>> {
-        self.names.get(&e)
+        let i = self.names.get(e).checked_sub(1)?;
+        self.name_list.get(i as usize).map(|(_, name)| name)
     }
 
-    /// Binds `name` to `e`, in place of any name it had.
+    /// Binds `name` to `e`, in place of any name it had (a symbol's node too: a temporary that
+    /// is a value already named takes that name).
     pub(super) fn set_name(&mut self, e: Expr, name: Rc<str>) {
-        self.names.insert(e, name);
+        debug_assert!(e.as_num().is_none(), "a number is written as it is");
+        self.name_list.push((e, name));
+        *self.names.get_mut(e) = self.name_list.len() as u32;
     }
 
     /// Binds `name` to `e` unless it has a name already.
     pub(super) fn name_if_unnamed(&mut self, e: Expr, name: &Rc<str>) {
-        self.names.entry(e).or_insert_with(|| name.clone());
+        if !self.is_named(e) {
+            self.set_name(e, name.clone());
+        }
     }
 
+    /// Whether `e` is written as a variable. A number never is (nor worth a `let`), so that
+    /// whether a node is named is asked first, before its node is looked up.
     fn is_named(&self, e: Expr) -> bool {
         self.name(e).is_some()
     }
 
+    /// The identifier of the symbol.
     pub(super) fn symbol(&self, s: Symbol) -> Rc<str> {
-        self.symbols
-            .get(&s)
+        self.name(s.expr())
             .cloned()
             .unwrap_or_else(|| identifier(s))
+    }
+}
+
+impl Drop for Emitter {
+    fn drop(&mut self) {
+        let names = std::mem::take(&mut self.names);
+        give_back(names, self.name_list.iter().map(|&(e, _)| e));
     }
 }
 
@@ -165,6 +204,11 @@ fn identifier(s: Symbol) -> Rc<str> {
             .clone()
     })
 }
+
+/// A role in [`Emitter::pair_roles`]: a factor of a pair.
+const IN_PAIR: u8 = 1;
+/// A role in [`Emitter::pair_roles`]: the key that stands for a pair.
+const PAIR_KEY: u8 = 2;
 
 fn float(r: Rational) -> Code {
     let lit = |n: i128| Code::Float(n as f64);
@@ -207,7 +251,7 @@ impl Emitter {
             &Node::Sym(s) => (Code::Var(self.symbol(s)), POSTFIX),
             Node::Add(ts) => {
                 // Lead with a term that is not negated, so that `a - b` costs no negation.
-                let negated = |t: Expr| coefficient(t).is_negative() && !self.is_named(t);
+                let negated = |t: Expr| !self.is_named(t) && coefficient(t).is_negative();
                 let lead = ts.iter().position(|&t| !negated(t)).unwrap_or(0);
                 let rest = ts.iter().enumerate().filter(|&(i, _)| i != lead);
                 let mut acc: Option<Code> = None;
@@ -249,8 +293,8 @@ impl Emitter {
     /// A method-call receiver: a bare literal needs its type (`2.0_f64.sqrt()`).
     fn receiver(&self, b: Expr) -> Code {
         match b.as_num() {
-            Some(r) if !self.is_named(b) => Code::Typed(r.to_f64()),
-            _ => self.at(b, POSTFIX),
+            Some(r) => Code::Typed(r.to_f64()),
+            None => self.at(b, POSTFIX),
         }
     }
 
@@ -293,47 +337,54 @@ impl Emitter {
         // The divisors multiplied as they come, and how many there are.
         let mut down: Option<(Code, usize)> = None;
         for (i, &f) in fs.iter().enumerate() {
-            if let Some(r) = f.as_num() {
-                // The leading number is the coefficient, as `split_coefficient` takes it; a
-                // further one, which an overflow left unfolded, is a factor of its own: its
-                // magnitude, as `shared_pairs` counts it, its sign taken into the product's.
-                if i == 0 {
-                    coeff = r;
-                    // A fractional coefficient is one constant factor `(4.0 / 3.0)`, which the
-                    // compiler folds, rather than a division at run time.
-                    let c = magnitude(r);
-                    if !c.is_one() {
-                        up.push(num(c));
-                    }
-                } else {
-                    flipped ^= r.is_negative();
-                    let m = magnitude(r);
-                    if !m.is_one() {
-                        up.push(num(m));
-                    }
-                }
+            // A symbol or a shared node is a factor as it is, with no look-up of its node.
+            if self.is_named(f) {
+                up.push(f);
                 continue;
             }
-            match negative_power(f) {
-                Some((b, r)) if !self.is_named(f) => {
-                    if let Some(rec) = reciprocal_partner(b, r, &self.present).filter(|_| alone()) {
-                        up.push(symbolic::sqrt(b));
-                        up.push(rec);
-                        continue;
-                    }
-                    let r = magnitude(r);
-                    let divisor = if r.is_one() {
-                        self.at(b, POSTFIX)
-                    } else {
-                        self.positive_power(b, r)
-                    };
-                    down = Some(match down {
-                        None => (divisor, 1),
-                        Some((left, n)) => (Code::binary(left, '*', divisor), n + 1),
-                    });
+            let (b, r) = match factor_kind(f) {
+                Factor::Other => {
+                    up.push(f);
+                    continue;
                 }
-                _ => up.push(f),
+                Factor::Reciprocal(b, r) => (b, r),
+                Factor::Number(r) => {
+                    // The leading number is the coefficient, as `split_coefficient` takes it; a
+                    // further one, which an overflow left unfolded, is a factor of its own: its
+                    // magnitude, as `shared_pairs` counts it, its sign taken into the product's.
+                    if i == 0 {
+                        coeff = r;
+                        // A fractional coefficient is one constant factor `(4.0 / 3.0)`, which the
+                        // compiler folds, rather than a division at run time.
+                        let c = magnitude(r);
+                        if !c.is_one() {
+                            up.push(num(c));
+                        }
+                    } else {
+                        flipped ^= r.is_negative();
+                        let m = magnitude(r);
+                        if !m.is_one() {
+                            up.push(num(m));
+                        }
+                    }
+                    continue;
+                }
+            };
+            if let Some(rec) = reciprocal_partner(b, r, &self.present).filter(|_| alone()) {
+                up.push(symbolic::sqrt(b));
+                up.push(rec);
+                continue;
             }
+            let r = magnitude(r);
+            let divisor = if r.is_one() {
+                self.at(b, POSTFIX)
+            } else {
+                self.positive_power(b, r)
+            };
+            down = Some(match down {
+                None => (divisor, 1),
+                Some((left, n)) => (Code::binary(left, '*', divisor), n + 1),
+            });
         }
         let negative = coeff.is_negative() != flipped;
         let up = self.with_pairs(up);
@@ -353,6 +404,13 @@ impl Emitter {
     /// The factors of a product with every shared pair they hold replaced by its key, in the
     /// order the pairs were chosen (the order [`super::pairs::shared_pairs`] replaced them in).
     fn with_pairs(&self, mut keys: Vec<Expr>) -> Vec<Expr> {
+        let in_pairs = keys
+            .iter()
+            .filter(|&&k| self.pair_roles.get(k) & IN_PAIR != 0)
+            .count();
+        if in_pairs < 2 {
+            return keys;
+        }
         for &(key, a, b) in &self.pairs {
             replace_pair(&mut keys, (key, a, b));
         }
@@ -361,7 +419,9 @@ impl Emitter {
 
     /// One factor of a product: the coefficient, a shared pair's name, or an expression.
     fn factor(&self, k: Expr) -> Code {
-        if let Some(&(_, a, b)) = self.pairs.iter().find(|p| p.0 == k) {
+        if self.pair_roles.get(k) & PAIR_KEY != 0
+            && let Some(&(_, a, b)) = self.pairs.iter().find(|p| p.0 == k)
+        {
             let known = self.pair_names.borrow().get(&k).cloned();
             let name = known.unwrap_or_else(|| {
                 let value = Code::binary(self.factor(a), '*', self.factor(b));
@@ -372,9 +432,12 @@ impl Emitter {
             });
             return Code::Var(name);
         }
+        if let Some(name) = self.name(k) {
+            return Code::Var(name.clone());
+        }
         match k.as_num() {
-            Some(r) if !self.is_named(k) => float(r),
-            _ => self.at(k, PRODUCT),
+            Some(r) => float(r),
+            None => self.at(k, PRODUCT),
         }
     }
 }
@@ -388,11 +451,26 @@ pub(super) fn magnitude(r: Rational) -> Rational {
     }
 }
 
-/// `(b, r)` for a factor `b^r` with a negative number `r`.
-pub(super) fn negative_power(f: Expr) -> Option<(Expr, Rational)> {
-    f.with_node(|n| match n {
-        Node::Pow(b, x) => x.as_num().filter(|r| r.is_negative()).map(|r| (*b, r)),
-        _ => None,
+/// What a factor of a product is to the code written of it ([`factor_kind`]).
+pub(super) enum Factor {
+    /// A number: the coefficient, or one an overflow left unfolded.
+    Number(Rational),
+    /// `b^r` with a negative number `r`, `(b, r)`: a divisor, unless it is shared.
+    Reciprocal(Expr, Rational),
+    /// Anything else: a factor of the numerator.
+    Other,
+}
+
+/// What the factor `f` is, in one look-up of its node (a product and the pairs it holds ask it
+/// of every factor).
+pub(super) fn factor_kind(f: Expr) -> Factor {
+    f.with_node(|n| match *n {
+        Node::Num(r) => Factor::Number(r),
+        Node::Pow(b, x) => match x.as_num() {
+            Some(r) if r.is_negative() => Factor::Reciprocal(b, r),
+            _ => Factor::Other,
+        },
+        _ => Factor::Other,
     })
 }
 
@@ -464,12 +542,25 @@ mod tests {
         let order = post_order(&products);
         let mut present = NodeSet::new();
         order.iter().for_each(|&e| *present.get_mut(e) = true);
-        let counts = Walk::new(&products, &present, order.len()).counts;
-        let mut em = Emitter::new(&[x, y], present, 0);
-        em.pairs = shared_pairs(&order, &counts);
+        let walk = Walk::new(&products, &present, order.len());
+        let counts = &walk.counts;
+        let mut em = Emitter::new(&[x, y], present);
+        em.set_pairs(shared_pairs(&order, counts));
         let numbers =
             |&(_, a, b): &(Expr, Expr, Expr)| a.as_num().is_some() && b.as_num().is_some();
         assert!(em.pairs.iter().any(numbers), "{:?}", em.pairs);
+        // A product with fewer than two factors of pairs skips the pairs: as replacing them all.
+        let mut skipped = 0;
+        for keys in [vec![x.expr()], vec![x.expr(), y.expr()]]
+            .into_iter()
+            .chain(em.pairs.iter().map(|&(_, a, b)| vec![a, x.expr(), b]))
+        {
+            let mut all = keys.clone();
+            em.pairs.iter().for_each(|&p| replace_pair(&mut all, p));
+            skipped += usize::from(all == keys);
+            assert_eq!(em.with_pairs(keys), all);
+        }
+        assert!(skipped >= 2, "{skipped}");
         let env: FxHashMap<Symbol, f64> = [(x, 0.7), (y, 0.3)].into_iter().collect();
         let mut vars: FxHashMap<String, f64> =
             [("x".into(), 0.7), ("y".into(), 0.3)].into_iter().collect();

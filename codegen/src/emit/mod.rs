@@ -212,15 +212,14 @@ pub(crate) fn function(spec: &FunctionSpec, error_type: &'static str) -> (String
             .filter(unused),
     );
     let shared = walk.nodes.iter().filter(|&&e| counts.get(e) >= 2).count();
-    // Names go to shared nodes and to the values of temporaries.
-    let mut em = Emitter::new(&mentioned, present, shared + temps.len());
-    em.pairs = shared_pairs(&order, counts);
+    let mut em = Emitter::new(&mentioned, present);
+    em.set_pairs(shared_pairs(&order, counts));
     // At most: the unpacking, a `let` per shared node and pair, a `let` and a check per
     // temporary, the other checks, and the result.
     let checks = spec.domain.len() + spec.program.checks.len();
     // A statement is a line of about half the width, with its indentation.
     let mut body = Body::with_capacity(
-        (spec.args.len() + 2 + shared + em.pairs.len() + 2 * temps.len() + checks) * 56,
+        (spec.args.len() + 2 + shared + em.pair_count() + 2 * temps.len() + checks) * 56,
     );
     // Unpack exactly the arguments and parameters the body uses.
     let mut params: Vec<String> = used
@@ -316,7 +315,7 @@ pub(crate) fn function(spec: &FunctionSpec, error_type: &'static str) -> (String
             && !t.must_be_nonzero
             && let Some(existing) = value.as_var()
         {
-            em.symbols.insert(t.symbol, existing.clone());
+            em.set_name(t.symbol.expr(), existing.clone());
             continue;
         }
         let name = em.symbol(t.symbol);
@@ -430,17 +429,25 @@ fn live_temps<'a>(program: &'a Program, outputs: &[Expr]) -> Vec<&'a crate::prog
 /// Operation count of the roots written out as trees (no sharing), saturating; `order` is their
 /// nodes, children first.
 fn tree_ops(roots: &[Expr], order: &[Expr]) -> u64 {
-    let mut memo: NodeMap<u64> = NodeMap::for_nodes(order);
+    // The count below each node, by its place in `order` plus one (a map from the thread's pool).
+    let mut place = walk::zeroed();
+    let mut below: Vec<u64> = Vec::with_capacity(order.len());
+    let of = |e: Expr, place: &NodeMap<u32>, below: &[u64]| {
+        place.get(e).checked_sub(1).map_or(0, |i| below[i as usize])
+    };
     for &e in order {
         let mut total = node_ops(e);
         e.with_node(|n| {
-            symbolic::for_each_child(n, |c| total = total.saturating_add(memo.get(c)));
+            symbolic::for_each_child(n, |c| total = total.saturating_add(of(c, &place, &below)));
         });
-        *memo.get_mut(e) = total;
+        below.push(total);
+        *place.get_mut(e) = below.len() as u32;
     }
-    roots
+    let total = roots
         .iter()
-        .fold(0u64, |acc, &r| acc.saturating_add(memo.get(r)))
+        .fold(0u64, |acc, &r| acc.saturating_add(of(r, &place, &below)));
+    walk::give_back(place, order.iter().copied());
+    total
 }
 
 /// Marks `root` and the nodes under it in `visited`, skipping those marked already: a caller
@@ -508,6 +515,32 @@ mod tests {
         // three products would cost 3 + 3 (with the negation) + 4 (with the sum) = 10.
         assert_eq!(code.matches("(4.0 / 3.0)").count(), 1, "{code}");
         assert_eq!(stats.ops_emitted, 8, "{code}");
+    }
+
+    #[test]
+    fn a_function_emitted_again_on_the_same_thread_is_the_same() {
+        // The maps the emission keeps for the thread must come back as they were taken: emitted
+        // again after another function, a function is the same to the byte.
+        let [x, y, h] = ["x", "y", "h"].map(Symbol::coordinate);
+        let k = num(Rational::new(4, 3).unwrap_or(Rational::ONE));
+        let f = || {
+            let hinv = h.expr().recip();
+            emit(
+                vec![
+                    k * hinv * x.expr() * y.expr(),
+                    -(k * hinv * y.expr()) + x.expr().sin() * y.expr(),
+                    (x.expr().sin() * y.expr()).powi(2),
+                ],
+                &[x, y, h],
+            )
+        };
+        let first = f();
+        let other = emit(vec![y.expr() * y.expr().cos() + h.expr()], &[y, h]);
+        let again = f();
+        assert!(first.0.contains("let s"), "{}", first.0);
+        assert_eq!(again.0, first.0);
+        assert_eq!(format!("{:?}", again.1), format!("{:?}", first.1));
+        assert_ne!(other.0, first.0);
     }
 
     #[test]

@@ -3,7 +3,7 @@
 use rustc_hash::FxHashMap;
 use symbolic::{Expr, Node, Symbol, num};
 
-use super::emitter::{magnitude, negative_power};
+use super::emitter::{Factor, factor_kind, magnitude};
 use super::walk::NodeMap;
 use super::worth_binding;
 
@@ -38,15 +38,15 @@ pub(super) fn shared_pairs(nodes: &[Expr], counts: &NodeMap<u32>) -> Vec<(Expr, 
                 };
                 let mut keys = Vec::with_capacity(fs.len());
                 for &f in fs {
-                    match f.as_num() {
-                        Some(c) => {
+                    match factor_kind(f) {
+                        Factor::Number(c) => {
                             let c = magnitude(c);
                             if !c.is_one() {
                                 keys.push(num(c));
                             }
                         }
-                        None if negative_power(f).is_some() && !named(f) => {}
-                        None => keys.push(f),
+                        Factor::Reciprocal(..) if !named(f) => {}
+                        _ => keys.push(f),
                     }
                 }
                 Some(keys)
@@ -54,55 +54,87 @@ pub(super) fn shared_pairs(nodes: &[Expr], counts: &NodeMap<u32>) -> Vec<(Expr, 
         })
         .filter(|keys| keys.len() >= 2)
         .collect();
-    // How many products hold each pair, kept up to date as pairs are replaced. A pair is keyed by
-    // its two handles, smaller first (an identity, not an order), and carries its factors in
-    // canonical order, which breaks ties between pairs: the choice is then the same whatever order
-    // the products come in, so they need no sorting.
     // Room for every pair of every product: fewer, where products share them.
-    let room = products.iter().map(|k| k.len() * (k.len() - 1) / 2).sum();
-    let mut tally: FxHashMap<(Expr, Expr), (usize, (Expr, Expr))> =
-        FxHashMap::with_capacity_and_hasher(room, Default::default());
-    let count = |keys: &[Expr], tally: &mut FxHashMap<_, (usize, _)>, add: bool| {
-        for (i, &a) in keys.iter().enumerate() {
-            for &b in &keys[i + 1..] {
-                let key = (a.min(b), a.max(b));
-                let (n, _) = tally.entry(key).or_insert_with(|| {
-                    let canonical = symbolic::order::cmp_exprs(a, b).is_le();
-                    (0, if canonical { (a, b) } else { (b, a) })
-                });
-                *n = if add { *n + 1 } else { n.saturating_sub(1) };
-            }
-        }
-    };
+    let mut tally = Tally::with_room(products.iter().map(|k| k.len() * (k.len() - 1) / 2).sum());
     for keys in &products {
-        count(keys, &mut tally, true);
+        tally.count(keys, true);
     }
     let mut pairs = Vec::new();
-    loop {
-        let best = tally
-            .values()
-            .filter(|&&(n, _)| n >= 2)
-            .max_by(|(n, x), (m, y)| {
-                n.cmp(m)
-                    .then_with(|| symbolic::order::cmp_exprs(y.0, x.0))
-                    .then_with(|| symbolic::order::cmp_exprs(y.1, x.1))
-            })
-            .map(|&(_, pair)| pair);
-        let Some((a, b)) = best else {
-            break;
-        };
+    while let Some(best) = tally.best() {
+        let (a, b) = tally.pairs[best].1;
         // A key no model can name: it is never printed, only replaced by its `let`'s name.
         let key = Symbol::free(&format!("shared pair {}", pairs.len() + 1)).expr();
         for keys in &mut products {
+            // Every product that holds the pair counts in its tally: none is left past zero.
+            if tally.pairs[best].0 == 0 {
+                break;
+            }
             if keys.contains(&a) && keys.contains(&b) {
-                count(keys, &mut tally, false);
+                tally.count(keys, false);
                 replace_pair(keys, (key, a, b));
-                count(keys, &mut tally, true);
+                tally.count(keys, true);
             }
         }
         pairs.push((key, a, b));
     }
     pairs
+}
+
+/// How many products hold each pair of factors, kept up to date as pairs are replaced. A pair is
+/// found by its two handles, smaller first (an identity, not an order), and carries its factors
+/// in canonical order, which breaks ties between pairs: the choice is then the same whatever
+/// order the products come in, so they need no sorting.
+struct Tally {
+    /// Where each pair is in `pairs`.
+    place: FxHashMap<(Expr, Expr), u32>,
+    /// Each pair with its count: `(count, (a, b))`.
+    pairs: Vec<(usize, (Expr, Expr))>,
+    /// The pairs that reached a count of two, the only ones [`Tally::best`] looks at (a count
+    /// grows by one at a time): most pairs are in one product only.
+    shared: Vec<usize>,
+}
+
+impl Tally {
+    fn with_room(room: usize) -> Tally {
+        Tally {
+            place: FxHashMap::with_capacity_and_hasher(room, Default::default()),
+            pairs: Vec::with_capacity(room),
+            shared: Vec::new(),
+        }
+    }
+
+    /// Counts the pairs of one product's factors in (`add`) or out.
+    fn count(&mut self, keys: &[Expr], add: bool) {
+        for (i, &a) in keys.iter().enumerate() {
+            for &b in &keys[i + 1..] {
+                let pairs = &mut self.pairs;
+                let at = *self.place.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                    let canonical = symbolic::order::cmp_exprs(a, b).is_le();
+                    pairs.push((0, if canonical { (a, b) } else { (b, a) }));
+                    (pairs.len() - 1) as u32
+                }) as usize;
+                let n = &mut pairs[at].0;
+                *n = if add { *n + 1 } else { n.saturating_sub(1) };
+                if add && *n == 2 {
+                    self.shared.push(at);
+                }
+            }
+        }
+    }
+
+    /// The place of the pair most products share, if two do: of those tied, the first in
+    /// canonical order.
+    fn best(&mut self) -> Option<usize> {
+        let pairs = &self.pairs;
+        // Those no longer shared leave the list (one may be on it twice: that changes nothing).
+        self.shared.retain(|&i| pairs[i].0 >= 2);
+        self.shared.iter().copied().max_by(|&i, &j| {
+            let ((n, x), (m, y)) = (pairs[i], pairs[j]);
+            n.cmp(&m)
+                .then_with(|| symbolic::order::cmp_exprs(y.0, x.0))
+                .then_with(|| symbolic::order::cmp_exprs(y.1, x.1))
+        })
+    }
 }
 
 #[cfg(test)]
@@ -144,9 +176,10 @@ mod tests {
         let order = post_order(&roots);
         let mut present = NodeSet::new();
         order.iter().for_each(|&e| *present.get_mut(e) = true);
-        let counts = Walk::new(&roots, &present, order.len()).counts;
+        let walk = Walk::new(&roots, &present, order.len());
+        let counts = &walk.counts;
         let pairs = |nodes: &[Expr]| -> Vec<(Expr, Expr)> {
-            shared_pairs(nodes, &counts)
+            shared_pairs(nodes, counts)
                 .into_iter()
                 .map(|(_, a, b)| (a, b))
                 .collect()

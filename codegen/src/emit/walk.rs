@@ -1,8 +1,34 @@
 //! The nodes of a function as emission meets them: values per node, the walk in emission order,
 //! and how often each node is used.
 
+use std::cell::Cell;
+
 use symbolic::{Expr, Node, Rational};
 pub(super) use symbolic::{NodeMap, NodeSet};
+
+thread_local! {
+    /// Maps of zeros, kept for the thread: a model's functions are emitted one after another, and
+    /// each would otherwise zero maps the arena's size afresh.
+    static ZEROED: Cell<Vec<NodeMap<u32>>> = Cell::default();
+}
+
+/// A map of zeros from the thread's pool, to go back with [`give_back`].
+pub(super) fn zeroed() -> NodeMap<u32> {
+    let mut pool = ZEROED.take();
+    let map = pool.pop().unwrap_or_default();
+    ZEROED.set(pool);
+    map
+}
+
+/// Puts a map from [`zeroed`] back in the pool, once zero again at `set`, the nodes it was set at.
+pub(super) fn give_back(mut map: NodeMap<u32>, set: impl IntoIterator<Item = Expr>) {
+    for e in set {
+        *map.get_mut(e) = 0;
+    }
+    let mut pool = ZEROED.take();
+    pool.push(map);
+    ZEROED.set(pool);
+}
 
 /// Calls `f` on the operands of a node as the emitted code uses them: a half-integer power
 /// `b^(k/2)` is computed from the node `sqrt(b)`, so that all powers of one square root share it.
@@ -78,8 +104,15 @@ fn unvisited_post_order(
 pub(super) struct Walk {
     pub(super) nodes: Vec<Expr>,
     ends: Vec<usize>,
-    /// How often each node is referenced (by parents in the DAG, and by the roots).
+    /// How often each node is referenced (by parents in the DAG, and by the roots); from the
+    /// thread's pool of maps (every node counted is one of `nodes`).
     pub(super) counts: NodeMap<u32>,
+}
+
+impl Drop for Walk {
+    fn drop(&mut self) {
+        give_back(std::mem::take(&mut self.counts), self.nodes.iter().copied());
+    }
 }
 
 impl Walk {
@@ -89,7 +122,7 @@ impl Walk {
         let mut visited = NodeSet::with_room(present.room());
         let mut nodes = Vec::with_capacity(size);
         let mut stack = Vec::new();
-        let mut counts = NodeMap::with_room(present.room());
+        let mut counts = zeroed();
         let ends = roots
             .iter()
             .map(|&r| {
