@@ -1,13 +1,13 @@
 //! The whole way from a model file's text to its generated module, on one thread or several.
 //!
 //! The expression arena is per thread, so a thread cannot use another's expressions: each thread
-//! parses and derives the model itself (1.5 M instructions for the pendulum) and then takes
+//! parses and derives the model itself (about 1.2 M instructions for the pendulum) and then takes
 //! pieces of the module ([`Piece::ALL`], most expensive first) until none is left. The pieces
 //! come back as formatted text and are joined in module order; the engine's canonical order is
 //! structural, not by arena position, so the bytes do not depend on which thread made which
 //! piece. With the Jacobian of the internal dynamics a piece of its own (about half of the work
-//! after the derivation), the busier of two threads executes 68% of the instructions of one for
-//! the pendulum (5.9 M of 8.7 M).
+//! after the derivation), the busier of two threads executed 68% of the instructions of one for
+//! the pendulum (5.9 M of 8.7 M, when a call took 8.7 M; it takes 6.6 M now).
 //!
 //! On the 2-vCPU VM a thread spawned for a call started 0.4-0.7 ms after it (sometimes 3-4 ms:
 //! it queued behind the caller). So the other threads are helpers that each serve one call: a
@@ -18,7 +18,7 @@
 //! waiting when it starts (measured under load: a median 0.09 ms after the call instead of
 //! 2.2 ms). Two threads pay in the best case only: on the idle VM the pendulum took 1.04 ms on two
 //! threads against 1.56 ms on one (best of 300), but the criterion means were 2.48 ms against
-//! 1.80 ms, as each of two busy threads runs far slower there than one alone does (traced: the
+//! 1.80 ms (at 6.6 M instructions a call: 1.88 ms against 1.71 ms), as each of two busy threads runs far slower there than one alone does (traced: the
 //! shares' pieces took 1.3-4 times their one-thread time) and a helper that the host deschedules
 //! holds up the call. A failed share stops the others taking pieces, and a call returns only once
 //! every helper has reported.
