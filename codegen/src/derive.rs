@@ -59,11 +59,13 @@ pub struct Equations {
     /// thrust that turns with the body, an output that is not the driven coordinate) the
     /// internal dynamics and the input come from the blocks of (21) and `u = H11^-1 (v - H12)`.
     pub collocated: bool,
-    /// The programs that several functions start from, made once.
+    /// What several functions start from (programs, the bias and forces, the domain texts), made
+    /// once.
     shared: Shared,
 }
 
-/// The programs that several of a module's functions start from, made the first time one asks:
+/// What several of a module's functions start from (programs, `b`, `Q`, the domain texts), made
+/// the first time one asks:
 /// the pieces of a module made on one thread share one `Equations`, and building a program again
 /// costs nearly what building it did the first time (the canonical constructors run in full
 /// before the arena finds their nodes).

@@ -96,8 +96,8 @@ impl Code {
         self.write_counted(out);
     }
 
-    /// [`Code::write_flat`], returning the code's [`Code::ops`]: a statement is written and
-    /// counted in one walk of its tree.
+    /// [`Code::write_flat`], returning the code's operations ([`Code::own_ops`] over the tree): a
+    /// statement is written and counted in one walk of its tree.
     fn write_counted(&self, out: &mut String) -> u64 {
         use std::fmt::Write;
         let grouped = |x: &Code, group: bool, out: &mut String| {
@@ -218,12 +218,8 @@ impl Code {
         }
     }
 
-    /// The floating-point arithmetic the code does: binary and unary operations and method calls
-    /// (`powi(n)` as its multiplications). A division of two literals is folded by the compiler
-    /// and not counted; nor are the comparisons of checks (counted in
-    /// [`super::OpStats::checks`]), so that the count is that of the equations, comparable with
-    /// `ops_tree` and with generators that check nothing. (Statements count it as they are
-    /// written, [`Code::write_counted`].)
+    /// [`Code::own_ops`] summed over the whole tree, walked apart from any writing: the reference
+    /// the tests hold [`Code::write_counted`] to.
     #[cfg(test)]
     pub(super) fn ops(&self) -> u64 {
         let all = |xs: &[Code]| xs.iter().map(Code::ops).sum::<u64>();
@@ -237,7 +233,11 @@ impl Code {
             }
     }
 
-    /// The operations of [`Code::ops`] this node does itself, its operands not counted.
+    /// The floating-point arithmetic this node does itself, its operands not counted: a binary
+    /// or unary operation or a method call (`powi(n)` as its multiplications). A division of two
+    /// literals is folded by the compiler and not counted; nor are the comparisons of checks
+    /// (counted in [`super::OpStats::checks`]), so that the count is that of the equations,
+    /// comparable with `ops_tree` and with generators that check nothing.
     fn own_ops(&self) -> u64 {
         match self {
             Code::Binary(operands, op) => {
@@ -344,7 +344,7 @@ pub(super) fn function(
     body: Body,
 ) -> String {
     let mut text = String::with_capacity(doc.len() + 128 + body.text.len());
-    let item_indent = layout::spaces(layout::ITEM_INDENT);
+    let item_indent = &" ".repeat(layout::ITEM_INDENT);
     ast::push_doc(&mut text, item_indent, doc);
     let mut signature = String::with_capacity(128);
     signature.push_str("pub fn ");
@@ -623,12 +623,10 @@ mod tests {
             ]),
         ];
         for code in codes {
-            let (mut flat, mut counted) = (String::new(), String::new());
-            code.write_flat(&mut flat);
+            let mut counted = String::new();
             let ops = code.write_counted(&mut counted);
-            assert_eq!(counted, flat);
-            assert_eq!(ops, code.ops(), "{flat}");
-            assert!(ops >= 2, "{flat}");
+            assert_eq!(ops, code.ops(), "{counted}");
+            assert!(ops >= 2, "{counted}");
         }
     }
 }

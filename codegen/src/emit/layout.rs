@@ -663,7 +663,7 @@ impl Printer {
         false
     }
 
-    /// Queues a token whose size is not known yet.
+    /// Scans a token whose size is not known yet.
     fn push_open(&mut self, token: Token) {
         self.scan_stack.push(self.tokens.len());
         self.tokens.push(Entry {
@@ -715,11 +715,16 @@ impl Printer {
                 self.unwrite_break(b);
             }
         }
-        // A box with no break in it (its begin still on top of the scan stack: a break in it
-        // would be above) decides nothing, its size and indentation being read only by its
-        // breaks: it is dropped, and with it two tokens to scan and to print.
-        if let Some(&begin) = self.scan_stack.last()
-            && matches!(self.tokens[begin].token, Token::Begin(..))
+        // A box of words alone decides nothing, its size and indentation being read only by
+        // breaks in it (its own, or those of boxes inside it, which its indentation moves): it
+        // is dropped, and with it two tokens to scan and to print. Its begin on top of the scan
+        // stack is the cheap sign; it is not proof, as a trailing break taken back above, or a
+        // resolved one before it, leaves the begin on top too, so the tokens are looked at (a
+        // box of words has one or two: adjacent words share a token).
+        if self.scan_stack.last() == Some(&begin)
+            && self.tokens[begin + 1..]
+                .iter()
+                .all(|e| matches!(e.token, Token::Word(..)))
         {
             self.scan_stack.pop();
             self.tokens.remove(begin);
@@ -966,17 +971,12 @@ impl Drop for Printer {
 
 const SPACES: &str = "                                                                ";
 
-/// `n` spaces, at most 64.
-pub(super) fn spaces(n: usize) -> &'static str {
-    &SPACES[..n]
-}
-
 /// Appends `n` spaces, a slice at a time rather than a space at a time: indentation is written
 /// before every statement, and after every break, often tens of spaces.
 pub(super) fn push_spaces(out: &mut String, mut n: usize) {
     while n > 0 {
         let k = n.min(SPACES.len());
-        out.push_str(spaces(k));
+        out.push_str(&SPACES[..k]);
         n -= k;
     }
 }

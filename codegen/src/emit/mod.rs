@@ -536,11 +536,11 @@ mod tests {
         };
         let first = f();
         let other = emit(vec![y.expr() * y.expr().cos() + h.expr()], &[y, h]);
+        assert!(other.0.contains("cos"), "{}", other.0);
         let again = f();
         assert!(first.0.contains("let s"), "{}", first.0);
         assert_eq!(again.0, first.0);
         assert_eq!(format!("{:?}", again.1), format!("{:?}", first.1));
-        assert_ne!(other.0, first.0);
     }
 
     #[test]

@@ -1,5 +1,5 @@
-//! The nodes of a function as emission meets them: values per node, the walk in emission order,
-//! and how often each node is used.
+//! The nodes of a function as emission meets them: the walk in emission order, how often each
+//! node is used, and the thread's pool of zeroed per-node maps.
 
 use std::cell::Cell;
 

@@ -224,25 +224,6 @@ mod tests {
     use crate::ops::tests::Lcg;
 
     #[test]
-    fn what_sums_to_itself_does() {
-        // What `sum_of_derivatives` relies on to skip the sum of a single part.
-        let mut rng = Lcg(41);
-        let mut skipped = 0;
-        for _ in 0..2000 {
-            let e = match rng.below(3) {
-                0 => rng.term(),
-                1 => sum((0..1 + rng.below(4)).map(|_| rng.term())),
-                _ => product([sum([rng.term(), rng.term()]), rng.term()]),
-            };
-            if sums_to_itself(e) {
-                skipped += 1;
-                assert_eq!(sum([e]), e, "{e}");
-            }
-        }
-        assert!(skipped > 1000, "{skipped}");
-    }
-
-    #[test]
     fn partial_derivatives_skip_what_is_free_of_the_symbol_without_changing_them() {
         let mut rng = Lcg(23);
         let x = Symbol::coordinate("x");

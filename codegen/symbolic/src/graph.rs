@@ -297,15 +297,21 @@ pub(crate) fn memo_map<K, V>() -> FxHashMap<K, V> {
 /// the nodes a pass meets sit close together in the arena, so the map is dense, and a look-up is
 /// an index where a hash map would hash and probe. Positions only identify nodes here; nothing is
 /// ordered by them.
+///
+/// Like [`Expr`], a map is not `Send`: its positions mean something only in its thread's arena.
 #[derive(Clone, Debug, Default)]
 pub struct NodeMap<T> {
     values: Vec<T>,
+    thread: std::marker::PhantomData<*const ()>,
 }
 
 impl<T> NodeMap<T> {
     /// An empty map.
     pub fn new() -> NodeMap<T> {
-        NodeMap { values: Vec::new() }
+        NodeMap {
+            values: Vec::new(),
+            thread: std::marker::PhantomData,
+        }
     }
 
     /// How many positions the map holds without growing.
@@ -335,6 +341,7 @@ impl<T: Clone + Default> NodeMap<T> {
     pub fn with_room(room: usize) -> NodeMap<T> {
         NodeMap {
             values: vec![T::default(); room],
+            thread: std::marker::PhantomData,
         }
     }
 

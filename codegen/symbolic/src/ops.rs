@@ -198,17 +198,32 @@ pub(crate) fn sub_product(all: &[Expr], rest: impl IntoIterator<Item = Expr>) ->
     Some(collected(false, |list| list.extend(rest)))
 }
 
-/// Whether [`sum`] of `e` alone is `e`, as it is for every canonical expression but those
-/// holding numbers an overflow left unfolded, which the rules may put in another order.
+/// Whether [`sum`] of `e` alone is `e`, as it is for every canonical expression but those an
+/// overflow left unfolded: numbers not multiplied together, or like terms not collected because
+/// their coefficients' sum overflowed in the order the rules met them (in another order they may
+/// fold). A sum is taken as itself only when its coefficients are within [`Headroom`], where no
+/// order of adding them can overflow.
 pub(crate) fn sums_to_itself(e: Expr) -> bool {
     with_view(|v| {
         let unfolded = |t: Expr| match v.node(t) {
             Node::Mul(fs) => matches!(v.node(fs[1]), Node::Num(_)),
             _ => false,
         };
+        let coefficient = |t: Expr| match v.node(t) {
+            Node::Num(r) => *r,
+            Node::Mul(fs) => match v.node(fs[0]) {
+                Node::Num(r) => *r,
+                _ => Rational::ONE,
+            },
+            _ => Rational::ONE,
+        };
         match v.node(e) {
             Node::Add(ts) => {
-                !matches!(v.node(ts[1]), Node::Num(_)) && !ts.iter().any(|&t| unfolded(t))
+                let mut headroom = Headroom::default();
+                !matches!(v.node(ts[1]), Node::Num(_))
+                    && ts
+                        .iter()
+                        .all(|&t| !unfolded(t) && headroom.add(coefficient(t)).is_some())
             }
             _ => !unfolded(e),
         }
@@ -1125,6 +1140,34 @@ pub(crate) mod tests {
             assert_eq!(neg(x), by_rules, "{x:?}");
         }
         assert!(flipped > 1000, "{flipped}");
+    }
+
+    #[test]
+    fn what_sums_to_itself_does() {
+        // What the differentiator relies on to skip the sum of a single part.
+        let mut rng = Lcg(41);
+        let mut skipped = 0;
+        for _ in 0..2000 {
+            let e = match rng.below(3) {
+                0 => rng.term(),
+                1 => sum((0..1 + rng.below(4)).map(|_| rng.term())),
+                _ => product([sum([rng.term(), rng.term()]), rng.term()]),
+            };
+            if sums_to_itself(e) {
+                skipped += 1;
+                assert_eq!(sum([e]), e, "{e}");
+            }
+        }
+        assert!(skipped > 1000, "{skipped}");
+        // Like terms left apart because their coefficients overflowed in the order the rules
+        // added them, which another order folds: -M x + 0.9 M x + 0.9 M x is collected as
+        // 0.9 M x - 0.1 M x, which summed again is 0.8 M x.
+        let x = Symbol::coordinate("x").expr();
+        let big = i128::MAX / 10 * 9;
+        let e = sum([-i128::MAX, big, big].map(|c| num(Rational::int(c)) * x));
+        assert!(matches!(e.node(), Node::Add(ts) if ts.len() == 2), "{e}");
+        assert_ne!(sum([e]), e, "{e}");
+        assert!(!sums_to_itself(e), "{e}");
     }
 
     #[test]
