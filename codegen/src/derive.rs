@@ -245,34 +245,26 @@ impl Equations {
     }
 
     /// `b = C q' + G`, the velocity and gravity terms.
-    pub fn bias(&self) -> Vec<Expr> {
-        self.shared
-            .bias
-            .get_or_init(|| {
-                self.coriolis
-                    .iter()
-                    .zip(&self.gravity)
-                    .map(|(&c, &g)| c + g)
-                    .collect()
-            })
-            .clone()
+    pub fn bias(&self) -> &[Expr] {
+        self.shared.bias.get_or_init(|| {
+            self.coriolis
+                .iter()
+                .zip(&self.gravity)
+                .map(|(&c, &g)| c + g)
+                .collect()
+        })
     }
 
     /// The full generalized force `Q = B u + Q0`.
-    pub fn forces(&self) -> Vec<Expr> {
-        self.shared
-            .forces
-            .get_or_init(|| {
-                let inputs: Vec<Symbol> = self.model.inputs.iter().map(|i| i.symbol).collect();
-                self.input_matrix
-                    .iter()
-                    .zip(&self.other_forces)
-                    .map(|(row, &q0)| {
-                        sum(row.iter().zip(&inputs).map(|(&b, &u)| b * u).chain([q0]))
-                    })
-                    .collect()
-            })
-            .clone()
+    pub fn forces(&self) -> &[Expr] {
+        self.shared.forces.get_or_init(|| {
+            let inputs: Vec<Symbol> = self.model.inputs.iter().map(|i| i.symbol).collect();
+            self.input_matrix
+                .iter()
+                .zip(&self.other_forces)
+                .map(|(row, &q0)| sum(row.iter().zip(&inputs).map(|(&b, &u)| b * u).chain([q0])))
+                .collect()
+        })
     }
 
     /// The model's domain constraints `d > 0`, each with its text (`sqrt(L^2 - X^2 - Y^2) > 0`),
@@ -294,7 +286,7 @@ impl Equations {
             .forces()
             .iter()
             .zip(self.bias())
-            .map(|(&f, b)| f - b)
+            .map(|(&f, &b)| f - b)
             .collect();
         let x = p.ldl_apply(&ldl, &[rhs]);
         (p, x.into_iter().next().unwrap_or_default())
@@ -324,7 +316,7 @@ impl Equations {
             self.other_forces
                 .iter()
                 .zip(self.bias())
-                .map(|(&f, b)| f - b)
+                .map(|(&f, &b)| f - b)
                 .collect(),
         );
         let cols = p.ldl_apply(&ldl, &rhs);

@@ -274,7 +274,7 @@ fn piece_specs(eq: &Equations, piece: Piece) -> Vec<FunctionSpec> {
                         arg("u", &inputs),
                         arg("vf", &vf),
                     ],
-                    Output::Vector(eq.forces()),
+                    Output::Vector(eq.forces().to_vec()),
                     Vec::new(),
                 ),
             ])

@@ -56,7 +56,7 @@ pub fn run(args: &Args) -> Result<(), CliError> {
     for (i, c) in coords.iter().enumerate() {
         lines.push(format!("  (C q')[{c}] = {}", simplified(eq.coriolis[i])));
     }
-    for (c, q) in coords.iter().zip(eq.forces()) {
+    for (c, &q) in coords.iter().zip(eq.forces()) {
         lines.push(format!("  Q[{c}] = {}", simplified(q)));
     }
     lines.push(String::new());

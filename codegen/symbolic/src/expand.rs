@@ -62,6 +62,27 @@ fn with_memo<R>(f: impl FnOnce(&mut ExprMemo) -> R) -> R {
 /// collection where [`crate::poly`] can, so that neither a product's expansion nor a sum that
 /// turns out too long is built.
 pub fn expanded_sum_below(products: &[Expr], limit: usize) -> Option<Expr> {
+    match collect_expanded(products) {
+        Ok(acc) => (acc.len() < limit).then(|| acc.into_sum()),
+        Err(s) => {
+            let len = s.with_node(|n| match n {
+                Node::Add(ts) => ts.len(),
+                Node::Num(r) if r.is_zero() => 0,
+                _ => 1,
+            });
+            (len < limit).then_some(s)
+        }
+    }
+}
+
+/// [`expanded_sum_below`] with no limit.
+fn expanded_sum(products: &[Expr]) -> Expr {
+    collect_expanded(products).map_or_else(|s| s, Collected::into_sum)
+}
+
+/// The terms of the expansions of `products` collected on term lists; where that cannot be done
+/// (a coefficient could overflow, or a term is not plain), the sum the rules make of them.
+fn collect_expanded(products: &[Expr]) -> Result<Collected, Expr> {
     let collected = with_memo(|memo| {
         let mut acc = Collected::default();
         for &p in products {
@@ -69,18 +90,10 @@ pub fn expanded_sum_below(products: &[Expr], limit: usize) -> Option<Expr> {
         }
         Some(acc)
     });
-    let Some(acc) = collected else {
-        // A coefficient could overflow, or a term is not plain: the sum the rules make.
+    collected.ok_or_else(|| {
         let expanded: Vec<Expr> = products.iter().map(|&p| expand(p)).collect();
-        let s = crate::sum_expanded(&expanded);
-        let len = s.with_node(|n| match n {
-            Node::Add(ts) => ts.len(),
-            Node::Num(r) if r.is_zero() => 0,
-            _ => 1,
-        });
-        return (len < limit).then_some(s);
-    };
-    (acc.len() < limit).then(|| acc.into_sum())
+        crate::sum_expanded(&expanded)
+    })
 }
 
 /// Adds the terms of `expand(p)` to `acc`: for a product that [`expand_in`] multiplies out, on
@@ -280,13 +293,9 @@ pub fn integrate_polynomial(
     lower: Expr,
     upper: Expr,
 ) -> Result<Expr, PolyError> {
-    // No limit: the collections cannot be turned down.
-    let expanded = |parts: &[Expr]| {
-        expanded_sum_below(parts, usize::MAX).unwrap_or_else(|| expand(sum(parts.iter().copied())))
-    };
     let mut integrals: Vec<Option<(Expr, Expr)>> = Vec::new();
     let mut terms = Vec::new();
-    for term in terms_of(expanded(integrands)) {
+    for term in terms_of(expanded_sum(integrands)) {
         let (k, c) = split_degree(term, var)?;
         if integrals.len() <= k {
             integrals.resize(k + 1, None);
@@ -294,7 +303,7 @@ pub fn integrate_polynomial(
         let (scale, span) = *integrals[k].get_or_insert_with(|| integral_of_power(k, lower, upper));
         terms.push(product([scale, c, span]));
     }
-    Ok(expanded(&terms))
+    Ok(expanded_sum(&terms))
 }
 
 /// The integral of `var^k` from `lower` to `upper` as the scale `1 / (k + 1)` and the span
