@@ -316,7 +316,7 @@ pub mod spherical_pendulum {
         let m_inv_det = s6 / m_det;
         let m_y1_1 = Fx + v_x - Cx * x_dot;
         let m_y1_2 = Fy + v_y - Cy * y_dot;
-        let s7 = g / s3.sqrt()
+        let s7 = g * s4.sqrt()
             - s5
                 * (X_dot.powi(2) + Y_dot.powi(2) + s4 * (X * X_dot + Y * Y_dot).powi(2));
         let s8 = m * s7;
@@ -372,7 +372,7 @@ pub mod spherical_pendulum {
         let m_x2_2 = s6 - m_x2_4;
         let m_y3_1 = v_x - Cx * x_dot;
         let m_y3_2 = v_y - Cy * y_dot;
-        let s7 = g / s3.sqrt()
+        let s7 = g * s4.sqrt()
             - s5
                 * (X_dot.powi(2) + Y_dot.powi(2) + s4 * (X * X_dot + Y * Y_dot).powi(2));
         let s8 = m * s7;
@@ -433,7 +433,7 @@ pub mod spherical_pendulum {
             });
         }
         let u_inv_det = (3.0 / 4.0) / (m * u_det);
-        let s6 = g / s4.sqrt()
+        let s6 = g * s5.sqrt()
             - (4.0 / 3.0) * s5
                 * (X_dot.powi(2) + Y_dot.powi(2) + s5 * (X * X_dot + Y * Y_dot).powi(2));
         let u_y1_1 = v_X - CX * X_dot + m * (X * s6 - v_x_);
@@ -487,7 +487,7 @@ pub mod spherical_pendulum {
             });
         }
         let u_inv_det = (3.0 / 4.0) / (m * u_det);
-        let s6 = g / s4.sqrt()
+        let s6 = g * s5.sqrt()
             - (4.0 / 3.0) * s5
                 * (X_dot.powi(2) + Y_dot.powi(2) + s5 * (X * X_dot + Y * Y_dot).powi(2));
         let u_y1_1 = v_X - CX * X_dot + m * (X * s6 - v_x_);

@@ -332,7 +332,7 @@ pub mod spherical_pendulum_direct {
         let m_inv_det = s10 / m_det;
         let m_y1_1 = Fx + v_x - Cx * x_dot;
         let m_y1_2 = Fy + v_y - Cy * y_dot;
-        let s11 = s6.sqrt() * s7;
+        let s11 = s7.sqrt();
         let s12 = -(s1);
         let s13 = s12 + s4;
         let s14 = g * s11;
@@ -414,7 +414,7 @@ pub mod spherical_pendulum_direct {
         let m_x2_2 = s10 - m_x2_4;
         let m_y3_1 = v_x - Cx * x_dot;
         let m_y3_2 = v_y - Cy * y_dot;
-        let s11 = s6.sqrt() * s7;
+        let s11 = s7.sqrt();
         let s12 = -(s1);
         let s13 = s12 + s4;
         let s14 = g * s11;
@@ -495,7 +495,7 @@ pub mod spherical_pendulum_direct {
             });
         }
         let u_inv_det = (3.0 / 4.0) / (m * u_det);
-        let s10 = s6.sqrt() * s7;
+        let s10 = s7.sqrt();
         let s11 = -(s1);
         let s12 = s11 + s4;
         let s13 = g * s10;
@@ -571,7 +571,7 @@ pub mod spherical_pendulum_direct {
             });
         }
         let u_inv_det = (3.0 / 4.0) / (m * u_det);
-        let s10 = s6.sqrt() * s7;
+        let s10 = s7.sqrt();
         let s11 = -(s1);
         let s12 = s11 + s4;
         let s13 = g * s10;

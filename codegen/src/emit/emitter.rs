@@ -266,7 +266,13 @@ impl Emitter {
             }
             Node::Mul(fs) => self.product(fs),
             &Node::Pow(b, x) => match x.as_num() {
-                Some(r) if r.is_negative() => self.product(&[e]),
+                Some(r) if r.is_negative() => match self.root_of_reciprocal(b, r) {
+                    Some(rec) => (
+                        Code::method(self.at(rec, POSTFIX), "sqrt", Vec::new()),
+                        POSTFIX,
+                    ),
+                    None => self.product(&[e]),
+                },
                 Some(r) => (self.positive_power(b, r), POSTFIX),
                 None => (
                     Code::method(self.receiver(b), "powf", vec![self.expr(x)]),
@@ -319,9 +325,23 @@ impl Emitter {
         Code::method(self.receiver(b), "powf", vec![float(r)])
     }
 
+    /// For `b^(-1/2)`, the reciprocal `1 / b` if the function binds it and nothing else needs
+    /// `sqrt(b)`: then `b^(-1/2)` is written `sqrt(1 / b)`, a factor rather than a divisor. That
+    /// saves a division (or, alone, the multiplication of `sqrt(b) * b^-1`), and the divider is
+    /// the slowest unit these functions use, a square root already occupying it: on x86 a
+    /// division costs 13 or more cycles where a multiplication costs 3 or 4.
+    fn root_of_reciprocal(&self, b: Expr, r: Rational) -> Option<Expr> {
+        if r.checked_neg() != Some(Rational::HALF) {
+            return None;
+        }
+        let rec = reciprocal_partner(b, r, &self.present)?;
+        (self.is_named(rec) && !self.is_named(symbolic::sqrt(b))).then_some(rec)
+    }
+
     fn product(&self, fs: &[Expr]) -> (Code, u8) {
         // `b^-(2j+1)/2` alone is cheapest as `sqrt(b) * b^-(j+1)` (a multiplication, no division);
         // next to other factors it is one more divisor, `x / sqrt(b)`, one operation instead of two.
+        // Both give way to `sqrt(1 / b)` where that serves ([`Emitter::root_of_reciprocal`]).
         // Asked only of a power that has such a partner: most products have none.
         let alone = || {
             fs.iter().all(|f| {
@@ -370,6 +390,10 @@ impl Emitter {
                     continue;
                 }
             };
+            if self.root_of_reciprocal(b, r).is_some() {
+                up.push(f);
+                continue;
+            }
             if let Some(rec) = reciprocal_partner(b, r, &self.present).filter(|_| alone()) {
                 up.push(symbolic::sqrt(b));
                 up.push(rec);

@@ -560,4 +560,37 @@ mod tests {
         assert_eq!(code.matches("powi").count(), 2, "{code}");
         assert!(code[check..].contains("sqrt"), "{code}");
     }
+
+    #[test]
+    fn an_inverse_square_root_is_the_root_of_a_reciprocal_computed_anyway() {
+        let [x, y, l] = ["x", "y", "l"].map(Symbol::coordinate);
+        let h2 = l.expr().powi(2) - x.expr().powi(2);
+        let root = h2.sqrt();
+        let domain = || vec![(root, "h > 0".to_string())];
+        // `1 / h^2` is bound for two products: `y / h` is `y * sqrt(1 / h^2)`, with one division
+        // in the function, and `1 / h` alone is that square root with no multiplication.
+        let outputs = vec![
+            h2.recip() * x.expr(),
+            h2.recip() * y.expr(),
+            y.expr() / root,
+        ];
+        let (code, stats) = emit_in(outputs.clone(), &[x, y, l], domain());
+        assert_eq!(code.matches(" / ").count(), 1, "{code}");
+        assert_eq!(code.matches(".sqrt()").count(), 1, "{code}");
+        assert!(code.contains("y * s2.sqrt()"), "{code}");
+        let (alone, alone_stats) = emit_in(
+            vec![h2.recip() * x.expr(), h2.recip() * y.expr(), root.recip()],
+            &[x, y, l],
+            domain(),
+        );
+        assert!(alone.contains("s2.sqrt()]"), "{alone}");
+        assert_eq!(alone_stats.ops_emitted + 1, stats.ops_emitted, "{alone}");
+        // Where `h` itself is used too, it is computed once and divided by: a second square
+        // root would cost more than the division saved.
+        let mut shared = outputs;
+        shared.push(x.expr() * root);
+        let (code, _) = emit_in(shared, &[x, y, l], domain());
+        assert_eq!(code.matches(".sqrt()").count(), 1, "{code}");
+        assert_eq!(code.matches(" / ").count(), 2, "{code}");
+    }
 }
