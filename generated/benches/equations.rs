@@ -15,6 +15,19 @@ fn equations(c: &mut Criterion) {
     let xi = [q[0], qd[0], q[1], qd[1]];
     let v = [0.5, -0.3];
     let mut g = c.benchmark_group("spherical_pendulum");
+    // The harness's own cost, to read the others against: a function of the accelerations'
+    // signature that only reads its inputs, with the same `black_box`es around it.
+    g.bench_function("harness_floor", |b| {
+        b.iter(|| {
+            floor(
+                black_box(&p),
+                black_box(&q),
+                black_box(&qd),
+                black_box(&u),
+                black_box(&vf),
+            )
+        })
+    });
     g.bench_function("accelerations", |b| {
         b.iter(|| {
             sp::accelerations(
@@ -63,6 +76,18 @@ fn equations(c: &mut Criterion) {
         b.iter(|| sp::h_blocks(black_box(&p), black_box(&q), black_box(&qd), black_box(&vf)))
     });
     g.finish();
+}
+
+/// Reads one value of each input and does one addition with each, as cheaply as a function of
+/// the accelerations' signature can still depend on all of them.
+fn floor(
+    p: &sp::Params,
+    q: &[f64; 4],
+    qd: &[f64; 4],
+    u: &[f64; 2],
+    vf: &[f64; 4],
+) -> Result<[f64; 4], runtime::EvalError> {
+    Ok([p.m + q[2], qd[2] + u[0], vf[2] + q[3], qd[3]])
 }
 
 criterion_group!(benches, equations);
