@@ -327,9 +327,9 @@ impl Emitter {
 
     /// For `b^(-1/2)`, the reciprocal `1 / b` if the function binds it and nothing else needs
     /// `sqrt(b)`: then `b^(-1/2)` is written `sqrt(1 / b)`, a factor rather than a divisor. That
-    /// saves a division (or, alone, the multiplication of `sqrt(b) * b^-1`), and the divider is
-    /// the slowest unit these functions use, a square root already occupying it: on x86 a
-    /// division costs 13 or more cycles where a multiplication costs 3 or 4.
+    /// saves a division (or, alone, the multiplication of `sqrt(b) * b^-1`) on the divider, the
+    /// slowest unit these functions use, which the square root occupies too: a division takes
+    /// 13 cycles on the EPYC VM, a multiplication 3.
     fn root_of_reciprocal(&self, b: Expr, r: Rational) -> Option<Expr> {
         if r.checked_neg() != Some(Rational::HALF) {
             return None;
@@ -341,8 +341,8 @@ impl Emitter {
     fn product(&self, fs: &[Expr]) -> (Code, u8) {
         // `b^-(2j+1)/2` alone is cheapest as `sqrt(b) * b^-(j+1)` (a multiplication, no division);
         // next to other factors it is one more divisor, `x / sqrt(b)`, one operation instead of two.
-        // Both give way to `sqrt(1 / b)` where that serves ([`Emitter::root_of_reciprocal`]).
-        // Asked only of a power that has such a partner: most products have none.
+        // Asked only of a power that has such a partner: most products have none. Both forms
+        // give way to `sqrt(1 / b)` where that serves ([`Emitter::root_of_reciprocal`]).
         let alone = || {
             fs.iter().all(|f| {
                 f.as_num()
