@@ -317,6 +317,7 @@ fn a_non_positive_mass_is_an_error_not_nan() {
         ("pvtol", "m"),
         ("pvtol", "J"),
         ("double_cart", "m2"),
+        ("acrobot", "m2"),
     ] {
         for value in [0.0, -0.35] {
             let mut model = generated::by_name(name).unwrap();
