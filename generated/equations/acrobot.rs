@@ -157,16 +157,15 @@ pub mod acrobot {
         qd: &[f64; 2],
     ) -> Result<f64, EvalError> {
         let Params { l1, l2, m1, m2, .. } = *p;
-        let [q1, q2] = *q;
+        let [_, q2] = *q;
         let [q1_dot, q2_dot] = *qd;
-        let s1 = q1 + q2;
-        let s2 = q1.sin() * s1.sin() + q1.cos() * s1.cos();
-        let s3 = l1 * q1_dot;
+        let s1 = q1_dot + q2_dot;
+        let s2 = l1 * q1_dot;
         Ok(
             (1.0 / 2.0) * m1 * l1.powi(2) * q1_dot.powi(2)
                 + m2
-                    * (s3 * ((1.0 / 2.0) * s3 + l2 * (q1_dot * s2 + q2_dot * s2))
-                        + (1.0 / 2.0) * l2.powi(2) * (q1_dot + q2_dot).powi(2)),
+                    * (s2 * ((1.0 / 2.0) * s2 + l2 * s1 * q2.cos())
+                        + (1.0 / 2.0) * l2.powi(2) * s1.powi(2)),
         )
     }
 
@@ -180,13 +179,13 @@ pub mod acrobot {
     /// The mass matrix D(q) of (19): `D_ij = d^2 T / dq'_i dq'_j`.
     pub fn mass_matrix(p: &Params, q: &[f64; 2]) -> Result<[[f64; 2]; 2], EvalError> {
         let Params { l1, l2, m1, m2, .. } = *p;
-        let [q1, q2] = *q;
-        let s1 = q1 + q2;
-        let s2 = q1.sin() * s1.sin() + q1.cos() * s1.cos();
-        let s3 = m2 * l2.powi(2);
+        let [_, q2] = *q;
+        let s1 = q2.cos();
+        let s2 = m2 * l2.powi(2);
+        let s3 = l2 * m2;
         Ok([
-            [l1 * (l1 * m1 + m2 * (l1 + 2.0 * l2 * s2)) + s3, l2 * m2 * (l2 + l1 * s2)],
-            [l2 * m2 * (l2 + l1 * s2), s3],
+            [l1 * (l1 * (m1 + m2) + 2.0 * s3 * s1) + s2, s3 * (l2 + l1 * s1)],
+            [s3 * (l2 + l1 * s1), s2],
         ])
     }
 
@@ -207,22 +206,13 @@ pub mod acrobot {
         qd: &[f64; 2],
     ) -> Result<[f64; 2], EvalError> {
         let Params { l1, l2, m2, .. } = *p;
-        let [q1, q2] = *q;
+        let [_, q2] = *q;
         let [q1_dot, q2_dot] = *qd;
-        let s1 = q1.sin();
-        let s2 = q1 + q2;
-        let s3 = s2.cos();
-        let s4 = s2.sin();
-        let s5 = q1.cos();
-        let s6 = s1 * s3;
-        let s7 = s4 * s5;
-        let s8 = s6 - s7;
-        let s9 = l1 * l2;
-        let s10 = m2 * s9;
-        Ok([
-            s10 * q2_dot * (2.0 * q1_dot * s8 + q2_dot * s8),
-            s10 * q1_dot.powi(2) * (s7 - s6),
-        ])
+        let s1 = q2.sin();
+        let s2 = l1 * l2;
+        let s3 = m2 * s2;
+        let s4 = s3 * s1;
+        Ok([s4 * q2_dot * (-(2.0 * q1_dot) - q2_dot), s4 * q1_dot.powi(2)])
     }
 
     /// The generalized forces Q of (19) and (46): inputs, friction and disturbance channels.
@@ -254,40 +244,32 @@ pub mod acrobot {
         let [q1_dot, q2_dot] = *qd;
         let [tau] = *u;
         let [v_q1, v_q2] = *vf;
-        let s1 = q1.sin();
-        let s2 = q1 + q2;
-        let s3 = s2.sin();
-        let s4 = q1.cos();
-        let s5 = s2.cos();
-        let s6 = s1 * s3 + s4 * s5;
-        let s7 = m2 * l2.powi(2);
-        let m_s11 = l1 * (l1 * m1 + m2 * (l1 + 2.0 * l2 * s6)) + s7;
+        let s1 = q2.cos();
+        let s2 = m2 * l2.powi(2);
+        let s3 = l2 * m2;
+        let m_s11 = l1 * (l1 * (m1 + m2) + 2.0 * s3 * s1) + s2;
         if !(m_s11 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_s11",
             });
         }
-        let s8 = l2 * m2;
-        let m_s21 = s8 * (l2 + l1 * s6);
-        let m_det = m_s11 * s7 - m_s21.powi(2);
+        let m_s21 = s3 * (l2 + l1 * s1);
+        let m_det = m_s11 * s2 - m_s21.powi(2);
         if !(m_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_det",
             });
         }
         let m_inv_det = 1.0 / m_det;
-        let s9 = s3 * s4;
-        let s10 = s1 * s5;
-        let s11 = s9 - s10;
-        let s12 = g * s3;
-        let s13 = g * s1;
-        let m_y1_1 = v_q1 - b1 * q1_dot + s12 * s8
-            + l1
-                * (s13 * m1
-                    + m2 * (s13 + l2 * q2_dot * (2.0 * q1_dot * s11 + q2_dot * s11)));
-        let m_y1_2 = tau + v_q2 - b2 * q2_dot
-            + s8 * (s12 + l1 * q1_dot.powi(2) * (s10 - s9));
-        let m_x1_1 = m_inv_det * (s7 * m_y1_1 - m_s21 * m_y1_2);
+        let s4 = (q1 + q2).sin();
+        let s5 = q1.sin();
+        let s6 = q2.sin();
+        let s7 = g * s4;
+        let s8 = g * s5;
+        let m_y1_1 = v_q1 - b1 * q1_dot + s7 * s3
+            + l1 * (s8 * m1 + m2 * (s8 + l2 * q2_dot * (2.0 * q1_dot + q2_dot) * s6));
+        let m_y1_2 = tau + v_q2 - b2 * q2_dot + s3 * (s7 - l1 * q1_dot.powi(2) * s6);
+        let m_x1_1 = m_inv_det * (s2 * m_y1_1 - m_s21 * m_y1_2);
         let m_x1_2 = m_inv_det * (m_s11 * m_y1_2 - m_s21 * m_y1_1);
         Ok([m_x1_1, m_x1_2])
     }
@@ -304,22 +286,17 @@ pub mod acrobot {
         let [q1, q2] = *q;
         let [q1_dot, q2_dot] = *qd;
         let [v_q1, v_q2] = *vf;
-        let s1 = q1.sin();
-        let s2 = q1 + q2;
-        let s3 = s2.sin();
-        let s4 = q1.cos();
-        let s5 = s2.cos();
-        let s6 = s1 * s3 + s4 * s5;
-        let s7 = m2 * l2.powi(2);
-        let m_s11 = l1 * (l1 * m1 + m2 * (l1 + 2.0 * l2 * s6)) + s7;
+        let s1 = q2.cos();
+        let s2 = m2 * l2.powi(2);
+        let s3 = l2 * m2;
+        let m_s11 = l1 * (l1 * (m1 + m2) + 2.0 * s3 * s1) + s2;
         if !(m_s11 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_s11",
             });
         }
-        let s8 = l2 * m2;
-        let m_s21 = s8 * (l2 + l1 * s6);
-        let m_det = m_s11 * s7 - m_s21.powi(2);
+        let m_s21 = s3 * (l2 + l1 * s1);
+        let m_det = m_s11 * s2 - m_s21.powi(2);
         if !(m_det > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "m_det",
@@ -328,17 +305,15 @@ pub mod acrobot {
         let m_inv_det = 1.0 / m_det;
         let m_x1_1 = -(m_inv_det * m_s21);
         let m_x1_2 = m_inv_det * m_s11;
-        let s9 = s3 * s4;
-        let s10 = s1 * s5;
-        let s11 = s9 - s10;
-        let s12 = g * s3;
-        let s13 = g * s1;
-        let m_y2_1 = v_q1 - b1 * q1_dot + s12 * s8
-            + l1
-                * (s13 * m1
-                    + m2 * (s13 + l2 * q2_dot * (2.0 * q1_dot * s11 + q2_dot * s11)));
-        let m_y2_2 = v_q2 - b2 * q2_dot + s8 * (s12 + l1 * q1_dot.powi(2) * (s10 - s9));
-        let m_x2_1 = m_inv_det * (s7 * m_y2_1 - m_s21 * m_y2_2);
+        let s4 = (q1 + q2).sin();
+        let s5 = q1.sin();
+        let s6 = q2.sin();
+        let s7 = g * s4;
+        let s8 = g * s5;
+        let m_y2_1 = v_q1 - b1 * q1_dot + s7 * s3
+            + l1 * (s8 * m1 + m2 * (s8 + l2 * q2_dot * (2.0 * q1_dot + q2_dot) * s6));
+        let m_y2_2 = v_q2 - b2 * q2_dot + s3 * (s7 - l1 * q1_dot.powi(2) * s6);
+        let m_x2_1 = m_inv_det * (s2 * m_y2_1 - m_s21 * m_y2_2);
         let m_x2_2 = m_inv_det * (m_s11 * m_y2_2 - m_s21 * m_y2_1);
         Ok(([[m_x1_2]], [m_x2_2], [[m_x1_1]], [m_x2_1]))
     }
@@ -358,37 +333,31 @@ pub mod acrobot {
         let [q1_dot, q2_dot] = *qd;
         let [v_q2_] = *v;
         let [v_q1, v_q2] = *vf;
-        let s1 = q1.sin();
-        let s2 = q1 + q2;
-        let s3 = s2.sin();
-        let s4 = q1.cos();
-        let s5 = s2.cos();
-        let s6 = s1 * s3;
-        let s7 = s4 * s5;
-        let s8 = s6 + s7;
-        let u_d1 = l1 * (l1 * m1 + m2 * (l1 + 2.0 * l2 * s8)) + m2 * l2.powi(2);
+        let s1 = q2.cos();
+        let s2 = l2 * m2;
+        let u_d1 = l1 * (l1 * (m1 + m2) + 2.0 * s2 * s1) + m2 * l2.powi(2);
         if !(u_d1 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_d1",
             });
         }
-        let s9 = s3 * s4 - s1 * s5;
-        let s10 = g * l1;
-        let s11 = s10 * s1;
-        let s12 = g * s3;
-        let u_y1_1 = v_q1 - b1 * q1_dot + s11 * m1
+        let s3 = q1.sin();
+        let s4 = (q1 + q2).sin();
+        let s5 = q2.sin();
+        let s6 = g * l1;
+        let s7 = s6 * s3;
+        let s8 = g * s4;
+        let u_y1_1 = v_q1 - b1 * q1_dot + s7 * m1
             + m2
-                * (s11
+                * (s7
                     + l2
-                        * (s12
-                            + l1
-                                * (q2_dot * (2.0 * q1_dot * s9 + q2_dot * s9)
-                                    + v_q2_ * (-(s6) - s7)) - l2 * v_q2_));
+                        * (s8 + l1 * (q2_dot * (2.0 * q1_dot + q2_dot) * s5 - v_q2_ * s1)
+                            - l2 * v_q2_));
         let u_x1_1 = u_y1_1 / u_d1;
         Ok([
             b2 * q2_dot - v_q2
-                + l2 * m2
-                    * (l1 * (u_x1_1 * s8 + q1_dot.powi(2) * s9) - s12
+                + s2
+                    * (l1 * (u_x1_1 * s1 + q1_dot.powi(2) * s5) - s8
                         + l2 * (u_x1_1 + v_q2_)),
         ])
     }
@@ -407,30 +376,24 @@ pub mod acrobot {
         let [q2, q2_dot] = *xi;
         let [v_q2_] = *v;
         let [v_q1, _] = *vf;
-        let s1 = q1.sin();
-        let s2 = q1 + q2;
-        let s3 = s2.sin();
-        let s4 = q1.cos();
-        let s5 = s2.cos();
-        let s6 = s1 * s3;
-        let s7 = s4 * s5;
-        let u_d1 = l1 * (l1 * m1 + m2 * (l1 + 2.0 * l2 * (s6 + s7))) + m2 * l2.powi(2);
+        let s1 = q2.cos();
+        let u_d1 = l1 * (l1 * (m1 + m2) + 2.0 * l2 * m2 * s1) + m2 * l2.powi(2);
         if !(u_d1 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_d1",
             });
         }
-        let s8 = s3 * s4 - s1 * s5;
-        let s9 = g * l1;
-        let s10 = s9 * s1;
-        let u_y1_1 = v_q1 - b1 * q1_dot + s10 * m1
+        let s2 = q1.sin();
+        let s3 = g * l1;
+        let s4 = s3 * s2;
+        let u_y1_1 = v_q1 - b1 * q1_dot + s4 * m1
             + m2
-                * (s10
+                * (s4
                     + l2
-                        * (g * s3
+                        * (g * (q1 + q2).sin()
                             + l1
-                                * (q2_dot * (2.0 * q1_dot * s8 + q2_dot * s8)
-                                    + v_q2_ * (-(s6) - s7)) - l2 * v_q2_));
+                                * (q2_dot * (2.0 * q1_dot + q2_dot) * q2.sin() - v_q2_ * s1)
+                            - l2 * v_q2_));
         let u_x1_1 = u_y1_1 / u_d1;
         Ok([q1_dot, u_x1_1])
     }
@@ -449,50 +412,43 @@ pub mod acrobot {
         let [q2, q2_dot] = *xi;
         let [v_q2_] = *v;
         let [v_q1, _] = *vf;
-        let s1 = q1.sin();
-        let s2 = q1 + q2;
-        let s3 = s2.sin();
-        let s4 = q1.cos();
-        let s5 = s2.cos();
-        let s6 = s1 * s3;
-        let s7 = s4 * s5;
-        let s8 = s6 + s7;
-        let u_d1 = l1 * (l1 * m1 + m2 * (l1 + 2.0 * l2 * s8)) + m2 * l2.powi(2);
+        let s1 = m1 + m2;
+        let s2 = q2.cos();
+        let s3 = l1 * s1;
+        let s4 = l2 * m2;
+        let s5 = 2.0 * s4;
+        let u_d1 = l1 * (s3 + s5 * s2) + m2 * l2.powi(2);
         if !(u_d1 > 0.0) {
             return Err(EvalError::Singular {
                 pivot: "u_d1",
             });
         }
-        let s9 = s3 * s4;
-        let s10 = s1 * s5;
-        let s11 = s9 - s10;
-        let s12 = q2_dot * s11;
-        let s13 = -(s6) - s7;
-        let s14 = g * l1;
-        let s15 = s14 * s1;
-        let s16 = 2.0 * q1_dot;
-        let u_y1_1 = v_q1 - b1 * q1_dot + s15 * m1
+        let s6 = q1.sin();
+        let s7 = q1 + q2;
+        let s8 = 2.0 * q1_dot + q2_dot;
+        let s9 = q2.sin();
+        let s10 = g * l1;
+        let s11 = s10 * s6;
+        let s12 = q2_dot * s8;
+        let u_y1_1 = v_q1 - b1 * q1_dot + s11 * m1
             + m2
-                * (s15
-                    + l2
-                        * (g * s3 + l1 * (q2_dot * (s16 * s11 + s12) + v_q2_ * s13)
-                            - l2 * v_q2_));
-        let s17 = l2 * m2;
-        let u_y1_1_dq1 = g * (l1 * (m1 + m2) * s4 + s17 * s5);
-        let s18 = 1.0 / u_d1;
-        let u_x1_1_dq1 = u_y1_1_dq1 * s18;
-        let s19 = 2.0 * l1;
-        let s20 = s17 * s19;
-        let u_y1_1_dq1_dot = s20 * s12 - b1;
-        let u_x1_1_dq1_dot = u_y1_1_dq1_dot * s18;
-        let u_d1_dq2 = s20 * (s10 - s9);
-        let u_y1_1_dq2 = s17
-            * (g * s5 + l1 * (q2_dot * (s16 * s8 + q2_dot * s8) + v_q2_ * s11));
-        let u_x1_1_dq2 = s18 * (u_y1_1_dq2 - u_d1_dq2 * u_y1_1 * s18);
-        let u_y1_1_dq2_dot = s20 * (q1_dot * s11 + s12);
-        let u_x1_1_dq2_dot = u_y1_1_dq2_dot * s18;
-        let u_y1_1_dv_q2 = s17 * (l1 * s13 - l2);
-        let u_x1_1_dv_q2 = u_y1_1_dv_q2 * s18;
+                * (s11
+                    + l2 * (g * s7.sin() + l1 * (s12 * s9 - v_q2_ * s2) - l2 * v_q2_));
+        let s13 = s7.cos();
+        let u_y1_1_dq1 = g * (s3 * q1.cos() + s4 * s13);
+        let s14 = 1.0 / u_d1;
+        let u_x1_1_dq1 = u_y1_1_dq1 * s14;
+        let s15 = l1 * s5;
+        let s16 = s15 * s9;
+        let u_y1_1_dq1_dot = s16 * q2_dot - b1;
+        let u_x1_1_dq1_dot = u_y1_1_dq1_dot * s14;
+        let u_d1_dq2 = -(s16);
+        let u_y1_1_dq2 = s4 * (g * s13 + l1 * (s12 * s2 + v_q2_ * s9));
+        let u_x1_1_dq2 = s14 * (u_y1_1_dq2 - u_d1_dq2 * u_y1_1 * s14);
+        let u_y1_1_dq2_dot = s16 * (q1_dot + q2_dot);
+        let u_x1_1_dq2_dot = u_y1_1_dq2_dot * s14;
+        let u_y1_1_dv_q2 = s4 * (-(l2) - l1 * s2);
+        let u_x1_1_dv_q2 = u_y1_1_dv_q2 * s14;
         Ok((
             [[0.0, 1.0], [u_x1_1_dq1, u_x1_1_dq1_dot]],
             [[0.0, 0.0], [u_x1_1_dq2, u_x1_1_dq2_dot]],

@@ -3,7 +3,7 @@
 
 use symbolic::{Expr, Node, Rational, num, pow, product, sum};
 
-use super::identities::{binomial_square, pythagorean};
+use super::identities::{binomial_square, trigonometric};
 use super::{Monomial, monomial};
 
 /// The gcd of `|a|` and `|b|` ([`symbolic::gcd`]), 1 where it does not fit an `i128` (only for
@@ -116,34 +116,36 @@ enum Step {
     Keep,
 }
 
-/// Which of the two identities the terms of a sum may still hold. Each step of Horner's rule
-/// leaves terms in which it can tell that one cannot appear, so that it is not looked for again.
+/// Which identities the terms of a sum may still hold. Each step of Horner's rule leaves terms in
+/// which it can tell that one cannot appear, so that it is not looked for again.
 #[derive(Clone, Copy)]
 struct Identities {
-    pythagorean: bool,
+    /// `sin^2 + cos^2 = 1` and the angle-sum formulas ([`trigonometric`]): pairs of terms whose
+    /// rests agree.
+    trigonometric: bool,
     binomial: bool,
 }
 
 impl Identities {
     /// Terms nothing is known of.
     const ANY: Identities = Identities {
-        pythagorean: true,
+        trigonometric: true,
         binomial: true,
     };
     /// Terms that hold neither identity: some of the terms, or all of them scaled by one number,
     /// in which neither was found.
     const NONE: Identities = Identities {
-        pythagorean: false,
+        trigonometric: false,
         binomial: false,
     };
 
-    /// Terms that held neither identity, all divided by `base^exponent`: `t_i / sin^2 = t_j /
-    /// cos^2` holds after the division only if it held before, and so do the squares and their
+    /// Terms that held no identity, all divided by `base^exponent`: `t_i / sin^2 = t_j / cos^2`
+    /// (and a pair's rests alike) holds after the division only if it held before, and so do the squares and their
     /// cross term when `exponent` is even. A square can appear under an odd power (`x^3 + 2 x^2 y
     /// + x y^2` divided by `x`).
     fn divided(exponent: Rational) -> Identities {
         Identities {
-            pythagorean: false,
+            trigonometric: false,
             binomial: exponent.numer() % 2 != 0,
         }
     }
@@ -214,8 +216,8 @@ fn first_step(terms: &[Term], identities: Identities, counts: &mut Counts) -> St
         return Step::Keep;
     }
     let fewer = identities
-        .pythagorean
-        .then(|| pythagorean(terms))
+        .trigonometric
+        .then(|| trigonometric(terms))
         .flatten()
         .or_else(|| {
             identities

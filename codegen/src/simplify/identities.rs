@@ -1,13 +1,19 @@
-//! The two identities Horner's rule tries before it pulls out common factors, which no choice of
-//! common factors finds: `sin^2 + cos^2 = 1` and binomial squares.
+//! The identities Horner's rule tries before it pulls out common factors, which no choice of
+//! common factors finds: `sin^2 + cos^2 = 1`, the angle-sum formulas, and binomial squares.
 
-use symbolic::{Expr, Func, Rational, sum};
+use symbolic::{Expr, Func, Node, Rational, call, product, sum};
 
 use super::horner::Term;
 
+/// The terms with one trigonometric identity applied: [`pythagorean`], else [`angle_sum`].
+pub(super) fn trigonometric(terms: &[Term]) -> Option<Vec<Term>> {
+    // A cancelling angle needs a sine or cosine of a sum: most models have none.
+    pythagorean(terms).or_else(|| symbolic::trig_of_sums().then(|| angle_sum(terms)).flatten())
+}
+
 /// The terms with one pair `c R sin(u)^2 + c R cos(u)^2` among them written as `c R` (a rod's
 /// kinetic energy, `(l θ' cos θ)^2 + (l θ' sin θ)^2`, has one). `None` if there is no such pair.
-pub(super) fn pythagorean(terms: &[Term]) -> Option<Vec<Term>> {
+fn pythagorean(terms: &[Term]) -> Option<Vec<Term>> {
     // Each factor `f(u)^k`, `k >= 2`, `f` sine or cosine: its term, its place there and `u`. One
     // pass over the factors for both (a plain loop: most sums have neither).
     let (mut sines, mut cosines): (Vec<(usize, usize, Expr)>, Vec<_>) = (Vec::new(), Vec::new());
@@ -50,6 +56,115 @@ pub(super) fn pythagorean(terms: &[Term]) -> Option<Vec<Term>> {
         }
     }
     None
+}
+
+/// The terms with one pair `c R cos(u) cos(w) ± c R sin(u) sin(w)` or `c R sin(u) cos(w) ±
+/// c R cos(u) sin(w)` among them written as one function of `u ∓ w` (of `u ± w`), where that
+/// angle has fewer terms than `u` or `w`: a second link's absolute angle `q1 + q2` makes the
+/// acrobot's `sin(q1) sin(q1 + q2) + cos(q1) cos(q1 + q2)`, which is `cos(q2)`. Angles that do
+/// not cancel (`cos(a) cos(b) + sin(a) sin(b)` of two free angles) stay: a new call would cost
+/// more than the products of the calls made anyway. `None` if there is no such pair.
+fn angle_sum(terms: &[Term]) -> Option<Vec<Term>> {
+    // Each factor `f(u)^k`, `k >= 1`, `f` sine or cosine: its term, its place there, whether it
+    // is a sine, and `u`. A plain loop: most sums have none.
+    let mut trig: Vec<(usize, usize, bool, Expr)> = Vec::new();
+    for (j, t) in terms.iter().enumerate() {
+        for (at, &(b, e)) in t.factors.iter().enumerate() {
+            if e.as_integer().is_none_or(|k| k < 1) {
+                continue;
+            }
+            match b.as_call() {
+                Some((Func::Sin, u)) => trig.push((j, at, true, u)),
+                Some((Func::Cos, u)) => trig.push((j, at, false, u)),
+                _ => {}
+            }
+        }
+    }
+    // Two terms of two such factors each.
+    if trig.len() < 4 {
+        return None;
+    }
+    for (n, &(i, x, x_sine, u)) in trig.iter().enumerate() {
+        for &(i_y, y, y_sine, w) in &trig[n + 1..] {
+            if i_y != i || u == w {
+                continue;
+            }
+            // The partner: the other function of each angle, both in one other term.
+            let other = |j: usize, sine: bool, v: Expr| {
+                trig.iter()
+                    .find(|&&(k, _, s, a)| k == j && s != sine && a == v)
+                    .map(|&(_, at, _, _)| at)
+            };
+            for &(j, ..) in trig.iter().filter(|&&(j, _, _, _)| j != i) {
+                let (Some(xp), Some(yp)) = (other(j, x_sine, u), other(j, y_sine, w)) else {
+                    continue;
+                };
+                let (a, b) = (&terms[i], &terms[j]);
+                let same = a.coefficient == b.coefficient;
+                if !same && a.coefficient.checked_neg() != Some(b.coefficient) {
+                    continue;
+                }
+                if !rest_alike(a, [x, y], b, [xp, yp]) {
+                    continue;
+                }
+                // The term each formula starts with, whose coefficient the result takes:
+                // `cos u cos w ± sin u sin w = cos(u ∓ w)`, `sin u cos w ± cos u sin w =
+                // sin(u ± w)`.
+                let (lead, f, angle) = if x_sine == y_sine {
+                    let lead = if x_sine { (j, [xp, yp]) } else { (i, [x, y]) };
+                    (lead, Func::Cos, if same { u - w } else { u + w })
+                } else {
+                    // The leading term holds the sine of `u`: `i` if `x` is that sine.
+                    let lead = if x_sine { (i, [x, y]) } else { (j, [xp, yp]) };
+                    (lead, Func::Sin, if same { u + w } else { u - w })
+                };
+                // Expanded, so that `q1 - (q1 + q2)` is `-q2`.
+                let angle = symbolic::expand(angle);
+                if addends(angle) >= addends(u).max(addends(w)) {
+                    continue;
+                }
+                let (k, places) = lead;
+                let rest = symbolic::from_monomial(
+                    terms[k].coefficient,
+                    &rest(&terms[k], places).collect::<Vec<_>>(),
+                );
+                let mut fewer: Vec<Term> = terms
+                    .iter()
+                    .enumerate()
+                    .filter(|&(k, _)| k != i && k != j)
+                    .map(|(_, t)| t.clone())
+                    .collect();
+                fewer.push(Term::of(product([rest, call(f, angle)])));
+                return Some(fewer);
+            }
+        }
+    }
+    None
+}
+
+/// How many terms `e` has as a sum: one if it is not a sum.
+fn addends(e: Expr) -> usize {
+    e.with_node(|n| if let Node::Add(ts) = n { ts.len() } else { 1 })
+}
+
+/// The factors of `t` with one power taken off each of those at `at`.
+fn rest(t: &Term, at: [usize; 2]) -> impl Iterator<Item = (Expr, Rational)> + '_ {
+    t.factors
+        .iter()
+        .enumerate()
+        .filter_map(move |(k, &(base, e))| {
+            if !at.contains(&k) {
+                return Some((base, e));
+            }
+            let e = e.checked_add(Rational::MINUS_ONE)?;
+            (!e.is_zero()).then_some((base, e))
+        })
+}
+
+/// Whether `a` with one power of each of its factors at `at` taken off has the factors of `b`
+/// with one power of each at `bt` taken off, in whatever order.
+fn rest_alike(a: &Term, at: [usize; 2], b: &Term, bt: [usize; 2]) -> bool {
+    rest(a, at).count() == rest(b, bt).count() && rest(a, at).all(|f| rest(b, bt).any(|g| g == f))
 }
 
 /// Whether `a` divided by the square of its factor at `i` has the factors of `b` divided by the
@@ -307,5 +422,56 @@ mod tests {
         // Different arguments or coefficients stay.
         let kept = expand(a * s.powi(2) + 2 * a * co.powi(2));
         assert!(symbolic::post_order(&[factor(kept)]).contains(&co.powi(2)));
+    }
+
+    #[test]
+    fn angle_sums_that_cancel_are_one_call() {
+        let (a, b, c) = vars();
+        let (sin, cos) = (
+            |x: Expr| symbolic::call(Func::Sin, x),
+            |x: Expr| symbolic::call(Func::Cos, x),
+        );
+        // Angles whose difference (`w`) or sum (`v`) with `a` is `b`.
+        let (w, v) = (a + b, b - a);
+        let point = [("a", 0.7), ("b", -1.3), ("c", 2.1)];
+        // Each formula, with either angle first, and a rest `3 c` around it.
+        let pairs = [
+            sin(a) * sin(w) + cos(a) * cos(w),
+            sin(w) * cos(a) - cos(w) * sin(a),
+            sin(a) * cos(w) - cos(a) * sin(w),
+            cos(a) * cos(v) - sin(a) * sin(v),
+            sin(a) * cos(v) + cos(a) * sin(v),
+            sin(v) * sin(a) - cos(v) * cos(a),
+        ];
+        for pair in pairs {
+            let e = expand(3 * c * pair + c.powi(2));
+            let f = factor(e);
+            let (ve, vf) = (value(e, &point), value(f, &point));
+            assert!(
+                (ve - vf).abs() < 1e-13 * ve.abs(),
+                "{e} -> {f}: {ve} vs {vf}"
+            );
+            let calls = symbolic::post_order(&[f])
+                .into_iter()
+                .filter(|x| x.as_call().is_some())
+                .count();
+            // One call, of `b`.
+            assert_eq!(calls, 1, "{e} -> {f}");
+            assert!(op_count(f) < op_count(e), "{e} -> {f}");
+        }
+        // Two free angles stay (a call of `a - b` would be a third call), as does an angle that
+        // grows (`cos(2 a + b)`), and terms whose coefficients or rests differ.
+        for kept in [
+            cos(a) * cos(b) + sin(a) * sin(b),
+            cos(a) * cos(w) - sin(a) * sin(w),
+            2 * cos(a) * cos(w) + sin(a) * sin(w),
+            c * cos(a) * cos(w) + sin(a) * sin(w),
+        ] {
+            let f = factor(expand(kept));
+            assert!(
+                symbolic::post_order(&[f]).contains(&cos(a)),
+                "{kept} -> {f}"
+            );
+        }
     }
 }

@@ -1,7 +1,7 @@
 //! Simplification for emission: expand so that like terms meet and cancel, then pull common
 //! factors out of every sum (`a x / h^4 + b x^3 / h^4 = x (a + b x^2) / h^4`), which is what a person
 //! deriving Appendix A by hand does, and what keeps the operation count of the emitted code low.
-//! The common denominator is tried in `together`, Horner's rule is in `horner`, and the two
+//! The common denominator is tried in `together`, Horner's rule is in `horner`, and the
 //! identities it tries first are in `identities`.
 
 mod horner;
@@ -15,7 +15,7 @@ use horner::factor_sum;
 pub(crate) use together::together;
 
 /// The form in which an expression is emitted: expanded (like terms cancel), then factored
-/// (common factors out of every sum, `sin^2 + cos^2 = 1`, binomial squares); what a person would
+/// (common factors out of every sum, `sin^2 + cos^2 = 1`, angle sums, binomial squares); what a person would
 /// write by hand.
 pub fn for_emission(e: Expr) -> Expr {
     // The functions of one model share most of their expressions (the same pivots, the same

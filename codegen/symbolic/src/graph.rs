@@ -180,6 +180,11 @@ impl Arena {
     }
 
     fn intern(&mut self, node: Node) -> u32 {
+        if let Node::Call(Func::Sin | Func::Cos, x) = node
+            && matches!(*self.nodes[x.id as usize], Node::Add(_))
+        {
+            TRIG_OF_SUMS.set(true);
+        }
         self.find_or_insert(node_hash(&node), node, |node, n| n == node, |node| node)
     }
 
@@ -534,6 +539,18 @@ impl Expr {
     pub fn is_one(self) -> bool {
         self == Expr::ONE
     }
+}
+
+/// Whether this thread's arena holds a sine or cosine of a sum (`sin(q1 + q2)`): the angle-sum
+/// identities need one, and most models have none, so that their search can be skipped.
+pub fn trig_of_sums() -> bool {
+    TRIG_OF_SUMS.get()
+}
+
+thread_local! {
+    /// [`trig_of_sums`], beside the arena rather than in it: asked at every sum Horner's rule
+    /// takes apart, it then needs no borrow of the arena.
+    static TRIG_OF_SUMS: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
 }
 
 impl std::fmt::Debug for Expr {

@@ -34,7 +34,7 @@ pub use expand::{
     MAX_POLYNOMIAL_DEGREE, PolyError, expand, expanded_sum_below, integrate_polynomial,
     polynomial_coefficients,
 };
-pub use graph::{Expr, ExprMemo, Func, Node, NodeMap, NodeSet, Symbol, SymbolKind};
+pub use graph::{Expr, ExprMemo, Func, Node, NodeMap, NodeSet, Symbol, SymbolKind, trig_of_sums};
 pub use linear_map::LinearMap;
 pub use ops::{
     atan2, call, frac, from_monomial, int, monomial, monomials, neg, num, one, pow, powi, product,

@@ -292,3 +292,20 @@ fn extreme_constants_do_not_panic() {
     env.insert(Symbol::parameter("x"), 1.0);
     assert!(eval(min * x, &env).unwrap() < 0.0);
 }
+
+#[test]
+fn the_arena_knows_whether_it_holds_a_sine_or_cosine_of_a_sum() {
+    // Each test has a thread, and each thread its arena.
+    std::thread::spawn(|| {
+        let [a, b] = ["a", "b"].map(|n| symbolic::Symbol::coordinate(n).expr());
+        let _ = (
+            a.sin() * b.cos() + (a * b).sin() + (a + b).exp(),
+            (a * a).cos(),
+        );
+        assert!(!symbolic::trig_of_sums());
+        let _ = (a + b).cos();
+        assert!(symbolic::trig_of_sums());
+    })
+    .join()
+    .expect("the test's thread");
+}
