@@ -134,7 +134,12 @@ fn angle_sum(terms: &[Term]) -> Option<Vec<Term>> {
                     .filter(|&(k, _)| k != i && k != j)
                     .map(|(_, t)| t.clone())
                     .collect();
-                fewer.push(Term::of(product([rest, call(f, angle)])));
+                // Zero where the angles differ only in form (`2 (a + b)` and `2 a + 2 b`) and the
+                // formula is a sine's: the pair cancels.
+                let new = product([rest, call(f, angle)]);
+                if !new.is_zero() {
+                    fewer.push(Term::of(new));
+                }
                 return Some(fewer);
             }
         }
@@ -459,6 +464,10 @@ mod tests {
             assert_eq!(calls, 1, "{e} -> {f}");
             assert!(op_count(f) < op_count(e), "{e} -> {f}");
         }
+        // Angles equal but in form: the sine's formula is zero.
+        let (u, v2) = (2 * (a + b), 2 * a + 2 * b);
+        let e = expand(sin(u) * cos(v2) - cos(u) * sin(v2) + c);
+        assert_eq!(factor(e), c, "{e}");
         // Two free angles stay (a call of `a - b` would be a third call), as does an angle that
         // grows (`cos(2 a + b)`), and terms whose coefficients or rests differ.
         for kept in [
