@@ -45,12 +45,7 @@ fn pythagorean(terms: &[Term]) -> Option<Vec<Term>> {
         if let Some(&(j, _, _)) = partner {
             let (b, _) = terms[i].factors[s];
             let rest = terms[i].clone().times(b, Rational::int(-2))?;
-            let mut fewer: Vec<Term> = terms
-                .iter()
-                .enumerate()
-                .filter(|&(k, _)| k != i && k != j)
-                .map(|(_, t)| t.clone())
-                .collect();
+            let mut fewer = without(terms, [i, j]);
             fewer.push(rest);
             return Some(fewer);
         }
@@ -126,14 +121,9 @@ fn angle_sum(terms: &[Term]) -> Option<Vec<Term>> {
                 let (k, places) = lead;
                 let rest = symbolic::from_monomial(
                     terms[k].coefficient,
-                    &rest(&terms[k], places).collect::<Vec<_>>(),
+                    &rest_of(&terms[k], places).collect::<Vec<_>>(),
                 );
-                let mut fewer: Vec<Term> = terms
-                    .iter()
-                    .enumerate()
-                    .filter(|&(k, _)| k != i && k != j)
-                    .map(|(_, t)| t.clone())
-                    .collect();
+                let mut fewer = without(terms, [i, j]);
                 // Zero where the angles differ only in form (`2 (a + b)` and `2 a + 2 b`) and the
                 // formula is a sine's: the pair cancels.
                 let new = product([rest, call(f, angle)]);
@@ -147,13 +137,26 @@ fn angle_sum(terms: &[Term]) -> Option<Vec<Term>> {
     None
 }
 
+/// The terms but the two at `pair`, in their order.
+fn without(terms: &[Term], pair: [usize; 2]) -> Vec<Term> {
+    let mut rest = Vec::with_capacity(terms.len());
+    rest.extend(
+        terms
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| !pair.contains(k))
+            .map(|(_, t)| t.clone()),
+    );
+    rest
+}
+
 /// How many terms `e` has as a sum: one if it is not a sum.
 fn addends(e: Expr) -> usize {
     e.with_node(|n| if let Node::Add(ts) = n { ts.len() } else { 1 })
 }
 
 /// The factors of `t` with one power taken off each of those at `at`.
-fn rest(t: &Term, at: [usize; 2]) -> impl Iterator<Item = (Expr, Rational)> + '_ {
+fn rest_of(t: &Term, at: [usize; 2]) -> impl Iterator<Item = (Expr, Rational)> + '_ {
     t.factors
         .iter()
         .enumerate()
@@ -169,7 +172,8 @@ fn rest(t: &Term, at: [usize; 2]) -> impl Iterator<Item = (Expr, Rational)> + '_
 /// Whether `a` with one power of each of its factors at `at` taken off has the factors of `b`
 /// with one power of each at `bt` taken off, in whatever order.
 fn rest_alike(a: &Term, at: [usize; 2], b: &Term, bt: [usize; 2]) -> bool {
-    rest(a, at).count() == rest(b, bt).count() && rest(a, at).all(|f| rest(b, bt).any(|g| g == f))
+    rest_of(a, at).count() == rest_of(b, bt).count()
+        && rest_of(a, at).all(|f| rest_of(b, bt).any(|g| g == f))
 }
 
 /// Whether `a` divided by the square of its factor at `i` has the factors of `b` divided by the
