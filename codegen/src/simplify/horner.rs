@@ -139,10 +139,10 @@ impl Identities {
         binomial: false,
     };
 
-    /// Terms that held no identity, all divided by `base^exponent`: `t_i / sin^2 = t_j / cos^2`
-    /// (and a pair's rests alike) holds after the division only if it held before, and so do the squares and their
-    /// cross term when `exponent` is even. A square can appear under an odd power (`x^3 + 2 x^2 y
-    /// + x y^2` divided by `x`).
+    /// Terms that held no identity, all divided by `base^exponent`: `t_i / sin^2 = t_j / cos^2`,
+    /// like the rests of an angle-sum pair, holds after the division only if it held before, and
+    /// so do the squares and their cross term when `exponent` is even. A square can appear under
+    /// an odd power (`x^3 + 2 x^2 y + x y^2` divided by `x`).
     fn divided(exponent: Rational) -> Identities {
         Identities {
             trigonometric: false,

@@ -40,7 +40,7 @@ fn pythagorean(terms: &[Term]) -> Option<Vec<Term>> {
             j != i
                 && v == u
                 && terms[j].coefficient == terms[i].coefficient
-                && divided_alike(&terms[i], s, &terms[j], c)
+                && divided_alike(&terms[i], &[s], &terms[j], &[c], Rational::int(2))
         });
         if let Some(&(j, _, _)) = partner {
             let (b, _) = terms[i].factors[s];
@@ -99,7 +99,7 @@ fn angle_sum(terms: &[Term]) -> Option<Vec<Term>> {
                 if !same && a.coefficient.checked_neg() != Some(b.coefficient) {
                     continue;
                 }
-                if !rest_alike(a, [x, y], b, [xp, yp]) {
+                if !divided_alike(a, &[x, y], b, &[xp, yp], Rational::ONE) {
                     continue;
                 }
                 // The term each formula starts with, whose coefficient the result takes:
@@ -121,7 +121,7 @@ fn angle_sum(terms: &[Term]) -> Option<Vec<Term>> {
                 let (k, places) = lead;
                 let rest = symbolic::from_monomial(
                     terms[k].coefficient,
-                    &rest_of(&terms[k], places).collect::<Vec<_>>(),
+                    &divided(&terms[k], &places, Rational::ONE).collect::<Vec<_>>(),
                 );
                 let mut fewer = without(terms, [i, j]);
                 // Zero where the angles differ only in form (`2 (a + b)` and `2 a + 2 b`) and the
@@ -155,8 +155,13 @@ fn addends(e: Expr) -> usize {
     e.with_node(|n| if let Node::Add(ts) = n { ts.len() } else { 1 })
 }
 
-/// The factors of `t` with one power taken off each of those at `at`.
-fn rest_of(t: &Term, at: [usize; 2]) -> impl Iterator<Item = (Expr, Rational)> + '_ {
+/// The factors of `t` with the power `by` taken off each of those at `at`.
+fn divided<'a>(
+    t: &'a Term,
+    at: &'a [usize],
+    by: Rational,
+) -> impl Iterator<Item = (Expr, Rational)> + 'a {
+    let minus = by.checked_neg();
     t.factors
         .iter()
         .enumerate()
@@ -164,35 +169,16 @@ fn rest_of(t: &Term, at: [usize; 2]) -> impl Iterator<Item = (Expr, Rational)> +
             if !at.contains(&k) {
                 return Some((base, e));
             }
-            let e = e.checked_add(Rational::MINUS_ONE)?;
+            let e = e.checked_add(minus?)?;
             (!e.is_zero()).then_some((base, e))
         })
 }
 
-/// Whether `a` with one power of each of its factors at `at` taken off has the factors of `b`
-/// with one power of each at `bt` taken off, in whatever order.
-fn rest_alike(a: &Term, at: [usize; 2], b: &Term, bt: [usize; 2]) -> bool {
-    rest_of(a, at).count() == rest_of(b, bt).count()
-        && rest_of(a, at).all(|f| rest_of(b, bt).any(|g| g == f))
-}
-
-/// Whether `a` divided by the square of its factor at `i` has the factors of `b` divided by the
-/// square of its factor at `j` (both to integer powers of at least two), in whatever order.
-fn divided_alike(a: &Term, i: usize, b: &Term, j: usize) -> bool {
-    fn divided(t: &Term, at: usize) -> impl Iterator<Item = (Expr, Rational)> + '_ {
-        t.factors
-            .iter()
-            .enumerate()
-            .filter_map(move |(k, &(base, e))| {
-                if k != at {
-                    return Some((base, e));
-                }
-                let e = e.checked_add(Rational::int(-2))?;
-                (!e.is_zero()).then_some((base, e))
-            })
-    }
-    divided(a, i).count() == divided(b, j).count()
-        && divided(a, i).all(|f| divided(b, j).any(|g| g == f))
+/// Whether `a` with the power `by` of each of its factors at `at` taken off has the factors of
+/// `b` with that power of each at `bt` taken off, in whatever order.
+fn divided_alike(a: &Term, at: &[usize], b: &Term, bt: &[usize], by: Rational) -> bool {
+    divided(a, at, by).count() == divided(b, bt, by).count()
+        && divided(a, at, by).all(|f| divided(b, bt, by).any(|g| g == f))
 }
 
 /// The terms with one `c A^2 + c B^2 ± 2 c A B` among them (`A`, `B` monomials) written as
@@ -468,9 +454,11 @@ mod tests {
             assert_eq!(calls, 1, "{e} -> {f}");
             assert!(op_count(f) < op_count(e), "{e} -> {f}");
         }
-        // Angles equal but in form: the sine's formula is zero.
+        // Angles equal but in form (not expanded, as `factor` may be given them): the sine's
+        // formula is zero.
         let (u, v2) = (2 * (a + b), 2 * a + 2 * b);
-        let e = expand(sin(u) * cos(v2) - cos(u) * sin(v2) + c);
+        let e = sin(u) * cos(v2) - cos(u) * sin(v2) + c;
+        assert_ne!(u, v2);
         assert_eq!(factor(e), c, "{e}");
         // Two free angles stay (a call of `a - b` would be a third call), as does an angle that
         // grows (`cos(2 a + b)`), and terms whose coefficients or rests differ.
